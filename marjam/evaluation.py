@@ -1,0 +1,140 @@
+"""Evaluating a policy: K seeded episodes stepped as one batch, summarised as SPEC 12 asks.
+
+Episode k of an evaluation seeded ``s`` is the episode a single environment
+plays after ``reset(seed=s + k)`` (copy k of a `BatchedSimulator` seeded ``s``),
+so every number here can be reproduced with `marjam.parallel_env`.
+
+Per-episode metrics, summed over the N slots of the episode (SPEC 3, 12):
+
+=================================== ========== ===============================================
+name                                unit       what
+=================================== ========== ===============================================
+``total_reward``                    (none)     sum_n r[n]
+``total_secrecy_rate``              bit/s/Hz   sum_n C_s[n], C_s = min_m max(0, R_M - R_Em)
+``min_total_secrecy_rate``          bit/s/Hz   min_m sum_n max(0, R_M - R_Em)
+``total_secrecy_rate_unclipped``    bit/s/Hz   sum_n min_m (R_M - R_Em)
+``min_total_secrecy_rate_unclipped`` bit/s/Hz  min_m sum_n (R_M - R_Em)
+``total_energy_j``                  J          propulsion energy of every UAV taking part
+``rate_violations``                 slots      slots with R_M <= R_min (C5)
+``interference_violations``         slots      slots with jammer power at the MU > I_0 (C8)
+=================================== ========== ===============================================
+
+Since a sum of minima never exceeds the minimum of the sums,
+``total_secrecy_rate <= min_total_secrecy_rate`` (equal for M = 1), and the
+same holds for the unclipped pair.
+"""
+
+import sys
+
+import numpy as np
+from tqdm import tqdm
+
+from .scenario import load_scenario
+from .simulator import BatchedSimulator
+
+__all__ = ["METRICS", "evaluate", "format_results"]
+
+METRICS = {
+    # name: (label, unit)
+    "total_reward": ("total reward", ""),
+    "total_secrecy_rate": ("total secrecy rate", "bit/s/Hz"),
+    "min_total_secrecy_rate": ("min total secrecy rate (over Eves)", "bit/s/Hz"),
+    "total_secrecy_rate_unclipped": ("total secrecy rate, unclipped", "bit/s/Hz"),
+    "min_total_secrecy_rate_unclipped": ("min total secrecy rate, unclipped", "bit/s/Hz"),
+    "total_energy_j": ("total propulsion energy", "J"),
+    "rate_violations": ("MU rate violations", "slots"),
+    "interference_violations": ("interference violations", "slots"),
+}
+"""The per-episode metrics, in report order, with a label and a unit each."""
+
+_COUNTS = ("rate_violations", "interference_violations")
+
+
+def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
+    """Run `episodes` episodes of `policy` (episode k seeded ``seed + k``) and summarise them.
+
+    scenario: a `Scenario`, a path or a shipped name (the one to run: for
+    `nojam` the scenario `make_policy` returned).  policy: a
+    `marjam.policies.Policy`.  A tqdm bar over the slots goes to stderr when
+    `progress`.  Returns the SPEC 12 dict: ``scenario``, ``policy``,
+    ``episodes``, ``seed``, ``metrics`` (name -> mean, std (ddof = 1; 0.0 for
+    one episode), min, max) and ``per_episode`` (``seed`` and every metric),
+    as plain Python numbers.
+    """
+    scenario = load_scenario(scenario)
+    episodes, seed = int(episodes), int(seed)
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    sim = BatchedSimulator(scenario, num_envs=episodes, seed=seed, autoreset=False)
+    B, M = episodes, sim.n_eves
+    sums = {name: np.zeros(B) for name in METRICS}
+    per_eve = np.zeros((B, M))  # sum_n max(0, R_M - R_Em)
+    per_eve_unclipped = np.zeros((B, M))  # sum_n (R_M - R_Em)
+
+    obs_alice, obs_bobs, state = sim.reset()
+    for _ in tqdm(range(sim.slots), desc=f"{scenario.name}/{policy.name}", unit="slot", file=sys.stderr,
+                  disable=not progress, leave=False):
+        result = sim.step(policy.act(obs_alice, obs_bobs, state))
+        obs_alice, obs_bobs, state = result.obs_alice, result.obs_bobs, result.state
+        sums["total_reward"] += sim.reward
+        sums["total_secrecy_rate"] += sim.secrecy
+        sums["total_secrecy_rate_unclipped"] += sim.secrecy_unclipped
+        per_eve += np.maximum(sim.secrecy_eve, 0.0)
+        per_eve_unclipped += sim.secrecy_eve
+        sums["total_energy_j"] += sim.energy_j.sum(axis=1)
+        sums["rate_violations"] += sim.violations[:, 0]
+        sums["interference_violations"] += sim.violations[:, 1]
+    sums["min_total_secrecy_rate"] = per_eve.min(axis=1)
+    sums["min_total_secrecy_rate_unclipped"] = per_eve_unclipped.min(axis=1)
+
+    per_episode = []
+    for k in range(B):
+        row = {"seed": seed + k}
+        for name in METRICS:
+            row[name] = int(round(sums[name][k])) if name in _COUNTS else float(sums[name][k])
+        per_episode.append(row)
+    return {
+        "scenario": scenario.name,
+        "policy": policy.name,
+        "episodes": episodes,
+        "seed": seed,
+        "metrics": {name: _summary(sums[name]) for name in METRICS},
+        "per_episode": per_episode,
+    }
+
+
+def _summary(values):
+    values = np.asarray(values, dtype=float)
+    return {
+        "mean": float(values.mean()),
+        "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+        "min": float(values.min()),
+        "max": float(values.max()),
+    }
+
+
+def _with_unit(value, unit, count=False):
+    return (f"{value:,.0f} {unit}" if count else f"{value:,.2f} {unit}").rstrip()
+
+
+def format_results(results):
+    """The `evaluate` dict as a human-readable table: mean ± std, min and max, each with its unit."""
+    k, s = results["episodes"], results["seed"]
+    seeds = f"seed {s}" if k == 1 else f"seeds {s}-{s + k - 1}"
+    header = (f"scenario {results['scenario']}, policy {results['policy']}: "
+              f"{k} episode{'s' if k != 1 else ''} ({seeds})")
+    rows = [("metric", "mean ± std", "min", "max")]
+    for name, summary in results["metrics"].items():
+        label, unit = METRICS.get(name, (name, ""))
+        rows.append((label,
+                     f"{summary['mean']:,.2f} ± {_with_unit(summary['std'], unit)}",
+                     _with_unit(summary["min"], unit, count=name in _COUNTS),
+                     _with_unit(summary["max"], unit, count=name in _COUNTS)))
+    widths = [max(len(row[i]) for row in rows) for i in range(4)]
+    lines = [header]
+    for i, row in enumerate(rows):
+        lines.append("  " + "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])]))
+        if i == 0:
+            lines.append("  " + "  ".join("-" * w for w in widths))
+    lines.append("  (the reward has no unit; violations count slots)")
+    return "\n".join(lines)

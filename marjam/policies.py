@@ -1,0 +1,122 @@
+"""Policies that need no training, acting on a batch of copies, and the registry the CLI picks from.
+
+A policy maps the batched simulator's observations to one action per UAV:
+``act(obs_alice [B, D_alice], obs_bobs [B, J, D_jammer], state [B, D_state])``
+returns ``[B, U, 4]`` float64 in [-1, 1], UAVs in the simulator's agent order
+(``alice``, ``bob_0`` ...), each row ``[dx, dy, dz, p]`` (SPEC 2).
+
+`POLICIES` maps a name to a factory ``(scenario, seed) -> (policy, scenario_to_run)``:
+a policy may change the scenario it is run on (``nojam`` switches the jammers
+off, SPEC 2).  Later policies (learned, greedy) register themselves with
+`register_policy`.
+"""
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from .layout import uav_names
+from .scenario import Scenario, load_scenario
+
+__all__ = ["POLICIES", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
+           "register_policy"]
+
+
+class Policy:
+    """Maps a batch of observations to a batch of actions ``[B, U, 4]`` in [-1, 1]."""
+
+    name = "policy"
+    """What results call this policy (`make_policy` sets it to the registry name)."""
+
+    def act(self, obs_alice, obs_bobs, state):
+        raise NotImplementedError
+
+
+class RandomPolicy(Policy):
+    """Uniform actions in [-1, 1] from the policy's own generator.
+
+    The generator is a child of ``SeedSequence(seed)``, so it never replays the
+    stream of a simulator copy seeded with the same number.
+    """
+
+    name = "random"
+
+    def __init__(self, n_uavs, seed=None):
+        self.n_uavs = int(n_uavs)
+        self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+
+    def act(self, obs_alice, obs_bobs, state):
+        return self.rng.uniform(-1.0, 1.0, size=(len(obs_alice), self.n_uavs, 4))
+
+
+def even_spread_power_action(scenario):
+    """The power action ``p`` that spends each UAV's budget evenly over the slots.
+
+    Solves ``P_min + (p + 1) / 2 (P_max - P_min) = P_total / N`` for p, clipped
+    to [-1, 1]; ``-1`` when ``P_max == P_min`` (every p maps to the same power).
+    """
+    c = scenario.constraints
+    if c.p_max_mw == c.p_min_mw:
+        return -1.0
+    per_slot_mw = c.p_total_mw / scenario.time.slots
+    return float(np.clip(2.0 * (per_slot_mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1.0, -1.0, 1.0))
+
+
+class HoverPolicy(Policy):
+    """Every UAV stays where it is and transmits its budget spread evenly over the slots."""
+
+    name = "hover"
+
+    def __init__(self, scenario):
+        scenario = load_scenario(scenario)
+        self.n_uavs = len(uav_names(scenario))
+        self.power_action = even_spread_power_action(scenario)
+
+    def act(self, obs_alice, obs_bobs, state):
+        actions = np.zeros((len(obs_alice), self.n_uavs, 4))
+        actions[:, :, 3] = self.power_action
+        return actions
+
+
+PolicyFactory = Callable[[Scenario, int | None], tuple[Policy, Scenario]]
+POLICIES: dict[str, PolicyFactory] = {}
+"""Registry: name -> ``factory(scenario, seed) -> (policy, scenario_to_run)``."""
+
+
+def register_policy(name):
+    """Decorator adding a factory ``(scenario, seed) -> (policy, scenario_to_run)`` to `POLICIES`."""
+
+    def decorate(factory):
+        if name in POLICIES:
+            raise ValueError(f"policy {name!r} is already registered")
+        POLICIES[name] = factory
+        return factory
+
+    return decorate
+
+
+@register_policy("random")
+def _random(scenario, seed):
+    return RandomPolicy(len(uav_names(scenario)), seed), scenario
+
+
+@register_policy("hover")
+def _hover(scenario, seed):
+    return HoverPolicy(scenario), scenario
+
+
+@register_policy("nojam")
+def _nojam(scenario, seed):
+    """The paper's non-jamming approach: the jammers are absent (SPEC 2); Alice hovers."""
+    scenario = dataclasses.replace(scenario, jamming=False)
+    return HoverPolicy(scenario), scenario
+
+
+def make_policy(name, scenario, seed=None):
+    """``(policy, scenario_to_run)`` for a registered policy name; the scenario may be a name or path."""
+    if name not in POLICIES:
+        raise KeyError(f"unknown policy {name!r}; policies: {', '.join(sorted(POLICIES))}")
+    policy, scenario = POLICIES[name](load_scenario(scenario), seed)
+    policy.name = name
+    return policy, scenario

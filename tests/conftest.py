@@ -1,0 +1,42 @@
+"""Shared scenario builders: small, hand-checkable variants of the shipped scenarios."""
+
+import dataclasses as dc
+
+import pytest
+
+from marjam.scenario import SeaState, load_scenario
+
+
+def replace_in(obj, **changes):
+    """dataclasses.replace that reaches nested fields: replace_in(s, **{"channel.u2v.rician_k": 0})."""
+    nested = {}
+    direct = {}
+    for key, value in changes.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            direct[head] = value
+    for head, sub in nested.items():
+        direct[head] = replace_in(getattr(obj, head), **sub)
+    return dc.replace(obj, **direct)
+
+
+def spec3_geometry(jamming=True):
+    """SPEC 3's hand-checkable geometry: LOS, no fading or shadowing, everything still.
+
+    Alice (150, 200, 60), Bob (250, 450, 60), a static Eve at (240, 440, 60), the
+    MU held at (150, 300, 0) by a calm sea and zero surge speed.
+    """
+    s = load_scenario("approach")
+    s = replace_in(s, **{"channel.u2v.shadowing_std_db": 0.0, "channel.u2v.small_scale_fading": False,
+                         "vessel.surge_speed_mps": 0.0, "vessel.sea_state": SeaState(0.0, 0.0, 0.0, 6.0),
+                         "vessel.bank_size": 1, "jamming": jamming})
+    return dc.replace(s, alice=dc.replace(s.alice, start=(150.0, 200.0, 60.0)),
+                      bobs=(dc.replace(s.bobs[0], start=(250.0, 450.0, 60.0)),),
+                      eves=(dc.replace(s.eves[0], pattern="static"),))
+
+
+@pytest.fixture
+def spec3():
+    return spec3_geometry()

@@ -1,0 +1,107 @@
+"""The paper's equations, checked by hand (SPEC 2-4, 7)."""
+
+import numpy as np
+import pytest
+
+from marjam.channels import (free_space_gain, free_space_loss_db, loss_db_to_gain, rate_bps_hz,
+                             rician_power_gain, u2v_path_loss_db)
+from marjam.energy import propulsion_power_w, slot_energy_j
+from marjam.eves import push_out_horizontally, wrap_angle_rad
+from marjam.reward import interference_penalty_db, rate_penalty
+from marjam.uav import clip_to_box, horizontal_displacement_m, transmit_power_w
+
+PROPULSION = (79.86, 88.63, 120.0, 4.03, 0.6, 1.225, 0.05, 0.503)
+
+
+def test_free_space_loss_at_100_m_and_2_4_ghz_is_80_05_db():
+    assert free_space_loss_db(100.0, 2.4e9) == pytest.approx(80.05, abs=0.005)
+
+
+def test_free_space_gain_is_the_loss_in_linear_terms():
+    d = np.array([0.5, 1.0, 37.0, 100.0, 5000.0])
+    np.testing.assert_allclose(free_space_gain(d, 2.4e9), loss_db_to_gain(free_space_loss_db(d, 2.4e9)), rtol=1e-12)
+
+
+def test_u2v_loss_at_the_reference_distance_is_the_offset():
+    assert u2v_path_loss_db(2600.0, 2600.0, 1.5, 116.7, 0.0) == pytest.approx(116.7)
+    # shadowing adds in dB; the distance is floored at 1 m
+    assert u2v_path_loss_db(2600.0, 2600.0, 1.5, 116.7, 3.0) == pytest.approx(119.7)
+    assert u2v_path_loss_db(0.0, 2600.0, 1.5, 116.7, 0.0) == u2v_path_loss_db(1.0, 2600.0, 1.5, 116.7, 0.0)
+
+
+def test_physics_functions_are_vectorised_over_a_batch_axis():
+    d = np.full((8, 3), 2600.0)
+    assert u2v_path_loss_db(d, 2600.0, 1.5, 116.7, np.zeros((8, 3))).shape == (8, 3)
+    assert propulsion_power_w(np.zeros((4, 2)), *PROPULSION).shape == (4, 2)
+
+
+def test_rician_gain_without_scattering_is_one_and_has_unit_mean():
+    assert rician_power_gain(31.3, 0.0, 0.0) == pytest.approx(31.3 / 32.3)
+    rng = np.random.default_rng(0)
+    samples = rician_power_gain(31.3, rng.standard_normal(200_000), rng.standard_normal(200_000))
+    assert samples.mean() == pytest.approx(1.0, abs=0.005)
+
+
+def test_propulsion_power_at_hover_is_p0_plus_pi():
+    assert propulsion_power_w(0.0, *PROPULSION) == pytest.approx(79.86 + 88.63)
+
+
+def test_propulsion_power_is_lowest_between_9_and_12_mps():
+    v = np.linspace(0.0, 30.0, 3001)
+    p = propulsion_power_w(v, *PROPULSION)
+    assert 9.0 < v[np.argmin(p)] < 12.0
+    assert p.min() == pytest.approx(126.0, abs=0.05)
+
+
+def test_slot_energy_adds_kinetic_and_potential_terms():
+    # 1 s at 168.49 W, accelerate 0 -> 5 m/s, climb 2 m, 2 kg
+    assert slot_energy_j(168.49, 1.0, 2.0, 5.0, 0.0, 2.0) == pytest.approx(168.49 + 25.0 + 2 * 9.81 * 2)
+    # descending and slowing down can make a slot's energy negative
+    assert slot_energy_j(0.0, 1.0, 2.0, 0.0, 5.0, -1.0) < 0
+
+
+def test_rate_is_shannon_over_interference_plus_noise():
+    assert rate_bps_hz(3.0, 0.5, 0.5) == pytest.approx(2.0)
+
+
+def test_horizontal_move_is_clipped_to_the_speed_limit():
+    dx, dy = horizontal_displacement_m(1.0, 1.0, 20.0, 1.0)
+    assert np.hypot(dx, dy) == pytest.approx(20.0)
+    assert horizontal_displacement_m(0.3, 0.4, 20.0, 2.0) == pytest.approx((12.0, 16.0))
+
+
+def test_clip_to_box_keeps_a_uav_on_its_boundary():
+    assert clip_to_box(215.0, 100.0, 200.0) == 200.0
+    assert clip_to_box(99.0, 100.0, 200.0) == 100.0
+
+
+def test_power_maps_onto_its_range_and_never_exceeds_the_budget():
+    assert transmit_power_w(-1.0, 0.0, 0.02, 1.0) == 0.0
+    assert transmit_power_w(1.0, 0.0, 0.02, 1.0) == pytest.approx(0.02)
+    assert transmit_power_w(0.0, 0.0, 0.02, 1.0) == pytest.approx(0.01)
+    assert transmit_power_w(1.0, 0.0, 0.02, 0.005) == pytest.approx(0.005)
+    assert transmit_power_w(1.0, 0.0, 0.02, 0.0) == 0.0
+
+
+def test_rate_penalty_grows_with_the_violation():
+    assert rate_penalty(0.002, 0.0014) == 0.0
+    assert rate_penalty(0.0007, 0.0014) == pytest.approx(0.5)
+    assert rate_penalty(0.0, 0.0014) == pytest.approx(1.0)
+
+
+def test_interference_penalty_is_the_excess_in_db():
+    i0 = 1e-10
+    assert interference_penalty_db(0.5e-10, i0) == 0.0
+    assert interference_penalty_db(1e-9, i0) == pytest.approx(10.0)
+
+
+def test_wrap_angle_maps_into_minus_pi_to_pi():
+    a = wrap_angle_rad(np.array([np.pi, -np.pi, 3 * np.pi, 0.5, -7.0]))
+    np.testing.assert_allclose(a, [np.pi, np.pi, np.pi, 0.5, -7.0 + 2 * np.pi])
+
+
+def test_eve_too_close_to_alice_is_pushed_out_to_the_minimum_distance_keeping_its_altitude():
+    x, y = push_out_horizontally(110.0, 100.0, 70.0, 100.0, 100.0, 60.0, 30.0)
+    assert np.sqrt((x - 100) ** 2 + (y - 100) ** 2 + 10 ** 2) == pytest.approx(30.0)
+    assert y == pytest.approx(100.0)  # radially
+    assert push_out_horizontally(200.0, 100.0, 60.0, 100.0, 100.0, 60.0, 30.0) == (200.0, 100.0)

@@ -1,0 +1,286 @@
+"""The batched simulator and the slot step of SPEC 8, seen through the environment."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+import marjam
+from marjam.energy import propulsion_power_w
+from marjam.scenario import Box, load_scenario
+
+from conftest import replace_in, spec3_geometry
+
+HOLD = np.array([0.0, 0.0, 0.0, 0.0])  # no move, 10 mW (half of P_max = 20 mW)
+
+
+def step_all(env, action):
+    return env.step({a: np.asarray(action, dtype=np.float32) for a in env.agents})
+
+
+def test_rates_and_secrecy_at_the_spec3_geometry_match_the_hand_computation():
+    env = marjam.parallel_env(spec3_geometry(), seed=0)
+    env.reset()
+    info = step_all(env, HOLD)[4]["alice"]
+    assert info["positions"]["mu"] == pytest.approx([150.0, 300.0, 0.0])
+    assert info["rate_mu"] == pytest.approx(1.620, abs=5e-4)
+    assert info["rate_eve"][0] == pytest.approx(0.00439, abs=5e-6)
+    assert info["secrecy_rate"] == pytest.approx(1.616, abs=5e-4)
+    assert info["interference_dbm"] == pytest.approx(-81.66, abs=0.005)
+
+
+def test_a_silent_jammer_leaves_eve_ahead_of_the_mu():
+    env = marjam.parallel_env(spec3_geometry(), seed=0)
+    env.reset()
+    info = env.step({"alice": HOLD, "bob_0": np.array([0.0, 0.0, 0.0, -1.0])})[4]["alice"]
+    assert info["rate_mu"] == pytest.approx(9.477, abs=5e-4)
+    assert info["rate_eve"][0] == pytest.approx(12.216, abs=5e-4)
+    assert info["secrecy_rate"] == 0.0
+    assert info["secrecy_rate_unclipped"] == pytest.approx(-2.74, abs=5e-3)
+
+
+def test_without_jamming_the_jammers_are_absent_and_secrecy_is_zero():
+    env = marjam.parallel_env(spec3_geometry(jamming=False), seed=0)
+    env.reset()
+    assert env.possible_agents == ["alice"]
+    info = step_all(env, HOLD)[4]["alice"]
+    assert set(info["energy_j"]) == set(info["power_w"]) == {"alice"}
+    assert info["interference_w"] == 0.0
+    assert info["secrecy_rate"] == 0.0
+    assert info["secrecy_rate_unclipped"] == pytest.approx(-2.74, abs=5e-3)
+
+
+def test_jamming_on_gives_positive_secrecy_where_jamming_off_gives_none():
+    on, off = marjam.parallel_env(spec3_geometry(True)), marjam.parallel_env(spec3_geometry(False))
+    on.reset(seed=0), off.reset(seed=0)
+    assert step_all(on, HOLD)[4]["alice"]["secrecy_rate"] > 1.0
+    assert step_all(off, HOLD)[4]["alice"]["secrecy_rate"] == 0.0
+
+
+def test_a_uav_asked_to_leave_its_box_stays_on_its_boundary():
+    env = marjam.parallel_env("approach", seed=3)
+    env.reset()
+    for _ in range(15):
+        infos = step_all(env, [1.0, -1.0, 1.0, 0.0])[4]
+    alice = infos["alice"]["positions"]["alice"]
+    assert alice == pytest.approx([200.0, 100.0, 70.0])  # Alice's box: [100, 100, 50] - [200, 200, 70]
+
+
+def test_power_never_exceeds_the_remaining_budget_over_an_episode():
+    s = replace_in(load_scenario("approach"), **{"constraints.p_total_mw": 410.0})
+    env = marjam.parallel_env(s, seed=0)
+    env.reset()
+    powers = []
+    while env.agents:
+        info = step_all(env, [0.0, 0.0, 0.0, 1.0])[4]["alice"]
+        powers.append(info["power_w"]["alice"])
+        assert info["budget_left_w"]["alice"] >= 0.0
+    powers = np.array(powers)
+    np.testing.assert_allclose(powers[:20], 0.02)  # P_max = 20 mW for 20 slots ...
+    assert powers[20] == pytest.approx(0.01)  # ... then what is left of 410 mW ...
+    assert np.all(powers[21:] == 0.0)  # ... then silence
+    assert powers.sum() <= 0.410 + 1e-12
+
+
+def test_interference_above_i0_is_flagged_and_penalised():
+    near_mu = Box(min=(140.0, 290.0, 50.0), max=(160.0, 310.0, 70.0))
+    s = replace_in(spec3_geometry(), **{"vessel.bank_size": 1})
+    s = dc.replace(s, bobs=(dc.replace(s.bobs[0], box=near_mu, start=(150.0, 300.0, 50.0)),))
+    env = marjam.parallel_env(s, seed=0)
+    env.reset()
+    info = env.step({"alice": HOLD, "bob_0": np.array([0.0, 0.0, 0.0, 1.0])})[4]["alice"]
+    # 20 mW (13.01 dBm) + 8 dBi - (15 log10(50 / 2600) + 116.7 = 90.96) dB = -69.95 dBm > I_0 = -74 dBm
+    assert info["interference_dbm"] == pytest.approx(-69.95, abs=0.005)
+    assert info["violations"]["interference"]
+    assert info["reward_terms"]["interference_penalty"] == pytest.approx(-(info["interference_dbm"] + 74.0))
+    quiet = marjam.parallel_env(s, seed=0)
+    quiet.reset()
+    info = quiet.step({"alice": HOLD, "bob_0": np.array([0.0, 0.0, 0.0, -1.0])})[4]["alice"]
+    assert not info["violations"]["interference"] and info["reward_terms"]["interference_penalty"] == 0.0
+
+
+def test_a_silent_alice_violates_the_rate_constraint_and_pays_its_penalty():
+    env = marjam.parallel_env(spec3_geometry(), seed=0)
+    env.reset()
+    info = env.step({"alice": np.array([0.0, 0.0, 0.0, -1.0]), "bob_0": HOLD})[4]["alice"]
+    assert info["violations"]["rate"]
+    assert info["reward_terms"]["rate_penalty"] == pytest.approx(-10.0)  # mu3 * (R_min - 0) / R_min
+
+
+def test_reward_is_exactly_the_sum_of_its_terms():
+    env = marjam.parallel_env("approach", seed=5)
+    env.reset()
+    rng = np.random.default_rng(0)
+    while env.agents:
+        _, rewards, _, _, infos = env.step({a: rng.uniform(-1, 1, 4) for a in env.agents})
+        info = infos["alice"]
+        assert rewards["alice"] == rewards["bob_0"] == pytest.approx(sum(info["reward_terms"].values()), rel=1e-12)
+        expected_energy = -0.4 * 1e-3 * sum(info["energy_j"].values())
+        assert info["reward_terms"]["energy"] == pytest.approx(expected_energy)
+        assert info["reward_terms"]["secrecy"] == pytest.approx(0.6 * info["secrecy_rate"])
+
+
+def test_episode_energy_telescopes_into_propulsion_plus_kinetic_and_potential_end_terms():
+    s = load_scenario("approach")
+    prop = s.uav.propulsion
+    params = (prop.blade_profile_w, prop.induced_w, prop.tip_speed_mps, prop.induced_velocity_mps,
+              prop.fuselage_drag_ratio, prop.air_density_kgpm3, prop.rotor_solidity, prop.rotor_area_m2)
+    env = marjam.parallel_env(s, seed=11)
+    _, infos = env.reset()
+    rng = np.random.default_rng(1)
+    path = [np.array(infos["alice"]["positions"]["alice"])]
+    energy = 0.0
+    while env.agents:
+        info = env.step({a: rng.uniform(-1, 1, 4) for a in env.agents})[4]["alice"]
+        path.append(np.array(info["positions"]["alice"]))
+        energy += info["energy_j"]["alice"]
+    path = np.array(path)
+    flown = np.diff(path, axis=0)  # slot_s = 1 s, so displacements are speeds
+    v_h = np.hypot(flown[:, 0], flown[:, 1])
+    v_f_end = np.linalg.norm(flown[-1])
+    expected = (propulsion_power_w(v_h, *params).sum() + 0.5 * 2.0 * v_f_end ** 2
+                + 2.0 * 9.81 * (path[-1, 2] - path[0, 2]))
+    assert energy == pytest.approx(expected, rel=1e-9)
+
+
+def test_eves_keep_their_band_their_area_and_their_distance_from_alice():
+    s = load_scenario("extended")
+    sim = marjam.BatchedSimulator(s, 16, seed=0, autoreset=False)
+    sim.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(s.time.slots):
+        sim.step(rng.uniform(-1, 1, (16, sim.n_uavs, 4)))
+        for m, eve in enumerate(s.eves):
+            pos = sim.eve_pos[:, m]
+            assert np.all((pos[:, 2] >= eve.altitude_m[0]) & (pos[:, 2] <= eve.altitude_m[1]))
+            assert np.all((pos[:, :2] >= eve.area.min) & (pos[:, :2] <= eve.area.max))
+            distance = np.linalg.norm(pos - sim.uav_pos[:, 0], axis=1)
+            assert np.all(distance >= s.constraints.eve_min_distance_to_alice_m - 1e-9)
+
+
+def test_an_approaching_eve_closes_in_on_the_mu_and_a_retreating_one_moves_away():
+    def distance_to_mu_after_episode(name):
+        sim = marjam.BatchedSimulator(name, 8, seed=0, autoreset=False)
+        sim.reset()
+        start = np.linalg.norm(sim.eve_pos[:, 0] - sim.mu_position(), axis=1)
+        for _ in range(sim.slots):
+            sim.step(np.zeros((8, sim.n_uavs, 4)))
+        return np.linalg.norm(sim.eve_pos[:, 0] - sim.mu_position(), axis=1) - start
+
+    assert np.all(distance_to_mu_after_episode("approach") < -50.0)  # 1.5 m/s for 100 s, less wandering
+    assert np.all(distance_to_mu_after_episode("retreat") > 50.0)
+
+
+def test_eve_observations_follow_the_detection_rule():
+    s = replace_in(load_scenario("approach"), **{"observation.eve_detect_prob": 0.3})
+    sim = marjam.BatchedSimulator(s, 64, seed=0, autoreset=False)
+    sim.reset()
+    seen = []
+    for _ in range(s.time.slots):
+        sim.step(np.zeros((64, 2, 4)))
+        last = sim.eve_hist[:, 0, -1]
+        seen.append(last[:, 3].copy())
+        observed = last[:, 3] == 1.0
+        error = np.abs(last[observed, :3] - sim.eve_pos[observed, 0])
+        assert np.all(error < 6.0)  # 1 m noise per axis
+        assert np.all(last[~observed] == 0.0)
+    assert np.mean(seen) == pytest.approx(0.3, abs=0.03)
+
+
+def test_same_seed_and_actions_give_the_same_trajectory_and_different_seeds_differ():
+    def run(seed):
+        sim = marjam.BatchedSimulator("random_walk", 2, seed=seed)
+        sim.reset()
+        rng = np.random.default_rng(42)
+        out = []
+        for _ in range(50):
+            sim.step(rng.uniform(-1, 1, (2, 2, 4)))
+            out.append(np.concatenate([sim.reward, sim.eve_pos.ravel(), sim.state.ravel()]))
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(7), run(7))
+    assert not np.allclose(run(7), run(8))
+
+
+def test_batched_copy_i_matches_a_single_environment_seeded_s_plus_i_across_episodes():
+    s = replace_in(load_scenario("extended"), **{"time.slots": 30})
+    B, seed, steps = 3, 100, 75  # crosses two automatic resets
+    sim = marjam.BatchedSimulator(s, B, seed=seed)
+    sim.reset()
+    envs = [marjam.parallel_env(s) for _ in range(B)]
+    for i, e in enumerate(envs):
+        obs, _ = e.reset(seed=seed + i)
+        np.testing.assert_array_equal(obs["alice"], sim.obs_alice[i])
+    rng = np.random.default_rng(0)
+    for t in range(steps):
+        actions = rng.uniform(-1.2, 1.2, (B, sim.n_uavs, 4))
+        result = sim.step(actions)
+        for i, e in enumerate(envs):
+            obs, rewards, _, truncations, infos = e.step(dict(zip(e.possible_agents, actions[i])))
+            info = sim.info(i) if not result.truncated[i] else None
+            assert rewards["alice"] == pytest.approx(sim.reward[i], rel=1e-6, abs=1e-12)
+            assert infos["alice"]["secrecy_rate"] == pytest.approx(sim.secrecy[i], rel=1e-6, abs=1e-12)
+            assert truncations["alice"] == bool(result.truncated[i])
+            if result.truncated[i]:
+                np.testing.assert_allclose(obs["bob_1"], result.final_obs_bobs[i, 1], rtol=1e-6)
+                np.testing.assert_allclose(e.state(), result.final_state[i], rtol=1e-6)
+                obs, _ = e.reset()
+            else:
+                for name, position in info["positions"].items():
+                    assert infos["alice"]["positions"][name] == pytest.approx(position, rel=1e-6)
+            np.testing.assert_allclose(obs["alice"], sim.obs_alice[i], rtol=1e-6)
+            np.testing.assert_allclose(obs["bob_2"], sim.obs_bobs[i, 2], rtol=1e-6)
+
+
+def test_a_clone_sees_the_same_draws_and_leaves_the_original_untouched():
+    sim = marjam.BatchedSimulator("approach", 4, seed=0)
+    reference = marjam.BatchedSimulator("approach", 4, seed=0)
+    sim.reset(), reference.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, (4, 2, 4))
+        sim.step(a), reference.step(a)
+    action = rng.uniform(-1, 1, (4, 2, 4))
+    clones = sim.clone(index=2, copies=3)
+    clones.step(np.repeat(action[2:3], 3, axis=0))
+    sim.step(action)
+    reference.step(action)
+    np.testing.assert_array_equal(clones.reward, np.full(3, sim.reward[2]))
+    np.testing.assert_array_equal(sim.state, reference.state)
+    for _ in range(100):  # through the next reset, whose draws come from the copied generators
+        a = rng.uniform(-1, 1, (4, 2, 4))
+        sim.step(a), reference.step(a)
+    np.testing.assert_array_equal(sim.state, reference.state)
+
+
+def test_a_non_finite_action_raises_naming_the_agent_and_changes_nothing():
+    env = marjam.parallel_env("approach", seed=0)
+    reference = marjam.parallel_env("approach", seed=0)
+    env.reset(), reference.reset()
+    state = env.state()
+    with pytest.raises(ValueError, match="bob_0"):
+        env.step({"alice": HOLD, "bob_0": np.array([0.0, np.nan, 0.0, 0.0])})
+    with pytest.raises(ValueError, match="alice"):
+        env.step({"alice": np.array([np.inf, 0.0, 0.0, 0.0]), "bob_0": HOLD})
+    np.testing.assert_array_equal(env.state(), state)
+    a = {"alice": np.array([0.3, 0.2, -0.1, 0.5]), "bob_0": np.array([-0.3, 0.9, 0.1, 0.0])}
+    assert env.step(a)[1] == reference.step(a)[1]
+
+
+def test_out_of_range_actions_are_clipped():
+    one, two = marjam.parallel_env("approach", seed=0), marjam.parallel_env("approach", seed=0)
+    one.reset(), two.reset()
+    big = one.step({"alice": np.array([5.0, -5.0, 9.0, 3.0]), "bob_0": np.array([-2.0, 0.0, 0.0, -7.0])})
+    clipped = two.step({"alice": np.array([1.0, -1.0, 1.0, 1.0]), "bob_0": np.array([-1.0, 0.0, 0.0, -1.0])})
+    assert big[4]["alice"] == clipped[4]["alice"]
+
+
+def test_vessel_bank_zero_integrates_every_episode_and_stays_reproducible():
+    s = replace_in(load_scenario("approach"), **{"vessel.bank_size": 0, "time.slots": 10})
+    one = marjam.BatchedSimulator(s, 3, seed=4, autoreset=False)
+    two = marjam.BatchedSimulator(s, 3, seed=4, autoreset=False)
+    one.reset(), two.reset()
+    np.testing.assert_array_equal(one.vessel_row(), two.vessel_row())
+    for _ in range(10):
+        one.step(np.zeros((3, 2, 4)))
+    assert not np.allclose(one.vessel_row()[0], one.vessel_row()[1])
