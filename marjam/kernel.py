@@ -77,6 +77,12 @@ def _world_clip(value, fp, axis):
     return min(max(value, fp[WORLD_LOW + axis]), fp[WORLD_HIGH + axis])
 
 
+@njit(cache=True, inline="always")
+def _fraction(part, whole):
+    """part / whole in [0, 1]; 0 when whole is 0 (a UAV with no budget at all)."""
+    return min(part / whole, 1.0) if whole > 0.0 else 0.0
+
+
 # The per-copy functions below index arrays with full indices rather than taking
 # views (`x[b]`): a view costs an atomic reference count, which threads contend for.
 
@@ -87,14 +93,12 @@ def _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav
     n_uavs, n_eves, history = ip[N_UAVS], ip[N_EVES], ip[HISTORY]
     v, n = vessel_index[b], slot[b]
     slot_frac = n / ip[SLOTS]
-    budget_scale = 1.0 / fp[P_TOTAL_W] if fp[P_TOTAL_W] > 0.0 else 0.0
-    power_scale = 1.0 / fp[P_MAX_W] if fp[P_MAX_W] > 0.0 else 0.0
     for u in range(n_uavs):
         obs[b, u, 0] = slot_frac
         for k in range(3):
             obs[b, u, 1 + k] = uav_pos[b, u, k]
-        obs[b, u, 4] = uav_budget[b, u] * budget_scale
-        obs[b, u, 5] = uav_power[b, u] * power_scale
+        obs[b, u, 4] = _fraction(uav_budget[b, u], fp[P_TOTAL_W])
+        obs[b, u, 5] = _fraction(uav_power[b, u], fp[P_MAX_W])
         for k in range(3):
             obs[b, u, 6 + k] = _world_clip(vessel_bank[v, n, k], fp, k)
             obs[b, u, 9 + k] = min(max(vessel_bank[v, n, 12 + k], -MAX_SPEED_OBS), MAX_SPEED_OBS)
@@ -110,7 +114,7 @@ def _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav
         else:
             excess = 10.0 * np.log10(max(last_interference_w[b], 1e-300) / fp[INTERFERENCE_MAX_W])
             obs[b, u, i] = min(max(excess, -INTERFERENCE_EXCESS_OBS_DB), INTERFERENCE_EXCESS_OBS_DB)
-            obs[b, u, i + 1] = uav_power[b, 0] * power_scale
+            obs[b, u, i + 1] = _fraction(uav_power[b, 0], fp[P_MAX_W])
             i += 2
         # each Eve's last Z observations, oldest first, as (x, y, z, mask)
         for m in range(n_eves):
@@ -126,8 +130,8 @@ def _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav
     for u in range(n_uavs):
         for k in range(3):
             state[b, i + k] = uav_pos[b, u, k]
-        state[b, i + 3] = uav_budget[b, u] * budget_scale
-        state[b, i + 4] = uav_power[b, u] * power_scale
+        state[b, i + 3] = _fraction(uav_budget[b, u], fp[P_TOTAL_W])
+        state[b, i + 4] = _fraction(uav_power[b, u], fp[P_MAX_W])
         i += 5
     for m in range(n_eves):
         for k in range(history):
