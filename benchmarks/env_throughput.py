@@ -43,23 +43,28 @@ N_ACTION_DICTS = 256  # pre-generated action dicts for the single envs
 TARGETS = {"parallel": 3.0, "batched": {64: 5.0, 8192: 1.5}}
 
 
-def measure(fn, seconds, warmup_calls=0):
-    """Calls of `fn` per second over about `seconds`, after `warmup_calls` untimed calls."""
+def measure(fn, seconds, warmup_calls=0, repeat=1):
+    """Calls of `fn` per second over one window of about `seconds`, after
+    `warmup_calls` untimed calls; with `repeat` > 1, the best of that many windows."""
     for _ in range(warmup_calls):
         fn()
-    calls = 0
-    start = time.perf_counter()
-    deadline = start + seconds
-    while True:
-        fn()
-        calls += 1
-        now = time.perf_counter()
-        if now >= deadline:
-            return calls / (now - start)
+    best = 0.0
+    for _ in range(repeat):
+        calls = 0
+        start = time.perf_counter()
+        deadline = start + seconds
+        while True:
+            fn()
+            calls += 1
+            now = time.perf_counter()
+            if now >= deadline:
+                break
+        best = max(best, calls / (now - start))
+    return best
 
 
-# --- subjects: each returns env steps per second ----------------------------
-def single_env_rate(env, episode_len, seconds, seed=0):
+# --- subjects: each returns (step, warm-up calls, env steps per call) -------
+def single_env_stepper(env, episode_len, seed=0):
     """A PettingZoo parallel env, reset when `env.agents` is empty."""
     env.reset(seed=seed)
     agents = list(env.possible_agents)
@@ -73,15 +78,15 @@ def single_env_rate(env, episode_len, seconds, seed=0):
             env.reset()
         env.step(next_actions())
 
-    return measure(step, seconds, warmup_calls=episode_len + 1)
+    return step, episode_len + 1, 1
 
 
-def marjam_parallel_env(scenario, seconds):
+def marjam_parallel_env(scenario):
     env = marjam.parallel_env(scenario, seed=0)
-    return single_env_rate(env, env.scenario.time.slots, seconds)
+    return single_env_stepper(env, env.scenario.time.slots)
 
 
-def marjam_batched(scenario, batch, seconds):
+def marjam_batched(scenario, batch):
     sim = marjam.BatchedSimulator(scenario, batch, seed=0, autoreset=True)
     sim.reset()
     rng = np.random.default_rng(0)
@@ -91,17 +96,17 @@ def marjam_batched(scenario, batch, seconds):
     def step():
         sim.step(next_actions())
 
-    return batch * measure(step, seconds, warmup_calls=sim.slots + 1)
+    return step, sim.slots + 1, batch
 
 
-def mpe_simple_spread(seconds):
+def mpe_simple_spread():
     from mpe2 import simple_spread_v3
 
     env = simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=MPE_CYCLES)
-    return single_env_rate(env, MPE_CYCLES, seconds)
+    return single_env_stepper(env, MPE_CYCLES)
 
 
-def vmas_simple_spread(batch, seconds):
+def vmas_simple_spread(batch):
     import torch
     import vmas
 
@@ -115,14 +120,14 @@ def vmas_simple_spread(batch, seconds):
 
     def step():
         dones = env.step(next_actions())[2]
-        if dones.any():
+        if dones.any():  # VMAS has no autoreset: reset the done copies (all at once when all are done)
             if dones.all():
                 env.reset()
             else:
                 for i in dones.nonzero().flatten().tolist():
                     env.reset_at(i)
 
-    return batch * measure(step, seconds, warmup_calls=MPE_CYCLES + 1)
+    return step, MPE_CYCLES + 1, batch
 
 
 # --- report ------------------------------------------------------------------
@@ -155,6 +160,18 @@ def versions_line():
         except importlib.metadata.PackageNotFoundError:
             parts.append(f"{dist} (not installed)")
     return ", ".join(parts)
+
+
+def busy_cpu_seconds():
+    """(CPU-seconds busy on the whole machine, CPU-seconds of this process, wall time), or None."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    busy = sum(fields) - fields[3] - (fields[4] if len(fields) > 4 else 0)  # all but idle and iowait
+    own = os.times()
+    return busy / os.sysconf("SC_CLK_TCK"), own.user + own.system, time.perf_counter()
 
 
 def installed(module):
@@ -204,6 +221,8 @@ def main(argv=None):
     parser.add_argument("--seconds", type=float, default=3.0, help="seconds per measurement (default 3)")
     parser.add_argument("--batch-sizes", default="1,64,1024,8192",
                         help="comma-separated batch sizes B (default 1,64,1024,8192)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="timed windows per measurement, the best one reported (default 1)")
     parser.add_argument("--no-reference", action="store_true", help="skip the MPE and VMAS reference points")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     args = parser.parse_args(argv)
@@ -222,28 +241,19 @@ def main(argv=None):
             if not have:
                 notes.append(f"{name} not installed: its reference point is skipped (pip install -e .[bench])")
 
-    def progress(what):
+    def rate(what, subject):
         print(f"  measuring {what} ...", file=sys.stderr, flush=True)
+        step, warmup_calls, steps_per_call = subject
+        return steps_per_call * measure(step, seconds, warmup_calls, args.repeat)
 
+    busy_start = busy_cpu_seconds()
     # One after another, in this order.
-    pz = {}
-    for scenario in ("approach", "extended"):
-        progress(f"marjam ParallelEnv {scenario}")
-        pz[scenario] = marjam_parallel_env(scenario, seconds)
-    batched = {}
-    for scenario in ("approach", "extended"):
-        for b in batches:
-            progress(f"marjam BatchedSimulator {scenario} B={b}")
-            batched[scenario, b] = marjam_batched(scenario, b, seconds)
-    mpe = None
-    if have_mpe:
-        progress("MPE simple_spread")
-        mpe = mpe_simple_spread(seconds)
-    vmas_rates = {}
-    if have_vmas:
-        for b in batches:
-            progress(f"VMAS simple_spread B={b}")
-            vmas_rates[b] = vmas_simple_spread(b, seconds)
+    pz = {s: rate(f"marjam ParallelEnv {s}", marjam_parallel_env(s)) for s in ("approach", "extended")}
+    batched = {(s, b): rate(f"marjam BatchedSimulator {s} B={b}", marjam_batched(s, b))
+               for s in ("approach", "extended") for b in batches}
+    mpe = rate("MPE simple_spread", mpe_simple_spread()) if have_mpe else None
+    vmas_rates = {b: rate(f"VMAS simple_spread B={b}", vmas_simple_spread(b)) for b in batches} if have_vmas else {}
+    busy_end = busy_cpu_seconds()
 
     rows = []
     for scenario in ("approach", "extended"):
@@ -275,7 +285,13 @@ def main(argv=None):
     print(f"{lead}machine: {machine_line()}")
     print(f"{lead}versions: {versions_line()}")
     print(f"{lead}command: `{command.strip()}`" if args.markdown else f"command: {command.strip()}")
-    print(f"{lead}{seconds:g} s per measurement; actions pre-generated; resets inside the timed loop")
+    windows = f"best of {args.repeat} windows of {seconds:g} s" if args.repeat > 1 else f"{seconds:g} s"
+    print(f"{lead}{windows} per measurement; actions pre-generated; resets inside the timed loop")
+    if busy_start is not None and busy_end is not None:
+        (all0, own0, t0), (all1, own1, t1) = busy_start, busy_end
+        other, cores = max(0.0, (all1 - all0) - (own1 - own0)), os.cpu_count() or 1
+        print(f"{lead}other processes used {other:.1f} CPU-s during the {t1 - t0:.0f} s of measurements "
+              f"({100 * other / ((t1 - t0) * cores):.0f}% of {cores} cores): the threaded figures suffer most")
     for note in notes:
         print(f"{lead}note: {note}")
     print()

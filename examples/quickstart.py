@@ -66,7 +66,8 @@ while env.agents:
         totals["energy"][agent] += joules
     if info["slot"] % 10 == 0 or info["slot"] == 1:
         energy = ", ".join(f"{a} {e:.1f}" for a, e in info["energy_j"].items())
-        print(f"{info['slot']:4d}  {info['secrecy_rate']:18.3f}  {info['rate_mu']:14.3f}  {energy:24s}  {info['reward']:8.4f}")
+        print(f"{info['slot']:4d}  {info['secrecy_rate']:18.3f}  {info['rate_mu']:14.3f}  {energy:24s}  "
+              f"{info['reward']:8.4f}")
 
 print(f"total secrecy rate {totals['secrecy']:.2f} bit/s/Hz over {scenario.time.slots} slots")
 print("total propulsion energy " + ", ".join(f"{a} {e:,.1f} J" for a, e in totals["energy"].items())

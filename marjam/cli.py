@@ -147,6 +147,12 @@ def main(argv=None):
     except ScenarioError as exc:
         print(f"marjam: {_one_paragraph(exc)}", file=sys.stderr)
         return EXIT_INVALID
+    except BrokenPipeError:  # stdout closed early (`marjam scenarios | head -1`): stop quietly
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        except (OSError, ValueError):
+            pass
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         print("marjam: interrupted", file=sys.stderr)
         return 130

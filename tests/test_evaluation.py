@@ -35,7 +35,7 @@ class Circling(Policy):
         return np.stack([np.cos(angle), np.sin(angle), 0.3 * np.cos(3 * angle), np.sin(angle) * 0.5], axis=-1)
 
     def act(self, obs_alice, obs_bobs, state):
-        return np.stack([self.action(f) for f in obs_alice[:, 0]])  # entry 0 is slot_frac
+        return np.stack([self.action(float(f)) for f in obs_alice[:, 0]])  # entry 0 is slot_frac
 
 
 # --- policies -----------------------------------------------------------------
@@ -57,7 +57,8 @@ def test_hover_transmits_p_total_over_n_each_slot_and_burns_hover_power():
     obs = sim.reset()
     start = sim.uav_pos.copy()
     for _ in range(sim.slots):
-        obs = sim.step(policy.act(*obs))[:3]
+        result = sim.step(policy.act(*obs))
+        obs = result.obs_alice, result.obs_bobs, result.state
         np.testing.assert_allclose(sim.uav_power, 0.4 / 100, rtol=1e-9)  # W
         np.testing.assert_allclose(sim.energy_j, HOVER_W * s.time.slot_s, rtol=1e-6)
     np.testing.assert_array_equal(sim.uav_pos, start)
@@ -145,7 +146,7 @@ def test_episode_totals_are_the_sums_of_a_pettingzoo_loop_with_the_same_seed():
         assert row["min_total_secrecy_rate_unclipped"] == pytest.approx(per_eve_unclipped.min(), rel=1e-9)
         assert row["total_energy_j"] == pytest.approx(sums["energy"], rel=1e-9)
         assert (row["rate_violations"], row["interference_violations"]) == (sums["rate"], sums["interference"])
-    assert results["metrics"]["total_energy_j"]["min"] > 2 * 100 * 168.49 * 0.5  # it flew: not hover energy
+    assert results["metrics"]["total_energy_j"]["mean"] != pytest.approx(2 * 100 * 168.49, rel=0.01)  # it flew
 
 
 def test_nojam_counts_no_jammer_and_its_unclipped_secrecy_goes_negative():

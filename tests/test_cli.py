@@ -1,0 +1,126 @@
+"""The `marjam` command line (SPEC 12): subcommands, output and exit statuses."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from marjam import cli
+from marjam.cli import main
+
+SPEC12_METRICS = {"total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
+                  "min_total_secrecy_rate_unclipped", "total_energy_j", "rate_violations", "interference_violations"}
+
+
+def write(tmp_path: Path, text: str, name: str = "scenario.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def assert_spec12_shape(results, policy, episodes, seed):
+    assert (results["scenario"], results["policy"], results["episodes"], results["seed"]) == (
+        "approach", policy, episodes, seed)
+    assert set(results["metrics"]) == SPEC12_METRICS
+    for summary in results["metrics"].values():
+        assert set(summary) == {"mean", "std", "min", "max"}
+    assert [row["seed"] for row in results["per_episode"]] == list(range(seed, seed + episodes))
+    assert all(SPEC12_METRICS <= set(row) for row in results["per_episode"])
+
+
+def test_scenarios_lists_the_four_shipped_scenarios_with_a_summary(capsys):
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["approach", "extended", "random_walk", "retreat"]
+    extended = lines[1]
+    assert "J = 3 jammer(s)" in extended and "M = 3 Eve(s) (approach, retreat, random_walk)" in extended
+    assert "jamming on" in extended
+
+
+def test_check_prints_the_summary_of_a_valid_file(tmp_path, capsys):
+    path = write(tmp_path, "name: harbour\n"
+                           "eves:\n  - {pattern: retreat}\n  - {pattern: static, start: [100, 100, 60]}\n")
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"scenario harbour (from {path})")
+    assert "M = 2 Eve(s)" in out and "eve_1: static from (100, 100, 60) m" in out
+
+
+def test_check_refuses_an_invalid_file_with_the_key_path_and_status_2(tmp_path, capsys):
+    path = write(tmp_path, "bobs:\n  - {box: {min: [300, 400, 50], max: [200, 500, 70]}}\n", "bad.yaml")
+    assert main(["check", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert str(path) in captured.err and "bobs[0].box.min" in captured.err and "min exceeds max" in captured.err
+    assert "Traceback" not in captured.err
+    assert len(captured.err.strip().splitlines()) == 1  # one paragraph
+
+
+def test_check_refuses_a_yaml_syntax_error_naming_the_line(tmp_path, capsys):
+    path = write(tmp_path, "name: x\nbobs: [\n", "broken.yaml")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "broken.yaml" in err and "line" in err and "not valid YAML" in err and "Traceback" not in err
+
+
+def test_run_json_prints_the_spec12_object_alone(capsys):
+    assert main(["run", "approach", "--policy", "hover", "--episodes", "2", "--json"]) == 0
+    captured = capsys.readouterr()
+    results = json.loads(captured.out)
+    assert_spec12_shape(results, "hover", 2, 1000)
+    # Hover: 2 UAVs x 100 slots x 168.49 W x 1 s, in every episode.
+    assert results["metrics"]["total_energy_j"]["mean"] == pytest.approx(33698.0, rel=1e-6)
+
+
+def test_run_prints_a_table_with_units_by_default(capsys):
+    assert main(["run", "approach", "--policy", "nojam", "--episodes", "2", "--seed", "7"]) == 0
+    out = capsys.readouterr().out
+    assert "scenario approach, policy nojam: 2 episodes (seeds 7-8)" in out
+    assert "16,849.00 ± 0.00 J" in out  # Alice alone: 100 slots x 168.49 W
+    assert "bit/s/Hz" in out and "slots" in out
+
+
+def test_run_weights_override_the_scenarios(capsys):
+    assert main(["run", "approach", "--policy", "hover", "--episodes", "2", "--json", "--weights", "1", "0"]) == 0
+    weighted = json.loads(capsys.readouterr().out)["metrics"]
+    # w_energy = 0 leaves reward = w1 C_s minus penalties; hover has none on this scenario's seeds.
+    assert weighted["total_reward"]["mean"] == pytest.approx(weighted["total_secrecy_rate"]["mean"])
+
+
+def test_the_console_script_writes_json_to_stdout_and_progress_to_stderr():
+    script = Path(sys.executable).with_name("marjam")
+    done = subprocess.run([str(script), "run", "approach", "--policy", "random", "--episodes", "2", "--seed", "3",
+                           "--json"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert_spec12_shape(json.loads(done.stdout), "random", 2, 3)
+    assert "slot" in done.stderr  # the tqdm bar
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "no_such_scenario", "--policy", "hover"], "not a shipped scenario"),
+    (["run", "approach", "--policy", "hover", "--episodes", "0"], "must be at least 1, got 0"),
+    (["run", "approach", "--policy", "telepathy"], "invalid choice: 'telepathy'"),
+    (["run", "approach"], "--policy"),
+    (["fly"], "invalid choice: 'fly'"),
+])
+def test_invalid_input_exits_2_with_a_message_and_no_traceback(argv, message, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err and "Traceback" not in captured.err and captured.out == ""
+
+
+def test_any_other_failure_exits_1_with_the_traceback_only_under_marjam_debug(monkeypatch, capsys):
+    def broken(*args, **kwargs):
+        raise RuntimeError("the simulator caught fire")
+
+    monkeypatch.setattr(cli, "evaluate", broken)
+    argv = ["run", "approach", "--policy", "hover", "--episodes", "1"]
+    monkeypatch.delenv("MARJAM_DEBUG", raising=False)
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "the simulator caught fire" in err and "Traceback" not in err
+    monkeypatch.setenv("MARJAM_DEBUG", "1")
+    assert main(argv) == 1
+    assert "Traceback" in capsys.readouterr().err
