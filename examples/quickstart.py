@@ -3,8 +3,11 @@
 Alice flies towards the vessel (the MU) as far as her box allows and spreads
 her power budget evenly over the slots; the jammer flies towards the last
 place it saw the Eve and whispers (0.2 mW): close above the Eve that drowns
-it, while hardly reaching the MU.  Run it with ``python examples/quickstart.py``.
+it, while hardly reaching the MU.  Run it with ``python examples/quickstart.py``;
+``--png FILE`` also draws the episode's 3D paths and secrecy rate.
 """
+
+import argparse
 
 import numpy as np
 
@@ -47,7 +50,13 @@ def last_seen_eve(agent, observation, eve=0):
     return None
 
 
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--png", help="also save a figure of the episode to this PNG file")
+args = parser.parse_args()
+
 observations, infos = env.reset(seed=0)
+paths = {name: [xyz] for name, xyz in infos["alice"]["positions"].items()}
+secrecy = []
 totals = {"secrecy": 0.0, "reward": 0.0, "energy": {agent: 0.0 for agent in env.possible_agents}}
 print("slot  secrecy (bit/s/Hz)  R_M (bit/s/Hz)  energy per UAV (J)        reward")
 while env.agents:
@@ -60,6 +69,9 @@ while env.agents:
         actions["bob_0"] = towards("bob_0", observations["bob_0"], eve_xy, JAMMER_POWER)
     observations, rewards, terminations, truncations, infos = env.step(actions)
     info = infos["alice"]
+    for name, xyz in info["positions"].items():
+        paths[name].append(xyz)
+    secrecy.append(info["secrecy_rate"])
     totals["secrecy"] += info["secrecy_rate"]
     totals["reward"] += info["reward"]
     for agent, joules in info["energy_j"].items():
@@ -73,3 +85,25 @@ print(f"total secrecy rate {totals['secrecy']:.2f} bit/s/Hz over {scenario.time.
 print("total propulsion energy " + ", ".join(f"{a} {e:,.1f} J" for a, e in totals["energy"].items())
       + f" (all UAVs {sum(totals['energy'].values()):,.1f} J)")
 print(f"total reward {totals['reward']:.3f} (no unit)")
+
+if args.png:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(11, 4.5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    colours = {"alice": "tab:blue", "bob_0": "tab:green", "eve_0": "tab:red", "mu": "tab:gray"}
+    for name, path in paths.items():
+        path = np.array(path)
+        ax.plot(*path.T, color=colours.get(name), label=name)
+        ax.scatter(*path[-1], color=colours.get(name), s=20)
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="paths over one episode (dots: end)")
+    ax.legend(loc="upper left")
+    ax2 = fig.add_subplot(1, 2, 2)
+    ax2.plot(np.arange(1, len(secrecy) + 1), secrecy)
+    ax2.set(xlabel="slot", ylabel="secrecy rate (bit/s/Hz)", title="secrecy rate per slot")
+    fig.tight_layout()
+    fig.savefig(args.png, dpi=110)
+    print(f"figure saved to {args.png}")

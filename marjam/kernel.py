@@ -51,16 +51,17 @@ WAYPOINT_REACHED_M = 2.0
 
 
 @njit(cache=True)
-def normal_offsets(slots, n_uavs, n_eves):
-    """Offsets of the blocks of one episode's standard-normal buffer, in draw order:
-    Eve motion [N, M, 3] (speed, heading, altitude), U2V shadowing [N, U],
-    U2V fading [N, U, 2] (re, im), Eve observation noise [N + 1, M, 3]."""
+def normal_offsets(n_uavs, n_eves):
+    """Layout of one episode's standard normals: ``[N + 1, per_slot]``, slot by slot, each
+    slot's row holding, in order, Eve motion (speed, heading, altitude per Eve), U2V
+    shadowing (per UAV), U2V fading (re, im per UAV) and Eve observation noise
+    (x, y, z per Eve).  Slot 0 (the reset) uses only the observation noise.
+    Returns (motion, shadow, fading, observation, per_slot) offsets within a row."""
     motion = 0
-    shadow = motion + slots * n_eves * 3
-    fading = shadow + slots * n_uavs
-    detect = fading + slots * n_uavs * 2
-    total = detect + (slots + 1) * n_eves * 3
-    return motion, shadow, fading, detect, total
+    shadow = motion + 3 * n_eves
+    fading = shadow + n_uavs
+    detect = fading + 2 * n_uavs
+    return motion, shadow, fading, detect, detect + 3 * n_eves
 
 
 def observation_sizes(n_uavs, n_eves, history):
@@ -141,7 +142,7 @@ def _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav
 
 
 @njit(cache=True)
-def _observe_eves(b, n, fp, ip, uniforms, normals, detect_offset, eve_pos, eve_hist, eve_estimate,
+def _observe_eves(b, n, fp, ip, uniforms, normals, detect_offset, per_slot, eve_pos, eve_hist, eve_estimate,
                   eve_estimate_valid):
     """Draw slot n's Eve observations (detection, then noise) and append them to the histories."""
     n_eves, history = ip[N_EVES], ip[HISTORY]
@@ -151,7 +152,7 @@ def _observe_eves(b, n, fp, ip, uniforms, normals, detect_offset, eve_pos, eve_h
                 eve_hist[b, m, k, c] = eve_hist[b, m, k + 1, c]
         last = history - 1
         if uniforms[b, n * n_eves + m] < fp[DETECT_PROB]:
-            base = detect_offset + (n * n_eves + m) * 3
+            base = n * per_slot + detect_offset + 3 * m
             for k in range(3):
                 seen = _world_clip(eve_pos[b, m, k] + fp[EVE_NOISE_M] * normals[b, base + k], fp, k)
                 eve_hist[b, m, last, k] = seen
@@ -174,8 +175,8 @@ def _eve_target(b, m, eve_params, eve_waypoints, eve_waypoint, vessel_bank, v, n
 
 @njit(cache=True)
 def _reset_one(b, fp, ip, uav_box, uav_start, uav_start_random, eve_params, eve_waypoints, vessel_bank,
-               start_uniforms, uniforms, normals, detect_offset, slot, vessel_index, uav_pos, uav_flight_speed,
-               uav_budget, uav_power, eve_pos, eve_speed, eve_heading, eve_fixed_heading, eve_waypoint,
+               start_uniforms, uniforms, normals, detect_offset, per_slot, slot, vessel_index, uav_pos,
+               uav_flight_speed, uav_budget, uav_power, eve_pos, eve_speed, eve_heading, eve_fixed_heading, eve_waypoint,
                eve_hist, eve_estimate, eve_estimate_valid, last_rate_mu, last_interference_w, obs, state):
     n_uavs, n_eves = ip[N_UAVS], ip[N_EVES]
     slot[b] = 0
@@ -215,7 +216,7 @@ def _reset_one(b, fp, ip, uav_box, uav_start, uav_start_random, eve_params, eve_
         eve_estimate_valid[b, m] = False
     last_rate_mu[b] = 0.0
     last_interference_w[b] = 0.0
-    _observe_eves(b, 0, fp, ip, uniforms, normals, detect_offset, eve_pos, eve_hist, eve_estimate,
+    _observe_eves(b, 0, fp, ip, uniforms, normals, detect_offset, per_slot, eve_pos, eve_hist, eve_estimate,
                   eve_estimate_valid)
     _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav_budget, uav_power,
                         eve_hist, last_rate_mu, last_interference_w, obs, state)
@@ -226,11 +227,11 @@ def _reset_batch(mask, fp, ip, uav_box, uav_start, uav_start_random, eve_params,
                  uav_power, eve_pos, eve_speed, eve_heading, eve_fixed_heading, eve_waypoint, eve_hist,
                  eve_estimate, eve_estimate_valid, last_rate_mu, last_interference_w, obs, state):
     """Place every episode b with mask[b] at its start (slot 0, SPEC 8's reset)."""
-    detect_offset = normal_offsets(ip[SLOTS], ip[N_UAVS], ip[N_EVES])[3]
+    _, _, _, detect_offset, per_slot = normal_offsets(ip[N_UAVS], ip[N_EVES])
     for b in prange(mask.shape[0]):
         if mask[b]:
             _reset_one(b, fp, ip, uav_box, uav_start, uav_start_random, eve_params, eve_waypoints, vessel_bank,
-                       start_uniforms, uniforms, normals, detect_offset, slot, vessel_index, uav_pos,
+                       start_uniforms, uniforms, normals, detect_offset, per_slot, slot, vessel_index, uav_pos,
                        uav_flight_speed, uav_budget, uav_power, eve_pos, eve_speed, eve_heading,
                        eve_fixed_heading, eve_waypoint, eve_hist, eve_estimate, eve_estimate_valid,
                        last_rate_mu, last_interference_w, obs, state)
@@ -255,7 +256,7 @@ def _distance_m(ax, ay, az, bx, by, bz):
 
 @njit(cache=True)
 def _step_one(b, actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_bank, motion_offset, shadow_offset,
-              fading_offset, detect_offset, uniforms, normals, slot, vessel_index, uav_pos, uav_flight_speed,
+              fading_offset, detect_offset, per_slot, uniforms, normals, slot, vessel_index, uav_pos, uav_flight_speed,
               uav_budget, uav_power, eve_pos, eve_speed, eve_heading, eve_fixed_heading, eve_waypoint, eve_hist,
               eve_estimate, eve_estimate_valid, last_rate_mu, last_interference_w, rate_mu, rate_eve,
               secrecy_eve, secrecy, secrecy_unclipped, energy_j, interference_w, violations, reward_terms,
@@ -293,7 +294,7 @@ def _step_one(b, actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_ban
         pattern = int(eve_params[m, E_PATTERN])
         x, y, z = eve_pos[b, m, 0], eve_pos[b, m, 1], eve_pos[b, m, 2]
         if pattern != STATIC:
-            noise = motion_offset + ((n - 1) * n_eves + m) * 3
+            noise = n * per_slot + motion_offset + 3 * m
             if pattern == WAYPOINTS:
                 w = eve_waypoint[b, m]
                 reach = max(WAYPOINT_REACHED_M, eve_speed[b, m] * slot_s)
@@ -328,10 +329,10 @@ def _step_one(b, actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_ban
     jam_mu = 0.0
     for u in range(n_uavs):
         d = _distance_m(uav_pos[b, u, 0], uav_pos[b, u, 1], uav_pos[b, u, 2], mu_x, mu_y, mu_z)
-        shadow = fp[SHADOW_STD] * normals[b, shadow_offset + (n - 1) * n_uavs + u]
+        shadow = fp[SHADOW_STD] * normals[b, n * per_slot + shadow_offset + u]
         beta = loss_db_to_gain(u2v_path_loss_db(d, fp[REF_DISTANCE], fp[EXPONENT_INDEX], fp[OFFSET_DB], shadow))
         if ip[FADING]:
-            f = fading_offset + ((n - 1) * n_uavs + u) * 2
+            f = n * per_slot + fading_offset + 2 * u
             beta *= rician_power_gain(fp[RICIAN_K], normals[b, f], normals[b, f + 1])
         received = uav_power[b, u] * gain * beta
         if u == 0:
@@ -369,7 +370,7 @@ def _step_one(b, actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_ban
     last_interference_w[b] = jam_mu
     # 8. slot n's Eve observations, then everyone's observations
     slot[b] = n
-    _observe_eves(b, n, fp, ip, uniforms, normals, detect_offset, eve_pos, eve_hist, eve_estimate,
+    _observe_eves(b, n, fp, ip, uniforms, normals, detect_offset, per_slot, eve_pos, eve_hist, eve_estimate,
                   eve_estimate_valid)
     _write_observations(b, fp, ip, vessel_bank, vessel_index, slot, uav_pos, uav_budget, uav_power,
                         eve_hist, last_rate_mu, last_interference_w, obs, state)
@@ -388,10 +389,10 @@ def _step_batch(actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_bank
     bad = _first_invalid_action(actions)
     if bad >= 0:
         return bad
-    motion, shadow, fading, detect, _ = normal_offsets(ip[SLOTS], ip[N_UAVS], ip[N_EVES])
+    motion, shadow, fading, detect, per_slot = normal_offsets(ip[N_UAVS], ip[N_EVES])
     for b in prange(actions.shape[0]):
         _step_one(b, actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_bank, motion, shadow, fading,
-                  detect, uniforms, normals, slot, vessel_index, uav_pos, uav_flight_speed, uav_budget, uav_power,
+                  detect, per_slot, uniforms, normals, slot, vessel_index, uav_pos, uav_flight_speed, uav_budget, uav_power,
                   eve_pos, eve_speed, eve_heading, eve_fixed_heading, eve_waypoint, eve_hist, eve_estimate,
                   eve_estimate_valid, last_rate_mu, last_interference_w, rate_mu, rate_eve, secrecy_eve,
                   secrecy, secrecy_unclipped, energy_j, interference_w, violations, reward_terms, reward,

@@ -11,9 +11,10 @@ generator carries on across the episodes of that copy):
    first), each Eve's random mean heading (`random_walk`), the vessel bank
    index; drawn whether or not the scenario uses them, so that fixing one
    start does not shift the other streams;
-2. the episode's standard normals, one block after another: Eve motion
-   ``[N, M, 3]`` (speed, heading, altitude), U2V shadowing ``[N, U]``, U2V
-   fading ``[N, U, 2]``, Eve observation noise ``[N + 1, M, 3]``;
+2. the episode's standard normals ``[N + 1, 6 M + 3 U]``, slot by slot: per
+   slot, Eve motion (speed, heading, altitude per Eve), U2V shadowing (per
+   UAV), U2V fading (re, im per UAV), Eve observation noise (x, y, z per Eve);
+   slot 0 (the reset) uses only its observation noise;
 3. ``(N + 1) M`` uniforms for the Eve detections of slots 0 ... N;
 4. with ``vessel.bank_size: 0`` only: the vessel's own trajectory.
 
@@ -150,7 +151,7 @@ class BatchedSimulator:
             "obs": ((B, U, d_bob), f32), "state": ((B, d_state), f32),
             "final_obs": ((B, U, d_bob), f32), "final_state": ((B, d_state), f32),
             "start_uniforms": ((B, 3 * U + M + 1), f64), "uniforms": ((B, (N + 1) * M), f64),
-            "normals": ((B, kernel.normal_offsets(N, U, M)[4]), f64),
+            "normals": ((B, (N + 1) * kernel.normal_offsets(U, M)[4]), f64),
         }
         for name, (shape, dtype) in shapes.items():
             setattr(self, name, np.zeros(shape, dtype=dtype))
