@@ -429,8 +429,19 @@ def _eve_problems(eve: EveConfig) -> Problems:
             yield f"waypoints[{i}]", list(point), f"outside its area {list(area.min)} to {list(area.max)}"
 
 
+def _vessel_problems(vessel: VesselConfig) -> Problems:
+    from .vessel import HULL  # the autopilot's acceptance radius
+
+    start = vessel.start[:2]
+    if all(math.dist(start, point) < HULL.acceptance_radius_m for point in vessel.route):
+        yield "route", [list(p) for p in vessel.route], (
+            f"needs a waypoint at least {HULL.acceptance_radius_m} m from the start {list(start)} "
+            "(to keep the vessel in place, set surge_speed_mps: 0)")
+
+
 _CROSS_CHECKS = {
     Box: _box_problems,
+    VesselConfig: _vessel_problems,
     Area: _area_problems,
     UAVAgentConfig: _agent_problems,
     ConstraintConfig: _constraint_problems,

@@ -201,6 +201,7 @@ INVALID = [
     ("constraints: {p_min_mw: 10, p_max_mw: 5}\n", "constraints.p_max_mw", "below p_min_mw"),
     ("constraints: {p_total_mw: -1}\n", "constraints.p_total_mw", ">= 0"),
     ("time: {slots: 0}\n", "time.slots", ">= 1"),
+    ("vessel: {route: [[151, 301]]}\n", "vessel.route", "needs a waypoint"),
     ("time: {slots: 10.5}\n", "time.slots", "integer"),
     ("time: {slot_s: 0}\n", "time.slot_s", "> 0"),
     ("time: {slot_s: '1.0'}\n", "time.slot_s", "expected a number, got a string"),
