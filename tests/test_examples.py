@@ -1,0 +1,31 @@
+"""The shipped examples run as a user would run them."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def run_example(name, *args):
+    done = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_quickstart_prints_slot_metrics_and_totals_and_draws_the_episode(tmp_path):
+    png = tmp_path / "episode.png"
+    out = run_example("quickstart.py", "--png", str(png))
+    assert "total secrecy rate" in out and "bit/s/Hz" in out and " J" in out
+    image = matplotlib.image.imread(png)
+    assert image.shape[0] > 300 and image.shape[1] > 600
+    assert image[..., :3].std() > 0.05  # not blank
+
+
+def test_extended_example_prints_the_secrecy_of_every_eve():
+    out = run_example("extended_scenario.py")
+    assert all(f"eve_{m}" in out for m in range(3))
+    assert "min" in out.lower()
