@@ -19,7 +19,7 @@ given ``max_steps`` (it has no autoreset of its own) and reset where
 ``done``: with `reset()` when every copy is done, else `reset_at(i)` per copy.
 Each subject is warmed up first (one episode end crossed, numba compiled).
 
-    python benchmarks/env_throughput.py [--seconds 3] [--batch-sizes 1,64,1024,8192]
+    python benchmarks/env_throughput.py [--seconds 3] [--batch-sizes 1,64,1024,8192] [--repeat 1]
                                         [--no-reference] [--markdown]
 """
 
