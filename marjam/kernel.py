@@ -400,6 +400,23 @@ def _step_batch(actions, fp, ip, uav_box, eve_params, eve_waypoints, vessel_bank
     return -1
 
 
+def _draw_episodes(mask, generators, start_uniforms, normals, uniforms):
+    """Every random draw of the episodes about to start in the copies with mask[b], each from
+    its copy's own `numpy.random.Generator` (numba runs NumPy's own algorithms on its
+    state, so the streams are NumPy's): the start uniforms, the standard normals, then
+    the detection uniforms (the order `marjam.simulator` documents)."""
+    for i in prange(mask.shape[0]):
+        b = np.intp(i)
+        if mask[b]:
+            rng = generators[b]
+            for k in range(start_uniforms.shape[1]):
+                start_uniforms[b, k] = rng.random()
+            for k in range(normals.shape[1]):
+                normals[b, k] = rng.standard_normal()
+            for k in range(uniforms.shape[1]):
+                uniforms[b, k] = rng.random()
+
+
 def _parallel_build(fn):
     """`fn` compiled with threads over its `prange` loop.  Numba's on-disk cache keys a
     function by its qualified name, not by its flags, so the threaded build gets a name
@@ -414,6 +431,8 @@ step_batch = njit(cache=True)(_step_batch)
 step_batch_parallel = _parallel_build(_step_batch)
 reset_batch = njit(cache=True)(_reset_batch)
 reset_batch_parallel = _parallel_build(_reset_batch)
+draw_episodes = njit(cache=True)(_draw_episodes)
+draw_episodes_parallel = _parallel_build(_draw_episodes)
 
 
 def pack_parameters(scenario, world_low_m, world_high_m, vessel_bank_size):

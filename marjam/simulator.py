@@ -26,11 +26,10 @@ scenario file's seed (see `marjam.vessel`), picked per episode.
 
 import copy
 import functools
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from numba import typed
 
 from . import kernel
 from .channels import w_to_dbm
@@ -42,17 +41,6 @@ from .vessel import simulate_vessel, vessel_bank
 # kernel is 2.7x the serial one on 2 cores; numba's parallel build also compiles
 # to faster code, its loop arguments being free of aliasing).
 PARALLEL_FROM_BATCH = 16
-# Episode draws of this many resets or more are split over threads: NumPy's
-# generators release the GIL while they fill an array.
-THREADED_DRAWS_FROM = 64
-_draw_pool = None
-
-
-def _thread_pool():
-    global _draw_pool
-    if _draw_pool is None:
-        _draw_pool = ThreadPoolExecutor(max(1, min(4, os.cpu_count() or 1)), thread_name_prefix="marjam-draws")
-    return _draw_pool
 
 
 @functools.lru_cache(maxsize=16)
@@ -124,11 +112,15 @@ class BatchedSimulator:
         else:
             self._vessel_bank = np.zeros((self.num_envs, s.time.slots + 1, 15))
         self._allocate()
-        self._parallel = self.num_envs >= PARALLEL_FROM_BATCH
-        self._step_kernel = kernel.step_batch_parallel if self._parallel else kernel.step_batch
-        self._reset_kernel = kernel.reset_batch_parallel if self._parallel else kernel.reset_batch
+        self._choose_kernels()
         self.seed(s.seed if seed is None else seed)
         self._needs_reset = True
+
+    def _choose_kernels(self):
+        parallel = self.num_envs >= PARALLEL_FROM_BATCH
+        self._step_kernel = kernel.step_batch_parallel if parallel else kernel.step_batch
+        self._reset_kernel = kernel.reset_batch_parallel if parallel else kernel.reset_batch
+        self._draw_kernel = kernel.draw_episodes_parallel if parallel else kernel.draw_episodes
 
     def _allocate(self):
         B, U, M, N = self.num_envs, self.n_uavs, self.n_eves, self.slots
@@ -172,8 +164,12 @@ class BatchedSimulator:
     def seed(self, seed):
         """Give copy i a fresh generator seeded ``seed + i``."""
         self.base_seed = int(seed)
-        self._rngs = [np.random.default_rng(self.base_seed + i) for i in range(self.num_envs)]
+        self._set_generators([np.random.default_rng(self.base_seed + i) for i in range(self.num_envs)])
         self._needs_reset = True
+
+    def _set_generators(self, generators):
+        self._rngs = generators
+        self._generators = typed.List(generators)  # what the compiled draws read
 
     def reset(self, seed=None):
         """Start a new episode in every copy (reseeding them first when `seed` is given)."""
@@ -186,25 +182,14 @@ class BatchedSimulator:
     def reset_envs(self, mask):
         """Start a new episode in each copy i with mask[i], from its own generator."""
         mask = np.asarray(mask, dtype=bool)
-        indices = np.flatnonzero(mask)
-        if len(indices) >= THREADED_DRAWS_FROM:
-            pool = _thread_pool()
-            list(pool.map(self._draw_episodes, np.array_split(indices, pool._max_workers)))
-        else:
-            self._draw_episodes(indices)
+        self._draw_kernel(mask, self._generators, self.start_uniforms, self.normals, self.uniforms)
+        s = self.scenario
+        if s.vessel.bank_size == 0:
+            for b in np.flatnonzero(mask):
+                self._vessel_bank[b] = simulate_vessel(s.vessel, s.time.slots, s.time.slot_s, self._rngs[b])
         self._reset_kernel(mask, self._fp, self._ip, self._uav_box, self._uav_start, self._uav_start_random,
                            self._eve_params, self._eve_waypoints, self._vessel_bank, self.start_uniforms,
                            self.uniforms, self.normals, *self._physics_state(), *self._vectors())
-
-    def _draw_episodes(self, indices):
-        s = self.scenario
-        for b in indices:
-            rng = self._rngs[b]
-            rng.random(out=self.start_uniforms[b])
-            rng.standard_normal(out=self.normals[b])
-            rng.random(out=self.uniforms[b])
-            if s.vessel.bank_size == 0:
-                self._vessel_bank[b] = simulate_vessel(s.vessel, s.time.slots, s.time.slot_s, rng)
 
     def _physics_state(self):
         return tuple(getattr(self, name) for name in _PHYSICS_STATE)
@@ -264,13 +249,11 @@ class BatchedSimulator:
         other.num_envs = len(idx)
         for name in _PER_COPY:
             setattr(other, name, getattr(self, name)[idx].copy())
-        other._rngs = [copy.deepcopy(self._rngs[i]) for i in idx]
+        other._set_generators([copy.deepcopy(self._rngs[i]) for i in idx])
         if self.scenario.vessel.bank_size == 0:
             other._vessel_bank = self._vessel_bank[idx].copy()
             other.vessel_index = np.arange(other.num_envs)
-        other._parallel = other.num_envs >= PARALLEL_FROM_BATCH
-        other._step_kernel = kernel.step_batch_parallel if other._parallel else kernel.step_batch
-        other._reset_kernel = kernel.reset_batch_parallel if other._parallel else kernel.reset_batch
+        other._choose_kernels()
         return other
 
     # --- metrics of the last slot -------------------------------------------
