@@ -19,7 +19,10 @@ generator carries on across the episodes of that copy):
 4. with ``vessel.bank_size: 0`` only: the vessel's own trajectory.
 
 Everything random in an episode is thus drawn before its first step, and the
-compiled step (`marjam.kernel`) only reads it.  The vessel's trajectory comes
+compiled step (`marjam.kernel`) only reads it.  The draws themselves run
+compiled and in parallel over copies (`kernel.draw_episodes`: numba runs
+NumPy's own algorithms on each copy's generator, so the streams are NumPy's);
+drawing inside the step instead measured about 20% slower at B = 8192.  The vessel's trajectory comes
 from a bank of ``vessel.bank_size`` trajectories pre-integrated from the
 scenario file's seed (see `marjam.vessel`), picked per episode.
 """
@@ -166,6 +169,15 @@ class BatchedSimulator:
         self.base_seed = int(seed)
         self._set_generators([np.random.default_rng(self.base_seed + i) for i in range(self.num_envs)])
         self._needs_reset = True
+
+    def __getstate__(self):  # numba's typed list does not pickle; it is rebuilt from the generators
+        state = self.__dict__.copy()
+        del state["_generators"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._set_generators(self._rngs)
 
     def _set_generators(self, generators):
         self._rngs = generators
