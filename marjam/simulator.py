@@ -18,7 +18,9 @@ generator carries on across the episodes of that copy):
 3. ``(N + 1) M`` uniforms for the Eve detections of slots 0 ... N;
 4. with ``vessel.bank_size: 0`` only: the vessel's own trajectory.
 
-Everything random in an episode is thus drawn before its first step, and the
+The normals and detection uniforms are stored as float32 (half the memory
+and cache traffic of a large batch; their precision does not matter to the
+model).  Everything random in an episode is thus drawn before its first step, and the
 compiled step (`marjam.kernel`) only reads it.  The draws themselves run
 compiled and in parallel over copies (`kernel.draw_episodes`: numba runs
 NumPy's own algorithms on each copy's generator, so the streams are NumPy's);
@@ -145,8 +147,8 @@ class BatchedSimulator:
             "reward": ((B,), f64),
             "obs": ((B, U, d_bob), f32), "state": ((B, d_state), f32),
             "final_obs": ((B, U, d_bob), f32), "final_state": ((B, d_state), f32),
-            "start_uniforms": ((B, 3 * U + M + 1), f64), "uniforms": ((B, (N + 1) * M), f64),
-            "normals": ((B, (N + 1) * kernel.normal_offsets(U, M)[4]), f64),
+            "start_uniforms": ((B, 3 * U + M + 1), f64), "uniforms": ((B, (N + 1) * M), f32),
+            "normals": ((B, (N + 1) * kernel.normal_offsets(U, M)[4]), f32),
         }
         for name, (shape, dtype) in shapes.items():
             setattr(self, name, np.zeros(shape, dtype=dtype))
