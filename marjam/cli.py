@@ -3,6 +3,8 @@
     marjam scenarios                      list the shipped scenarios
     marjam check FILE                     validate a scenario file and summarise it
     marjam run SCENARIO --policy NAME     evaluate an untrained policy (table, or --json)
+    marjam train SCENARIO --algo ALGO     train SAC-CVAE or SAC, then compare with random and hover
+    marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
 
 Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
 flag: a one-paragraph message on stderr, no traceback); 1 any other failure
@@ -19,11 +21,15 @@ import os
 import sys
 import traceback
 
-from .evaluation import evaluate, format_results
+from .evaluation import evaluate, format_comparison, format_results
 from .policies import POLICIES, make_policy
 from .scenario import ScenarioError, describe, load_scenario, shipped_scenarios
 
 EXIT_OK, EXIT_FAILURE, EXIT_INVALID = 0, 1, 2
+
+
+class _InvalidInput(Exception):
+    """A bad combination of flags or a missing path: exit status 2, one paragraph."""
 
 
 def _int_at_least(lowest):
@@ -40,11 +46,25 @@ def _int_at_least(lowest):
     return parse
 
 
-def _weight(text):
+def _weights(text):
+    """'W1,W2': the reward weights w_secrecy, w_energy (SPEC 7)."""
+    parts = text.split(",")
     try:
-        return float(text)
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected W1,W2 (two numbers), got {text!r}") from None
+
+
+def _add_weights(p):
+    p.add_argument("--weights", type=_weights, metavar="W1,W2",
+                   help="reward weights w_secrecy,w_energy, overriding the scenario's (e.g. 0.6,0.4)")
+
+
+def _scenario_with_weights(spec, weights):
+    scenario = load_scenario(spec)
+    return scenario if weights is None else scenario.with_weights(*weights)
 
 
 # --- scenarios -----------------------------------------------------------------
@@ -90,9 +110,7 @@ def _add_check(subparsers):
 
 
 def _run(args):
-    scenario = load_scenario(args.scenario)
-    if args.weights is not None:
-        scenario = scenario.with_weights(*args.weights)
+    scenario = _scenario_with_weights(args.scenario, args.weights)
     policy, scenario = make_policy(args.policy, scenario, seed=args.seed)
     results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
     if args.json:
@@ -113,13 +131,119 @@ def _add_run(subparsers):
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
     p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
-    p.add_argument("--weights", type=_weight, nargs=2, metavar=("W1", "W2"),
-                   help="reward weights w_secrecy w_energy, overriding the scenario's")
+    _add_weights(p)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     p.set_defaults(func=_run)
 
 
-COMMANDS = [_add_scenarios, _add_check, _add_run]
+# --- train ---------------------------------------------------------------------
+
+
+def _train(args):
+    from .learning.trainer import Trainer, TrainConfig, evaluate_beside_baselines
+
+    if args.resume:
+        if args.out is None:
+            raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
+        trainer = Trainer.resume(args.out, steps=args.steps)
+    else:
+        scenario = _scenario_with_weights(args.scenario, args.weights)
+        out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}-seed{args.seed}")
+        config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,
+                             actor=args.actor, device=args.device, eval_every=args.eval_every,
+                             predictor=not args.no_predictor)
+        print(f"training {args.algo} on {scenario.name} for {config.steps:,} env steps; run folder {out}",
+              file=sys.stderr)
+        trainer = Trainer(scenario, config, out=out)
+    result = trainer.train()
+    print(f"checkpoint: {trainer.out / 'checkpoint.pt'}", file=sys.stderr)
+    if args.no_compare:
+        print(format_results(result))
+    else:
+        print(format_comparison(evaluate_beside_baselines(trainer.scenario, result)))
+    return EXIT_OK
+
+
+def _add_train(subparsers):
+    from .learning.trainer import ACTOR_LAYOUTS, ALGORITHMS, TrainConfig
+
+    p = subparsers.add_parser(
+        "train", help="train SAC-CVAE or SAC on a scenario",
+        description="Train centrally on many simulated episodes at once; evaluate every --eval-every env steps "
+                    "(SPEC 12's protocol), write metrics.jsonl and checkpoint.pt to the run folder, and end with "
+                    "the trained policy beside the random and hover policies.")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
+                   help="a shipped scenario name or a scenario YAML file (not needed with --resume)")
+    p.add_argument("--algo", choices=ALGORITHMS, default="sac-cvae", help="algorithm (default sac-cvae)")
+    p.add_argument("--steps", type=_int_at_least(1), default=None, metavar="N",
+                   help=f"budget in env steps over all copies (default {TrainConfig.steps:,})")
+    p.add_argument("--envs", type=_int_at_least(1), default=TrainConfig.envs, metavar="B",
+                   help=f"episodes simulated at once (default {TrainConfig.envs})")
+    p.add_argument("--seed", type=_int_at_least(0), default=0, metavar="S", help="seed (default 0)")
+    _add_weights(p)
+    p.add_argument("--actor", choices=ACTOR_LAYOUTS, default="per-agent",
+                   help="per-agent: each UAV's actor on its own observation (default); joint: one actor on "
+                        "the global state (the paper's)")
+    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default="cpu", help="torch device (default cpu)")
+    p.add_argument("--eval-every", type=_int_at_least(1), default=TrainConfig.eval_every, metavar="N",
+                   help=f"evaluate and checkpoint every N env steps (default {TrainConfig.eval_every:,}; "
+                        "the paper: 80)")
+    p.add_argument("--no-predictor", action="store_true",
+                   help="keep each Eve's full history in the inputs instead of the LSTM's estimate")
+    p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")
+    p.set_defaults(func=_train)
+
+
+# --- eval ----------------------------------------------------------------------
+
+
+def _eval(args):
+    if (args.checkpoint is None) == (args.policy is None):
+        raise _InvalidInput("give either a CHECKPOINT (file or run folder) or --policy NAME")
+    if args.checkpoint is not None:
+        from .learning.policy import load_trained
+        from .learning.trainer import LearnedPolicy
+
+        try:
+            trained = load_trained(args.checkpoint)
+            scenario = _scenario_with_weights(args.scenario or trained.scenario, args.weights)
+            inputs = trained.inputs(scenario)
+        except (FileNotFoundError, ValueError) as exc:
+            raise _InvalidInput(str(exc)) from None
+        policy = LearnedPolicy(trained.agent, inputs, trained.normalisers, deterministic=not args.stochastic,
+                               name=trained.saved["train_config"]["algo"])
+    else:
+        if args.scenario is None:
+            raise _InvalidInput("--policy needs --scenario SCENARIO")
+        policy, scenario = make_policy(args.policy, _scenario_with_weights(args.scenario, args.weights),
+                                       seed=args.seed)
+    results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
+    print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
+    return EXIT_OK
+
+
+def _add_eval(subparsers):
+    p = subparsers.add_parser(
+        "eval", help="evaluate a trained checkpoint or a named policy (SPEC 12's protocol)",
+        description="Evaluate K episodes (seeds SEED ... SEED+K-1, the deterministic action of a learned policy) "
+                    "and print the SPEC 12 metrics, mean and spread over episodes.")
+    p.add_argument("checkpoint", metavar="CHECKPOINT", nargs="?", default=None,
+                   help="a checkpoint file, or a run folder (its latest checkpoint)")
+    p.add_argument("--policy", choices=sorted(POLICIES), help="a policy that needs no training, instead")
+    p.add_argument("--scenario", metavar="SCENARIO",
+                   help="scenario to evaluate on (default: the checkpoint's; required with --policy)")
+    p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
+    p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
+                   help="seed of the first episode (default 1000)")
+    _add_weights(p)
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
+    p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
+    p.set_defaults(func=_eval)
+
+
+COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval]
 
 
 def build_parser():
@@ -144,7 +268,7 @@ def main(argv=None):
         return exit_.code if isinstance(exit_.code, int) else EXIT_OK
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, _InvalidInput) as exc:
         print(f"marjam: {_one_paragraph(exc)}", file=sys.stderr)
         return EXIT_INVALID
     except BrokenPipeError:  # stdout closed early (`marjam scenarios | head -1`): stop quietly

@@ -32,7 +32,7 @@ from tqdm import tqdm
 from .scenario import load_scenario
 from .simulator import BatchedSimulator
 
-__all__ = ["METRICS", "evaluate", "format_results"]
+__all__ = ["METRICS", "evaluate", "format_comparison", "format_results", "is_above"]
 
 METRICS = {
     # name: (label, unit)
@@ -137,4 +137,37 @@ def format_results(results):
         if i == 0:
             lines.append("  " + "  ".join("-" * w for w in widths))
     lines.append("  (the reward has no unit; violations count slots)")
+    return "\n".join(lines)
+
+
+def is_above(a, b, metric):
+    """SPEC 12: policy A is above B on `metric` when A's mean exceeds B's by more than
+    10% of |B's mean| and by more than two standard errors of the difference."""
+    ma, mb = a["metrics"][metric], b["metrics"][metric]
+    gap = ma["mean"] - mb["mean"]
+    standard_error = np.sqrt(ma["std"] ** 2 / a["episodes"] + mb["std"] ** 2 / b["episodes"])
+    return bool(gap > 0.1 * abs(mb["mean"]) and gap > 2.0 * standard_error)
+
+
+def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "min_total_secrecy_rate",
+                                        "total_energy_j", "rate_violations", "interference_violations")):
+    """Several `evaluate` dicts side by side (mean ± std per metric); the first is compared with
+    each of the others by SPEC 12's rule ("above", for reward and secrecy)."""
+    first = results[0]
+    rows = [["metric"] + [r["policy"] for r in results]]
+    for name in metrics:
+        label, unit = METRICS[name]
+        rows.append([f"{label} ({unit})" if unit else label]
+                    + [f"{r['metrics'][name]['mean']:,.2f} ± {r['metrics'][name]['std']:,.2f}" for r in results])
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    k, s = first["episodes"], first["seed"]
+    lines = [f"scenario {first['scenario']}: {k} episodes (seeds {s}-{s + k - 1}), mean ± std"]
+    for i, row in enumerate(rows):
+        lines.append("  " + "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])]))
+        if i == 0:
+            lines.append("  " + "  ".join("-" * w for w in widths))
+    for other in results[1:]:
+        verdicts = [f"{METRICS[m][0]}: {'above' if is_above(first, other, m) else 'not above'}"
+                    for m in ("total_reward", "total_secrecy_rate")]
+        lines.append(f"  {first['policy']} vs {other['policy']} (SPEC 12): " + "; ".join(verdicts))
     return "\n".join(lines)

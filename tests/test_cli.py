@@ -83,7 +83,7 @@ def test_run_prints_a_table_with_units_by_default(capsys):
 
 
 def test_run_weights_override_the_scenarios(capsys):
-    assert main(["run", "approach", "--policy", "hover", "--episodes", "2", "--json", "--weights", "1", "0"]) == 0
+    assert main(["run", "approach", "--policy", "hover", "--episodes", "2", "--json", "--weights", "1,0"]) == 0
     weighted = json.loads(capsys.readouterr().out)["metrics"]
     # w_energy = 0 leaves reward = w1 C_s minus penalties; hover has none on this scenario's seeds.
     assert weighted["total_reward"]["mean"] == pytest.approx(weighted["total_secrecy_rate"]["mean"])

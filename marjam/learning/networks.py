@@ -1,0 +1,103 @@
+"""Network building blocks shared by the learning algorithms."""
+
+import math
+
+import torch
+from torch import nn
+
+
+def mlp(in_dim, out_dim, hidden=(256, 256)):
+    """Fully connected ReLU network (the paper: two ReLU hidden layers)."""
+    layers, last = [], in_dim
+    for width in hidden:
+        layers += [nn.Linear(last, width), nn.ReLU()]
+        last = width
+    layers.append(nn.Linear(last, out_dim))
+    return nn.Sequential(*layers)
+
+
+class EnsembleLinear(nn.Module):
+    """`n` independent linear layers applied in one batched matmul: x [n, B, in] -> [n, B, out]."""
+
+    def __init__(self, n, in_dim, out_dim):
+        super().__init__()
+        bound = 1.0 / math.sqrt(in_dim)  # nn.Linear's default initialisation
+        self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
+
+    def forward(self, x):
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class TwinQ(nn.Module):
+    """The twin soft Q networks Q_1, Q_2 (s, a) fused into one ensemble: one pass evaluates both."""
+
+    def __init__(self, state_dim, action_dim, hidden=(256, 256)):
+        super().__init__()
+        layers, last = [], state_dim + action_dim
+        for width in hidden:
+            layers += [EnsembleLinear(2, last, width), nn.ReLU()]
+            last = width
+        layers.append(EnsembleLinear(2, last, 1))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, state, action):
+        """[2, B] Q values of both networks."""
+        x = torch.cat([state, action], dim=-1)
+        return self.net(x.unsqueeze(0).expand(2, -1, -1)).squeeze(-1)
+
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class SquashedGaussian(nn.Module):
+    """A Gaussian policy squashed by `scale * tanh` onto [-scale, scale]^dim.
+
+    `forward(x)` returns a reparameterised sample and its log-density (with the
+    tanh correction); `forward(x, deterministic=True)` the mode `scale * tanh(mean)`
+    and None.
+    """
+
+    def __init__(self, in_dim, out_dim, hidden=(256, 256), scale=1.0):
+        super().__init__()
+        self.net = mlp(in_dim, 2 * out_dim, hidden)
+        self.scale = scale
+
+    def forward(self, x, deterministic=False):
+        mean, log_std = self.net(x).chunk(2, dim=-1)
+        log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+        if deterministic:
+            return self.scale * torch.tanh(mean), None
+        std = log_std.exp()
+        u = mean + std * torch.randn_like(mean)
+        # log N(u; mean, std) - log |d(scale tanh u)/du|, summed over dimensions
+        log_prob = (-0.5 * ((u - mean) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        log_prob = log_prob - (math.log(self.scale) + 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))).sum(-1)
+        return self.scale * torch.tanh(u), log_prob
+
+
+class CVAE(nn.Module):
+    """Conditional VAE: encoder q(z | a, c) and decoder p(a | z, c) (paper Section V-C).
+
+    The decoder's tanh keeps decoded actions inside the action box.
+    """
+
+    def __init__(self, action_dim, condition_dim, latent_dim, hidden=(256, 256)):
+        super().__init__()
+        self.encoder = mlp(action_dim + condition_dim, 2 * latent_dim, hidden)
+        self.decoder = mlp(latent_dim + condition_dim, action_dim, hidden)
+
+    def encode(self, action, condition):
+        mean, log_std = self.encoder(torch.cat([action, condition], dim=-1)).chunk(2, dim=-1)
+        return mean, log_std.clamp(-4.0, 15.0)
+
+    def decode(self, latent, condition):
+        return torch.tanh(self.decoder(torch.cat([latent, condition], dim=-1)))
+
+    def loss(self, action, condition, kl_weight):
+        """J_C (Eq. 27): reconstruction error + kl_weight * KL(q(z | a, c) || N(0, I))."""
+        mean, log_std = self.encode(action, condition)
+        latent = mean + log_std.exp() * torch.randn_like(mean)
+        reconstruction = ((self.decode(latent, condition) - action) ** 2).sum(-1).mean()
+        kl = 0.5 * (mean ** 2 + (2 * log_std).exp() - 2 * log_std - 1.0).sum(-1).mean()
+        return reconstruction + kl_weight * kl, reconstruction

@@ -1,0 +1,275 @@
+"""SAC-CVAE (paper Section V-C, Algorithms 1-2) and the conventional SAC it refines (V-B).
+
+One class serves both: with ``use_cvae=False`` it is the paper's conventional
+SAC with its state-value net (Haarnoja et al. 2018); with ``use_cvae=True``
+the actor becomes a latent Gaussian policy whose latents an
+advantage-conditioned CVAE decodes into actions.  The two differ only where
+the paper says they do: the actor's loss and what the actor outputs.
+Equation numbers are those of ``paper.tex``: J_V (22), J_Q (23), J_pi (24),
+the condition c (25), the advantage zeta (26), J_C (27), the refined J_pi (29).
+
+Critics are centralised: V(s) and the twin Q(s, a) read the global state and
+the joint action of all UAVs.  Actors are described by `ActorSpec`s: in the
+``per-agent`` layout each UAV's actor reads only its own observation (and in
+SAC-CVAE so do its CVAE and its condition c_i = o_i || zeta); in the
+``joint`` layout one actor reads the state and outputs every UAV's action.
+"""
+
+import copy
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from .networks import CVAE, SquashedGaussian, TwinQ, mlp
+
+
+@dataclass
+class SACConfig:
+    """Hyper-parameters of SAC and SAC-CVAE; defaults are the paper's where it states them."""
+
+    use_cvae: bool = True
+    """SAC-CVAE (True) or the conventional SAC (False)."""
+    batch_size: int = 128
+    """Minibatch size (paper)."""
+    gamma: float = 0.9
+    """Discount factor (paper)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the actors and critics: two ReLU layers (paper); widths ours."""
+    lr: float = 3e-4
+    """Adam learning rate of every network and of the temperature (ours)."""
+    tau: float = 0.005
+    """Soft update rate of the target state-value net (ours)."""
+    initial_alpha: float = 0.1
+    """Initial temperature; tuned automatically towards the target entropy."""
+    target_entropy_per_dim: float = -1.0
+    """Target entropy per latent (SAC-CVAE) or action (SAC) dimension: -dim, as usual."""
+    cvae_hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the CVAE's encoder and decoder (ours; A2PO uses 750)."""
+    latent_per_action: int = 2
+    """Latent dimensions per action dimension (A2PO: twice the action size)."""
+    latent_scale: float = 2.0
+    """The actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
+    cvae_updates: int = 10_000
+    """K: the CVAE is trained for the first K updates, then frozen (Algorithm 2)."""
+    kl_weight: float = 1.0
+    """iota, the KL weight of J_C (A2PO's 1.0)."""
+    q_scale: float = 2.5
+    """lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
+    zeta_star: float = 1.0
+    """The optimal advantage condition zeta* (paper: 1)."""
+
+
+@dataclass(frozen=True)
+class ActorSpec:
+    """One actor: the input it reads (an agent's observation or 'state') and the
+    slice of the joint action it outputs."""
+
+    name: str
+    input_key: str
+    input_dim: int
+    action_start: int
+    action_dim: int
+
+
+def per_agent_specs(observation_dims):
+    """`per-agent` layout: each UAV's actor on its own observation; {agent: obs dim}, in UAV order."""
+    return [ActorSpec(agent, agent, dim, 4 * u, 4) for u, (agent, dim) in enumerate(observation_dims.items())]
+
+
+def joint_specs(state_dim, n_uavs):
+    """`joint` layout (the paper's): one actor on the global state outputs every UAV's action."""
+    return [ActorSpec("joint", "state", state_dim, 0, 4 * n_uavs)]
+
+
+class SAC(nn.Module):
+    """Centralised critics, one actor (and, in SAC-CVAE, one CVAE) per `ActorSpec`."""
+
+    def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
+        super().__init__()
+        self.config = config = config or SACConfig()
+        self.actor_specs = list(actor_specs)
+        self.action_dim = sum(spec.action_dim for spec in self.actor_specs)
+        self.value = mlp(state_dim, 1, config.hidden)
+        self.value_target = copy.deepcopy(self.value).requires_grad_(False)
+        self.q = TwinQ(state_dim, self.action_dim, config.hidden)
+        condition = 1 if config.use_cvae else 0  # c = input || zeta
+        self.actors = nn.ModuleDict()
+        self.cvaes = nn.ModuleDict()
+        for spec in self.actor_specs:
+            if config.use_cvae:
+                latent = config.latent_per_action * spec.action_dim
+                self.cvaes[spec.name] = CVAE(spec.action_dim, spec.input_dim + condition, latent, config.cvae_hidden)
+                self.actors[spec.name] = SquashedGaussian(spec.input_dim + condition, latent, config.hidden,
+                                                          scale=config.latent_scale)
+            else:
+                self.actors[spec.name] = SquashedGaussian(spec.input_dim, spec.action_dim, config.hidden)
+        policy_dims = sum(config.latent_per_action * s.action_dim if config.use_cvae else s.action_dim
+                          for s in self.actor_specs)
+        self.target_entropy = config.target_entropy_per_dim * policy_dims
+        self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
+        self.to(device)
+        self.device = torch.device(device)
+        adam = dict(lr=config.lr, foreach=True)
+        self.optimizers = {
+            "value": torch.optim.Adam(self.value.parameters(), **adam),
+            "q": torch.optim.Adam(self.q.parameters(), **adam),
+            "actor": torch.optim.Adam(self.actors.parameters(), **adam),
+            "alpha": torch.optim.Adam([self.log_alpha], **adam),
+        }
+        if config.use_cvae:
+            self.optimizers["cvae"] = torch.optim.Adam(self.cvaes.parameters(), **adam)
+        self.updates = 0
+
+    # --- acting ---------------------------------------------------------------
+    def _condition(self, x, zeta):
+        """c = x || zeta (Eq. 25), zeta a scalar per sample."""
+        return torch.cat([x, zeta.expand(x.shape[0], 1)], dim=-1)
+
+    def _actor(self, spec, x, deterministic=False, zeta=None):
+        """One actor's action and log-density.  SAC: a ~ pi(. | x).  SAC-CVAE: z ~ pi(. | c)
+        with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's."""
+        if not self.config.use_cvae:
+            return self.actors[spec.name](x, deterministic)
+        if zeta is None:
+            zeta = torch.full((x.shape[0], 1), self.config.zeta_star, device=x.device)
+        c = self._condition(x, zeta)
+        latent, log_prob = self.actors[spec.name](c, deterministic)
+        return self.cvaes[spec.name].decode(latent, c), log_prob
+
+    def policy(self, inputs, deterministic=False, zeta=None):
+        """Joint action [B, action_dim] and the summed log-density of the policy's sample (None
+        when deterministic)."""
+        actions, log_prob = [], 0.0
+        for spec in self.actor_specs:
+            action, lp = self._actor(spec, inputs[spec.input_key], deterministic, zeta)
+            actions.append(action)
+            if lp is not None:
+                log_prob = log_prob + lp
+        return torch.cat(actions, dim=-1), (None if deterministic else log_prob)
+
+    @torch.no_grad()
+    def single_actor_action(self, spec, x, deterministic=True):
+        """The action of one actor from its own input alone (decentralised execution)."""
+        return self._actor(spec, x, deterministic)[0]
+
+    @torch.no_grad()
+    def act(self, inputs, deterministic=False):
+        return self.policy(inputs, deterministic)[0]
+
+    # --- learning -------------------------------------------------------------
+    @property
+    def alpha(self):
+        return self.log_alpha.exp()
+
+    def update(self, batch):
+        """One gradient step of every network on a minibatch (Algorithm 1's inner loop).
+
+        batch: dict with 'state', 'next_state' [B, Ds], 'action' [B, A], 'reward',
+        'done' [B], and the actors' inputs (each agent's 'obs' under its name).
+        """
+        cfg = self.config
+        state, action = batch["state"], batch["action"]
+        inputs = {spec.input_key: batch[spec.input_key] for spec in self.actor_specs}
+        alpha = self.alpha.detach()
+        stats = {}
+
+        # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi(a | s)]
+        with torch.no_grad():
+            new_action, new_log_prob = self.policy(inputs)
+            value_target = self.q(state, new_action).min(0).values - alpha * new_log_prob
+        value = self.value(state).squeeze(-1)
+        value_loss = 0.5 * ((value - value_target) ** 2).mean()
+        self._step("value", value_loss)
+
+        # J_Q (Eq. 23): soft Bellman residual with Q_hat = r + gamma V_target(s')
+        with torch.no_grad():
+            q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * \
+                self.value_target(batch["next_state"]).squeeze(-1)
+        q_buffer = self.q(state, action)
+        q_loss = 0.5 * ((q_buffer - q_target) ** 2).mean(-1).sum()
+        self._step("q", q_loss)
+        stats.update(value_loss=value_loss.item(), q_loss=q_loss.item())
+
+        if cfg.use_cvae:
+            self._train_cvae(inputs, state, action, stats)
+        # the actor's loss reaches the critics and the decoder, but only the actor learns from it
+        frozen = [self.q, self.cvaes]
+        for module in frozen:
+            module.requires_grad_(False)
+        if cfg.use_cvae:
+            actor_loss, log_prob = self._cvae_actor_loss(inputs, state, action, alpha)
+        else:
+            # J_pi (Eq. 24): alpha log pi(f(eps; s) | s) - Q(s, f(eps; s))
+            new_action, log_prob = self.policy(inputs)
+            actor_loss = (alpha * log_prob - self.q(state, new_action).min(0).values).mean()
+        self._step("actor", actor_loss)
+        for module in frozen:
+            module.requires_grad_(True)
+
+        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+        self._step("alpha", alpha_loss)
+        with torch.no_grad():
+            torch._foreach_lerp_(list(self.value_target.parameters()), list(self.value.parameters()), cfg.tau)
+        self.updates += 1
+        stats.update(actor_loss=actor_loss.item(), alpha=alpha.item(), entropy=-log_prob.mean().item())
+        return stats
+
+    @torch.no_grad()
+    def advantage_condition(self, state, action):
+        """zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics: [B, 1]."""
+        return torch.tanh(self.q(state, action).min(0).values - self.value(state).squeeze(-1)).unsqueeze(-1)
+
+    def _train_cvae(self, inputs, state, action, stats):
+        """Algorithm 2: the CVAE learns J_C (Eq. 27) on c = input || zeta for the first K updates."""
+        cfg = self.config
+        if self.updates >= cfg.cvae_updates:
+            return
+        zeta = self.advantage_condition(state, action)
+        cvae_loss, reconstruction = 0.0, 0.0
+        for spec in self.actor_specs:
+            c = self._condition(inputs[spec.input_key], zeta)
+            part = action[:, spec.action_start:spec.action_start + spec.action_dim]
+            loss, rec = self.cvaes[spec.name].loss(part, c, cfg.kl_weight)
+            cvae_loss, reconstruction = cvae_loss + loss, reconstruction + rec
+        self._step("cvae", cvae_loss)
+        stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item())
+
+    def _cvae_actor_loss(self, inputs, state, action, alpha):
+        cfg = self.config
+        zeta = self.advantage_condition(state, action)
+        # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
+        best_action, log_prob = self.policy(inputs)  # c* = input || zeta* (zeta* = 1)
+        q_best = self.q(state, best_action).min(0).values
+        scale = cfg.q_scale / q_best.abs().mean().detach().clamp_min(1e-6)
+        conditioned_action, _ = self.policy(inputs, zeta=zeta)  # a_zeta: z ~ pi(. | s || zeta), decoded
+        regulariser = ((action - conditioned_action) ** 2).sum(-1)
+        return (-scale * q_best + regulariser + alpha * log_prob).mean(), log_prob
+
+    def _step(self, name, loss):
+        optimizer = self.optimizers[name]
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    # --- saving ----------------------------------------------------------------
+    def checkpoint_state(self):
+        return {"networks": self.state_dict(), "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+                "updates": self.updates, "config": asdict(self.config),
+                "actor_specs": [asdict(s) for s in self.actor_specs]}
+
+    def load_checkpoint_state(self, saved):
+        self.load_state_dict(saved["networks"])
+        for name, optimizer in self.optimizers.items():
+            optimizer.load_state_dict(saved["optimizers"][name])
+        self.updates = saved["updates"]
+
+
+def config_from_dict(data):
+    data = dict(data)
+    for key in ("hidden", "cvae_hidden"):
+        data[key] = tuple(data[key])
+    return SACConfig(**data)
+
+
+__all__ = ["ActorSpec", "SAC", "SACConfig", "config_from_dict", "joint_specs", "per_agent_specs"]

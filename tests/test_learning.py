@@ -1,0 +1,198 @@
+"""SAC and SAC-CVAE: training runs, one update's effect, the CVAE, checkpoints, decentralised execution."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+import marjam
+from marjam.learning.checkpoint import load_checkpoint, save_checkpoint
+from marjam.learning.networks import CVAE
+from marjam.learning.policy import DecentralisedPolicy, load_trained
+from marjam.learning.sac import SAC, SACConfig, joint_specs, per_agent_specs
+from marjam.learning.trainer import LearnedPolicy, Trainer, TrainConfig
+
+TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False)
+
+
+def finite(stats):
+    return all(np.isfinite(v) for v in stats.values())
+
+
+@pytest.mark.parametrize("scenario", ["approach", "extended"])
+@pytest.mark.parametrize("algo", ["sac-cvae", "sac"])
+@pytest.mark.parametrize("actor", ["per-agent", "joint"])
+def test_a_tiny_budget_trains_without_error_and_losses_stay_finite(scenario, algo, actor, tmp_path):
+    trainer = Trainer(scenario, TrainConfig(algo=algo, actor=actor, **TINY), out=tmp_path)
+    result = trainer.train()
+    assert trainer.env_steps == 96 and trainer.agent.updates == 48
+    assert np.isfinite(result["metrics"]["total_reward"]["mean"])
+    stats = trainer.agent.update(trainer._sample())
+    assert finite(stats)
+    if algo == "sac-cvae":
+        assert "cvae_loss" in stats
+    assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.jsonl").is_file()
+
+
+def test_the_lstm_predictor_shrinks_the_inputs_and_trains_along(tmp_path):
+    config = TrainConfig(algo="sac-cvae", predictor=True, predictor_episodes=4, predictor_epochs=2,
+                         predictor_finetune_every=48, **{k: v for k, v in TINY.items() if k != "predictor"})
+    trainer = Trainer("extended", config, out=tmp_path)
+    raw = trainer.inputs.names["state"]
+    assert "eve_2.est.x_m" in raw and not any(".hist[" in name for name in raw)
+    full = marjam.parallel_env("extended").state_space.shape[0]
+    assert trainer.inputs.dims["state"] == full - 3 * 10 * 4 + 3 * 4
+    trainer.train()
+    assert trainer.env_steps == 96
+
+
+def small_agent(use_cvae, **changes):
+    config = SACConfig(use_cvae=use_cvae, hidden=(32, 32), cvae_hidden=(32, 32), **changes)
+    return SAC(6, per_agent_specs({"alice": 5, "bob_0": 4}), config)
+
+
+def random_batch(n=16, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return {"state": torch.randn(n, 6, generator=g), "next_state": torch.randn(n, 6, generator=g),
+            "alice": torch.randn(n, 5, generator=g), "bob_0": torch.randn(n, 4, generator=g),
+            "action": torch.rand(n, 8, generator=g) * 2 - 1, "reward": torch.randn(n, generator=g),
+            "done": torch.zeros(n)}
+
+
+def parameters(module):
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def changed(before, module):
+    return all(not torch.equal(b, p) for b, p in zip(before, module.parameters()))
+
+
+@pytest.mark.parametrize("use_cvae", [True, False])
+def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_update(use_cvae):
+    agent = small_agent(use_cvae)
+    before = {name: parameters(getattr(agent, name)) for name in ("value", "q", "actors", "cvaes")}
+    target_before = parameters(agent.value_target)
+    alpha_before = agent.log_alpha.item()
+    agent.update(random_batch())
+    for name in ("value", "q", "actors") + (("cvaes",) if use_cvae else ()):
+        assert changed(before[name], getattr(agent, name)), name
+    assert agent.log_alpha.item() != alpha_before
+    tau = agent.config.tau
+    for old, new_value, target in zip(target_before, agent.value.parameters(), agent.value_target.parameters()):
+        torch.testing.assert_close(target, old + tau * (new_value.detach() - old))
+
+
+def test_the_cvae_is_frozen_after_its_first_k_updates():
+    agent = small_agent(True, cvae_updates=1)
+    agent.update(random_batch(seed=1))
+    frozen = parameters(agent.cvaes)
+    agent.update(random_batch(seed=2))
+    assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvaes.parameters()))
+
+
+def test_the_cvae_reconstructs_a_fixed_synthetic_dataset():
+    torch.manual_seed(0)
+    condition = torch.rand(512, 3) * 2 - 1
+    action = torch.tanh(torch.stack([condition[:, 0] + condition[:, 1], condition[:, 2] - 0.5 * condition[:, 0]], 1))
+    cvae = CVAE(2, 3, 4, hidden=(64, 64))
+    optimizer = torch.optim.Adam(cvae.parameters(), lr=3e-3)
+    first = cvae.loss(action, condition, kl_weight=0.05)[1].item()
+    for _ in range(600):
+        loss, _ = cvae.loss(action, condition, kl_weight=0.05)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        decoded = cvae.decode(torch.zeros(512, 4), condition)
+    error = ((decoded - action) ** 2).sum(-1).mean().item()
+    assert error < first / 10  # the reconstruction error falls more than tenfold
+
+
+def test_actions_decoded_under_a_higher_advantage_earn_a_higher_q():
+    # A bandit whose Q is known: Q(a) = -(a - 0.5)^2, V its mean under uniform actions.
+    torch.manual_seed(0)
+    action = torch.rand(2048, 1) * 2 - 1
+    q = -(action - 0.5) ** 2
+    zeta = torch.tanh(4.0 * (q - q.mean()))
+    state = torch.zeros(2048, 1)
+    condition = torch.cat([state, zeta], 1)
+    cvae = CVAE(1, 2, 2, hidden=(64, 64))
+    optimizer = torch.optim.Adam(cvae.parameters(), lr=3e-3)
+    for _ in range(800):
+        loss, _ = cvae.loss(action, condition, kl_weight=0.5)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        latent = torch.randn(256, 2)
+        quality = []
+        for z in (-1.0, 0.0, 1.0):
+            decoded = cvae.decode(latent, torch.cat([torch.zeros(256, 1), torch.full((256, 1), z)], 1))
+            quality.append((-(decoded - 0.5) ** 2).mean().item())
+    assert quality[0] < quality[1] < quality[2]
+
+
+def trained_run(tmp_path, actor="per-agent", algo="sac-cvae"):
+    trainer = Trainer("approach", TrainConfig(algo=algo, actor=actor, **TINY), out=tmp_path)
+    trainer.train()
+    return trainer
+
+
+def test_a_loaded_checkpoint_gives_the_saved_policys_actions(tmp_path):
+    trainer = trained_run(tmp_path)
+    sim = marjam.BatchedSimulator("approach", 5, seed=3)
+    obs = sim.reset()
+    saved_actions = trainer.policy().act(*obs)
+    trained = load_trained(tmp_path)
+    loaded = LearnedPolicy(trained.agent, trained.inputs(), trained.normalisers).act(*obs)
+    np.testing.assert_allclose(loaded, saved_actions, rtol=1e-6, atol=1e-7)
+
+
+def test_resume_continues_the_step_count(tmp_path):
+    trained_run(tmp_path)
+    resumed = Trainer.resume(tmp_path, steps=192, progress=False)
+    assert resumed.env_steps == 96 and resumed.agent.updates == 48
+    resumed.train()
+    assert resumed.env_steps == 192 and resumed.agent.updates == 144
+    assert load_checkpoint(tmp_path)["env_steps"] == 192
+
+
+def test_a_crash_mid_write_leaves_the_latest_checkpoint_intact(tmp_path, monkeypatch):
+    path = tmp_path / "checkpoint.pt"
+    save_checkpoint(path, {"env_steps": 1})
+
+    def crash(obj, f):
+        f.write(b"half a checkpoint")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", crash)
+    with pytest.raises(OSError):
+        save_checkpoint(path, {"env_steps": 2})
+    monkeypatch.undo()
+    assert load_checkpoint(path)["env_steps"] == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
+
+
+def test_decentralised_actions_depend_on_the_agents_own_observation_only(tmp_path):
+    trained_run(tmp_path)
+    policy = DecentralisedPolicy.load(tmp_path)
+    env = marjam.parallel_env("approach", seed=0)
+    observations, _ = env.reset(seed=0)
+    alice = policy.act("alice", observations["alice"])
+    assert alice.shape == (4,) and alice.dtype == np.float32 and np.all(np.abs(alice) <= 1)
+    scrambled = dict(observations, bob_0=observations["bob_0"] + 37.0)
+    assert np.array_equal(policy.act_all(scrambled)["alice"], alice)
+    assert not np.array_equal(policy.act_all(scrambled)["bob_0"], policy.act("bob_0", observations["bob_0"]))
+    while env.agents:  # a plain PettingZoo loop
+        observations, *_ = env.step(policy.act_all(observations))
+    stochastic = DecentralisedPolicy.load(tmp_path, deterministic=False)
+    torch.manual_seed(0)
+    first = stochastic.act("bob_0", observations["bob_0"])
+    assert not np.array_equal(first, stochastic.act("bob_0", observations["bob_0"]))
+
+
+def test_a_joint_actor_cannot_act_decentralised(tmp_path):
+    trained_run(tmp_path, actor="joint")
+    with pytest.raises(ValueError, match="joint actor"):
+        DecentralisedPolicy.load(tmp_path)
