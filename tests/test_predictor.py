@@ -14,16 +14,18 @@ from marjam.scenario import load_scenario
 from marjam.simulator import BatchedSimulator
 
 
-def gappy_approach():
-    """An Eve flying at 3 m/s towards the vessel, seen in only half of the slots."""
+def gappy_crossing():
+    """An Eve crossing the area at 3 m/s from (100, 550) towards a far waypoint (450, 50),
+    which it does not reach within the episode, seen in only half of the slots."""
     s = load_scenario("approach")
-    return dc.replace(s, observation=dc.replace(s.observation, eve_detect_prob=0.5),
-                      eves=(dc.replace(s.eves[0], speed_mps=3.0),))
+    eve = dc.replace(s.eves[0], pattern="waypoints", start=(100.0, 550.0, 60.0), waypoints=((450.0, 50.0),),
+                     speed_mps=3.0)
+    return dc.replace(s, observation=dc.replace(s.observation, eve_detect_prob=0.5), eves=(eve,))
 
 
 @pytest.fixture(scope="module")
 def scenario():
-    return gappy_approach()
+    return gappy_crossing()
 
 
 @pytest.fixture(scope="module")
@@ -41,11 +43,11 @@ def rmse_m(estimate, target):
 
 
 def straight_tracks(windows=2000, history=10, noise_m=1.0, detect_prob=0.6, seed=0):
-    """Constant-velocity tracks (2, -1, 0.5) m/s from random starts, 1 s slots, with
+    """Constant-velocity tracks (4, -3, 1) m/s from random starts, 1 s slots, with
     noise and gaps: histories [S, Z, 4] and the true positions at the last row."""
     rng = np.random.default_rng(seed)
     start = rng.uniform(0.0, 400.0, (windows, 1, 3))
-    truth = start + np.arange(history)[None, :, None] * np.array([2.0, -1.0, 0.5])
+    truth = start + np.arange(history)[None, :, None] * np.array([4.0, -3.0, 1.0])
     mask = rng.uniform(size=(windows, history, 1)) < detect_prob
     seen = truth + noise_m * rng.standard_normal(truth.shape)
     hist = np.concatenate([np.where(mask, seen, 0.0), mask.astype(float)], axis=-1)
@@ -112,10 +114,16 @@ def test_estimate_is_the_observation_when_seen_the_prediction_otherwise(predicto
     assert blind[3] == 0 and np.all(blind[:3] >= low) and np.all(blind[:3] <= high)
 
 
-def test_unseen_start_is_predicted_from_the_learnt_prior(predictor, scenario):
-    """An Eve unseen at slot 0 is near its fixed start: the LSTM has learnt where Eves begin."""
-    blind = predictor.estimate(np.zeros((10, 4)))
-    assert np.linalg.norm(blind[:3] - np.array(scenario.eves[0].start)) < 15.0
+def test_a_window_with_nothing_seen_is_predicted_from_the_learnt_prior(predictor, scenario, held_out):
+    """Such windows come mostly from an episode's first slots, where the Eve is near its start,
+    (100, 550, 60) here, about 290 m from the world's centre; a few from long gaps later on.
+    The prior is one position for all of them (the mean), far closer than the centre."""
+    hist, target, _ = held_out
+    blind = (hist[:, :, 3] == 0).all(axis=1)
+    low, high = world_bounds(scenario)
+    centre = np.tile((low + high) / 2, (blind.sum(), 1))
+    assert blind.sum() > 5
+    assert rmse_m(predictor.estimate(hist[blind])[:, :3], target[blind]) < 0.4 * rmse_m(centre, target[blind])
 
 
 def test_fine_tuning_returns_a_finite_mean_loss_and_keeps_the_estimates_sound(scenario, held_out):

@@ -80,21 +80,29 @@ class EvePredictor(nn.Module):
     checkpoint, ``EvePredictor.from_config(config, state_dict)``.  The world
     bounds (metres, `marjam.layout.world_bounds`) and the offset unit are
     buffers, so they travel with the state dict and the device.
+
+    `eve` (optional, in `forward`, `loss` and `estimate`): which Eve ``m`` each
+    history belongs to, an int or int array broadcast over the leading axes
+    (-1: unknown).  It matters only when nothing was seen in the window, where
+    the prediction is Eve m's learnt prior position (or their mean).
     """
 
-    def __init__(self, scenario=None, hidden=64, *, history=None, world_low_m=None, world_high_m=None,
-                 offset_scale_m=None):
+    def __init__(self, scenario=None, hidden=64, *, history=None, n_eves=None, world_low_m=None,
+                 world_high_m=None, offset_scale_m=None):
         super().__init__()
+        starts = None
         if scenario is not None:
             s = load_scenario(scenario)
             low, high = world_bounds(s)
             history = s.observation.history if history is None else history
+            n_eves = s.n_eves if n_eves is None else n_eves
             world_low_m = low if world_low_m is None else world_low_m
             world_high_m = high if world_high_m is None else world_high_m
             offset_scale_m = default_offset_scale_m(s) if offset_scale_m is None else offset_scale_m
-        if history is None or world_low_m is None or world_high_m is None or offset_scale_m is None:
-            raise ValueError("EvePredictor needs a scenario, or history, world bounds and offset_scale_m")
-        self.hidden, self.history = int(hidden), int(history)
+            starts = np.array([e.start for e in s.eves], dtype=np.float64)
+        if any(v is None for v in (history, n_eves, world_low_m, world_high_m, offset_scale_m)):
+            raise ValueError("EvePredictor needs a scenario, or history, n_eves, world bounds and offset_scale_m")
+        self.hidden, self.history, self.n_eves = int(hidden), int(history), int(n_eves)
         low = torch.as_tensor(np.asarray(world_low_m, dtype=np.float64), dtype=torch.float32)
         high = torch.as_tensor(np.asarray(world_high_m, dtype=np.float64), dtype=torch.float32)
         self.register_buffer("world_low_m", low)
@@ -104,19 +112,25 @@ class EvePredictor(nn.Module):
                              / self.history)
         # Eqs. (forget gate)-(output gate): f, i, C~, o gates over [h[n-1], o[n]]; h[n] -> linear head
         self.lstm = nn.LSTM(ROW_FEATURES, self.hidden, num_layers=1, batch_first=True)
-        self.head = nn.Linear(self.hidden, 6)  # offset from the anchor (3), absolute prior (3)
+        self.head = nn.Linear(self.hidden, 3)  # the current position's offset from the anchor
+        # Where each Eve is when nothing was seen in the window, normalised: a blind window's
+        # input is the same every time (zeros and ages), so the network's answer there is one
+        # learnt constant; this table makes it one per Eve.  Starts at the Eves' start positions.
+        centre, half = (high + low) / 2, (high - low) / 2
+        prior = torch.zeros(self.n_eves, 3) if starts is None else (torch.as_tensor(starts).float() - centre) / half
+        self.prior = nn.Parameter(prior)
 
     # --- checkpoints ----------------------------------------------------------
     def config(self):
         """Everything but the weights that `from_config` needs, as plain Python values."""
-        return {"hidden": self.hidden, "history": self.history,
+        return {"hidden": self.hidden, "history": self.history, "n_eves": self.n_eves,
                 "world_low_m": self.world_low_m.tolist(), "world_high_m": self.world_high_m.tolist(),
                 "offset_scale_m": float(self.offset_scale_m)}
 
     @classmethod
     def from_config(cls, config, state_dict=None):
         """The predictor `config()` describes, with `state_dict` loaded when given."""
-        model = cls(None, hidden=config["hidden"], history=config["history"],
+        model = cls(None, hidden=config["hidden"], history=config["history"], n_eves=config["n_eves"],
                     world_low_m=config["world_low_m"], world_high_m=config["world_high_m"],
                     offset_scale_m=config["offset_scale_m"])
         if state_dict is not None:
@@ -127,8 +141,18 @@ class EvePredictor(nn.Module):
     def _centre_half(self):
         return (self.world_high_m + self.world_low_m) / 2, (self.world_high_m - self.world_low_m) / 2
 
-    def _predict(self, hist):
-        """hist [S, Z, 4] metres -> (prediction [S, 3] metres, error unit [S, 3] metres)."""
+    def _eve_index(self, eve, lead):
+        """`eve` (None, int, array or tensor) -> flat long tensor over the leading axes, -1 unknown."""
+        device = self.world_low_m.device
+        if eve is None:
+            return torch.full((math.prod(lead),), -1, dtype=torch.long, device=device)
+        eve = torch.as_tensor(np.asarray(eve) if not torch.is_tensor(eve) else eve, device=device).long()
+        if (eve >= self.n_eves).any():
+            raise ValueError(f"eve index out of range: the predictor knows {self.n_eves} Eves")
+        return eve.expand(lead).reshape(-1)
+
+    def _predict(self, hist, eve):
+        """hist [S, Z, 4] metres, eve [S] -> (prediction [S, 3] metres, error unit [S, 3] metres)."""
         if hist.shape[-2:] != (self.history, 4):
             raise ValueError(f"histories must end with ({self.history}, 4) rows, got {tuple(hist.shape)}")
         hist = hist.to(self.world_low_m.dtype)
@@ -139,33 +163,33 @@ class EvePredictor(nn.Module):
         latest = (mask[..., 0] * rows).max(dim=-1)
         anchored = latest.values > 0  # something seen in the window
         last = (latest.indices).clamp(min=0)
-        anchor = pos.gather(1, last[:, None, None].expand(-1, 1, 3))  # [S, 1, 3]
+        anchor = pos.gather(1, last[:, None, None].expand(-1, 1, 3))  # [S, 1, 3]: the latest observation
         scale = self.offset_scale_m
         features = torch.cat([(pos - centre) / half * mask, mask, self.age.expand(hist.shape[0], -1)[..., None],
                               (pos - anchor) / scale * mask], dim=-1)
         out, _ = self.lstm(features)
-        y = self.head(out[:, -1])
-        from_anchor = anchor[:, 0] + scale * y[:, :3]
-        prior = centre + half * y[:, 3:]
-        prediction = torch.where(anchored[:, None], from_anchor, prior)
+        from_anchor = anchor[:, 0] + scale * self.head(out[:, -1])
+        prior = torch.where((eve >= 0)[:, None], self.prior[eve.clamp(min=0)], self.prior.mean(dim=0))
+        prediction = torch.where(anchored[:, None], from_anchor, centre + half * prior)
         unit = torch.where(anchored[:, None], scale, half)  # offset units, or normalised world units
         return prediction, unit
 
-    def forward(self, hist):
+    def forward(self, hist, eve=None):
         """hist [..., Z, 4] float tensor (metres, masks) -> predicted current position [..., 3] metres.
 
         The raw prediction: it does not substitute the observation of a seen current row."""
-        lead = hist.shape[:-2]
-        prediction, _ = self._predict(hist.reshape(-1, self.history, 4))
+        lead = tuple(hist.shape[:-2])
+        prediction, _ = self._predict(hist.reshape(-1, self.history, 4), self._eve_index(eve, lead))
         return prediction.reshape(*lead, 3)
 
-    def loss(self, hist, target):
-        """Mean squared error of the prediction in the training units (module docstring)."""
-        prediction, unit = self._predict(hist)
+    def loss(self, hist, target, eve=None):
+        """Mean squared error of the prediction of hist [S, Z, 4] against target [S, 3]
+        in the training units (module docstring)."""
+        prediction, unit = self._predict(hist, self._eve_index(eve, tuple(hist.shape[:1])))
         return (((prediction - target) / unit) ** 2).mean()
 
     @torch.no_grad()
-    def estimate(self, hist):
+    def estimate(self, hist, eve=None):
         """hist [..., Z, 4] (numpy, metres) -> [..., 4] (x, y, z, seen), float64.
 
         The observed position where the last row's mask is 1 (seen = 1), else the
@@ -177,8 +201,9 @@ class EvePredictor(nn.Module):
         out = np.zeros((flat.shape[0], 4))
         if flat.shape[0]:
             device = self.world_low_m.device
-            prediction = self(torch.as_tensor(flat, dtype=torch.float32, device=device)).cpu().numpy()
-            prediction = np.clip(prediction.astype(np.float64), self.world_low_m.cpu().numpy(),
+            hist_t = torch.as_tensor(flat, dtype=torch.float32, device=device)
+            prediction, _ = self._predict(hist_t, self._eve_index(eve, tuple(lead)))
+            prediction = np.clip(prediction.cpu().numpy().astype(np.float64), self.world_low_m.cpu().numpy(),
                                  self.world_high_m.cpu().numpy())
             seen = flat[:, -1, 3] > 0.5
             out[:, :3] = np.where(seen[:, None], flat[:, -1, :3], prediction)
@@ -187,14 +212,15 @@ class EvePredictor(nn.Module):
 
 
 # --- training data and training ------------------------------------------------
-def collect_histories(scenario, episodes, seed, num_envs=64):
+def collect_histories(scenario, episodes, seed, num_envs=64, with_eve=False):
     """Histories of whole episodes under uniformly random UAV actions.
 
     Runs a `BatchedSimulator` (copy i seeded ``seed + i``; its episodes follow
     one another on that generator) for `episodes` episodes and takes every
     slot (0 ... N) of every Eve.  Returns ``hist [S, Z, 4]`` (as observed),
     ``target [S, 3]`` (the true positions, m) and ``pattern [S]`` (the Eve's
-    pattern as an index into `marjam.scenario.EVE_PATTERNS`)."""
+    pattern as an index into `marjam.scenario.EVE_PATTERNS`); with `with_eve`
+    also ``eve [S]``, the Eve's index m."""
     s = load_scenario(scenario)
     episodes = int(episodes)
     if episodes < 1:
@@ -203,21 +229,22 @@ def collect_histories(scenario, episodes, seed, num_envs=64):
     sim = BatchedSimulator(s, copies, seed=seed, autoreset=False)
     actions_rng = np.random.default_rng([int(seed), 1])
     pattern_of_eve = np.array([EVE_PATTERNS.index(e.pattern) for e in s.eves])
-    hists, targets, patterns = [], [], []
+    hists, targets, eves = [], [], []
     done = 0
     while done < episodes:
         keep = min(copies, episodes - done)
         sim.reset()
-        rounds_hist, rounds_pos = [sim.eve_hist[:keep].copy()], [sim.eve_pos[:keep].copy()]
+        round_hist, round_pos = [sim.eve_hist[:keep].copy()], [sim.eve_pos[:keep].copy()]
         for _ in range(s.time.slots):
             sim.step(actions_rng.uniform(-1.0, 1.0, (copies, sim.n_uavs, 4)))
-            rounds_hist.append(sim.eve_hist[:keep].copy())
-            rounds_pos.append(sim.eve_pos[:keep].copy())
-        hists.append(np.stack(rounds_hist).reshape(-1, *sim.eve_hist.shape[2:]))
-        targets.append(np.stack(rounds_pos).reshape(-1, 3))
-        patterns.append(np.broadcast_to(pattern_of_eve, (len(rounds_hist), keep, s.n_eves)).reshape(-1))
+            round_hist.append(sim.eve_hist[:keep].copy())
+            round_pos.append(sim.eve_pos[:keep].copy())
+        hists.append(np.stack(round_hist).reshape(-1, *sim.eve_hist.shape[2:]))  # [slot, copy, eve] order
+        targets.append(np.stack(round_pos).reshape(-1, 3))
+        eves.append(np.broadcast_to(np.arange(s.n_eves), (len(round_hist), keep, s.n_eves)).reshape(-1))
         done += keep
-    return np.concatenate(hists), np.concatenate(targets), np.concatenate(patterns)
+    hist, target, eve = np.concatenate(hists), np.concatenate(targets), np.concatenate(eves)
+    return (hist, target, pattern_of_eve[eve]) + ((eve,) if with_eve else ())
 
 
 def _hide_current_rows(hist, generator):
@@ -245,24 +272,26 @@ class _TorchThreads:
             torch.set_num_threads(self.before)
 
 
-def _fit(predictor, hist, target, steps, batch_size, lr, seed, final_lr_frac=1.0, progress=False, threads=1):
-    """Adam on random minibatches for `steps` steps; lr decays (cosine) to lr * final_lr_frac.
-    Returns the mean training loss.  One torch thread by default: minibatches this small
-    gain nothing from more (measured on 2 cores: 10 ms a step either way), and several
-    threads slow down many times over when another process shares the cores."""
+def _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1.0, progress=False,
+         threads=1):
+    """Adam on random minibatches for `steps` steps, lr decaying (cosine) to lr * final_lr_frac;
+    the mean training loss.  One torch thread by default: minibatches this small gain
+    nothing from more (measured on 2 cores: 10 ms a step either way), and several threads
+    slow down many times over when another process shares the cores."""
     with _TorchThreads(threads):
-        return _fit_steps(predictor, hist, target, steps, batch_size, lr, seed, final_lr_frac, progress)
+        return _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress)
 
 
-def _fit_steps(predictor, hist, target, steps, batch_size, lr, seed, final_lr_frac, progress):
+def _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress):
     device = predictor.world_low_m.device
     hist_t = torch.as_tensor(np.asarray(hist), dtype=torch.float32)
     target_t = torch.as_tensor(np.asarray(target), dtype=torch.float32)
+    size = hist_t.shape[0]
+    eve_t = torch.full((size,), -1, dtype=torch.long) if eve is None else torch.as_tensor(np.asarray(eve)).long()
     generator = torch.Generator().manual_seed(int(seed))
     optimiser = torch.optim.Adam(predictor.parameters(), lr=lr)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimiser, lambda k: final_lr_frac + (1 - final_lr_frac) * 0.5 * (1 + math.cos(math.pi * k / steps)))
-    size = hist_t.shape[0]
     batch_size = min(int(batch_size), size)
     total, order, cursor = 0.0, torch.randperm(size, generator=generator), 0
     bar = None
@@ -276,7 +305,7 @@ def _fit_steps(predictor, hist, target, steps, batch_size, lr, seed, final_lr_fr
         idx = order[cursor:cursor + batch_size]
         cursor += batch_size
         batch = _hide_current_rows(hist_t[idx], generator).to(device)
-        loss = predictor.loss(batch, target_t[idx].to(device))
+        loss = predictor.loss(batch, target_t[idx].to(device), eve_t[idx].to(device))
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -284,41 +313,45 @@ def _fit_steps(predictor, hist, target, steps, batch_size, lr, seed, final_lr_fr
         total += loss.item()
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(loss=f"{float(loss):.4f}")
+            bar.set_postfix(loss=f"{total / bar.n:.4f}")
     if bar is not None:
         bar.close()
     predictor.eval()
     return total / max(steps, 1)
 
 
-def train_predictor(scenario, episodes=200, epochs=30, seed=0, hidden=64, batch_size=256, lr=3e-3,
+def train_predictor(scenario, episodes=200, epochs=20, seed=0, hidden=64, batch_size=256, lr=3e-3,
                     progress=False, data=None, threads=1):
     """An `EvePredictor` trained on `episodes` episodes of the scenario's own Eves.
 
     Adam, minibatches of `batch_size`, `epochs` passes over the windows, the
-    learning rate decaying (cosine) from `lr` to lr / 30.  `data` may hold a
-    ``(hist, target)`` pair collected beforehand (then `episodes` is unused).
-    The initial weights come from `seed` without touching torch's global
-    generator; `threads` torch threads train (None: as set).  On the base scenario (20,200 windows) the defaults take about
-    ten seconds on two CPU cores."""
+    learning rate decaying (cosine) from `lr` to lr / 30.  `data` may hold
+    ``(hist, target)`` or ``(hist, target, eve)`` collected beforehand (then
+    `episodes` is unused).  The initial weights come from `seed` without
+    touching torch's global generator; `threads` torch threads train (None: as
+    set).  On the base scenario (200 episodes: 20,200 windows, 1,580 steps) the
+    defaults take about 10 s on two CPU cores, the `extended` one (3 Eves) 30 s."""
     s = load_scenario(scenario)
-    hist, target = data[:2] if data is not None else collect_histories(s, episodes, seed)[:2]
+    if data is None:
+        hist, target, _, eve = collect_histories(s, episodes, seed, with_eve=True)
+    else:
+        hist, target, eve = (*data[:2], data[2] if len(data) > 2 else None)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         predictor = EvePredictor(s, hidden=hidden)
     steps = max(1, int(epochs) * math.ceil(len(hist) / batch_size))
-    _fit(predictor, hist, target, steps, batch_size, lr, seed, final_lr_frac=1 / 30, progress=progress,
+    _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1 / 30, progress=progress,
          threads=threads)
     return predictor
 
 
-def fine_tune(predictor, hist, target, steps=50, lr=3e-4, batch_size=256, seed=0, threads=1):
+def fine_tune(predictor, hist, target, steps=50, lr=3e-4, batch_size=256, seed=0, eve=None, threads=1):
     """`steps` Adam steps on histories collected during RL training (the paper's
-    periodic fine-tuning); hist [S, Z, 4], target [S, 3] true positions, m.
-    Returns the mean loss over the steps."""
+    periodic fine-tuning): hist [S, Z, 4], target [S, 3] true positions (m),
+    optionally eve [S] (each history's Eve index).  Returns the mean loss."""
     if len(hist) == 0:
         raise ValueError("fine_tune needs at least one history")
-    return _fit(predictor, hist, target, int(steps), batch_size, lr, seed, threads=threads)
+    return _fit(predictor, hist, target, eve, int(steps), batch_size, lr, seed, threads=threads)
 
 
 # --- baselines ---------------------------------------------------------------------
@@ -333,11 +366,12 @@ def last_observed_estimate(hist, fallback_m=None):
     return np.where((last >= 0)[..., None], rows, fallback)
 
 
-def kalman_estimate(hist, slot_s, noise_m, accel_std_mps2=0.5, init_speed_std_mps=5.0, fallback_m=None):
+def kalman_estimate(hist, slot_s, noise_m, accel_std_mps2=0.1, init_speed_std_mps=5.0, fallback_m=None):
     """hist [..., Z, 4] -> [..., 3]: a constant-velocity Kalman filter per axis over the window.
 
     State (position, velocity); white-noise acceleration of std `accel_std_mps2`
-    (process noise ``q [dt^4/4, dt^3/2; dt^3/2, dt^2]``), measurement noise
+    (process noise ``q [dt^4/4, dt^3/2; dt^3/2, dt^2]``; the default 0.1 m/s^2
+    did about best of 0.03 ... 1 tried on the shipped scenarios), measurement noise
     `noise_m` (the scenario's ``eve_position_noise_m``).  The filter starts at
     the window's first observation (velocity 0, std `init_speed_std_mps`),
     predicts through missing rows, and returns the position after the last row;
@@ -410,11 +444,11 @@ def rmse_report(scenario_names=("approach", "retreat", "random_walk", "extended"
     rows = []
     for s in scenarios:
         predictor = train_predictor(s, episodes_train, epochs=epochs, seed=seed, progress=progress)
-        hist, target, pattern = collect_histories(s, episodes_test, seed + TEST_SEED_OFFSET)
+        hist, target, pattern, eve = collect_histories(s, episodes_test, seed + TEST_SEED_OFFSET, with_eve=True)
         low, high = world_bounds(s)
         centre = (low + high) / 2
         with torch.no_grad():
-            lstm = predictor(torch.as_tensor(hist, dtype=torch.float32)).numpy().astype(np.float64)
+            lstm = predictor(torch.as_tensor(hist, dtype=torch.float32), eve).numpy().astype(np.float64)
         estimates = {
             "lstm": np.clip(lstm, low, high),
             "last_observed": last_observed_estimate(hist, fallback_m=centre),
@@ -501,7 +535,8 @@ class EveEstimateTransform:
     def estimates(self, eve_hist):
         """eve_hist [B, M, Z, 4] -> the estimate block [B, M * 4], float32."""
         hist = np.asarray(eve_hist).astype(np.float32)  # as the observations carry them
-        return self.predictor.estimate(hist).astype(np.float32).reshape(hist.shape[0], self.n_eves * 4)
+        estimate = self.predictor.estimate(hist, eve=np.arange(self.n_eves)[None, :])
+        return estimate.astype(np.float32).reshape(hist.shape[0], self.n_eves * 4)
 
     def _replace(self, vectors, block):
         vectors = np.asarray(vectors, dtype=np.float32)

@@ -110,15 +110,10 @@ class SAC(nn.Module):
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
         self.to(device)
         self.device = torch.device(device)
-        adam = dict(lr=config.lr, foreach=True)
-        self.optimizers = {
-            "value": torch.optim.Adam(self.value.parameters(), **adam),
-            "q": torch.optim.Adam(self.q.parameters(), **adam),
-            "actor": torch.optim.Adam(self.actors.parameters(), **adam),
-            "alpha": torch.optim.Adam([self.log_alpha], **adam),
-        }
-        if config.use_cvae:
-            self.optimizers["cvae"] = torch.optim.Adam(self.cvaes.parameters(), **adam)
+        # One Adam over every learner: a CVAE past its K updates gets no gradient, so no step.
+        learners = [self.value, self.q, self.actors, self.cvaes]
+        self.optimizer = torch.optim.Adam([p for m in learners for p in m.parameters()] + [self.log_alpha],
+                                          lr=config.lr, foreach=True)
         self.updates = 0
 
     # --- acting ---------------------------------------------------------------
@@ -166,103 +161,95 @@ class SAC(nn.Module):
         """One gradient step of every network on a minibatch (Algorithm 1's inner loop).
 
         batch: dict with 'state', 'next_state' [B, Ds], 'action' [B, A], 'reward',
-        'done' [B], and the actors' inputs (each agent's 'obs' under its name).
+        'done' [B], and the actors' inputs (each agent's observation under its name).
+        Every loss is built from one forward pass and the sum of them back-propagated
+        once: the losses reach disjoint parameters (the actor's sees the critics and
+        decoders frozen), so this is the same step as one backward per loss.
         """
         cfg = self.config
         state, action = batch["state"], batch["action"]
         inputs = {spec.input_key: batch[spec.input_key] for spec in self.actor_specs}
         alpha = self.alpha.detach()
-        stats = {}
 
-        # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi(a | s)]
-        with torch.no_grad():
-            new_action, new_log_prob = self.policy(inputs)
-            value_target = self.q(state, new_action).min(0).values - alpha * new_log_prob
         value = self.value(state).squeeze(-1)
-        value_loss = 0.5 * ((value - value_target) ** 2).mean()
-        self._step("value", value_loss)
-
-        # J_Q (Eq. 23): soft Bellman residual with Q_hat = r + gamma V_target(s')
+        q_buffer = self.q(state, action)
         with torch.no_grad():
+            # Q_hat = r + gamma V_target(s') (Eq. 23)
             q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * \
                 self.value_target(batch["next_state"]).squeeze(-1)
-        q_buffer = self.q(state, action)
-        q_loss = 0.5 * ((q_buffer - q_target) ** 2).mean(-1).sum()
-        self._step("q", q_loss)
-        stats.update(value_loss=value_loss.item(), q_loss=q_loss.item())
+            # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
+            zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
+        with _frozen(self.q, self.cvaes):  # the actor's losses move the actor only
+            new_action, log_prob = self.policy(inputs)  # SAC: a ~ pi(.|s); SAC-CVAE: z* ~ pi(.|c*), decoded
+            q_new = self.q(state, new_action).min(0).values
+            if cfg.use_cvae:
+                conditioned_action, _ = self.policy(inputs, zeta=zeta)  # a_zeta: z ~ pi(.|s || zeta), decoded
 
+        # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
+        value_loss = 0.5 * ((value - (q_new - alpha * log_prob).detach()) ** 2).mean()
+        # J_Q (Eq. 23): the soft Bellman residual of both Q networks
+        q_loss = 0.5 * ((q_buffer - q_target) ** 2).mean(-1).sum()
         if cfg.use_cvae:
-            self._train_cvae(inputs, state, action, stats)
-        # the actor's loss reaches the critics and the decoder, but only the actor learns from it
-        frozen = [self.q, self.cvaes]
-        for module in frozen:
-            module.requires_grad_(False)
-        if cfg.use_cvae:
-            actor_loss, log_prob = self._cvae_actor_loss(inputs, state, action, alpha)
+            # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
+            scale = cfg.q_scale / q_new.abs().mean().detach().clamp_min(1e-6)
+            regulariser = ((action - conditioned_action) ** 2).sum(-1)
+            actor_loss = (-scale * q_new + regulariser + alpha * log_prob).mean()
         else:
             # J_pi (Eq. 24): alpha log pi(f(eps; s) | s) - Q(s, f(eps; s))
-            new_action, log_prob = self.policy(inputs)
-            actor_loss = (alpha * log_prob - self.q(state, new_action).min(0).values).mean()
-        self._step("actor", actor_loss)
-        for module in frozen:
-            module.requires_grad_(True)
-
+            actor_loss = (alpha * log_prob - q_new).mean()
         alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-        self._step("alpha", alpha_loss)
+        total = value_loss + q_loss + actor_loss + alpha_loss
+        stats = {}
+        if cfg.use_cvae and self.updates < cfg.cvae_updates:  # Algorithm 2: J_C (Eq. 27) for the first K
+            cvae_loss, reconstruction = self._cvae_loss(inputs, action, zeta)
+            total = total + cvae_loss
+            stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item())
+
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
         with torch.no_grad():
             torch._foreach_lerp_(list(self.value_target.parameters()), list(self.value.parameters()), cfg.tau)
         self.updates += 1
-        stats.update(actor_loss=actor_loss.item(), alpha=alpha.item(), entropy=-log_prob.mean().item())
+        stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=actor_loss.item(),
+                     alpha=alpha.item(), entropy=-log_prob.mean().item())
         return stats
 
-    @torch.no_grad()
-    def advantage_condition(self, state, action):
-        """zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics: [B, 1]."""
-        return torch.tanh(self.q(state, action).min(0).values - self.value(state).squeeze(-1)).unsqueeze(-1)
-
-    def _train_cvae(self, inputs, state, action, stats):
-        """Algorithm 2: the CVAE learns J_C (Eq. 27) on c = input || zeta for the first K updates."""
-        cfg = self.config
-        if self.updates >= cfg.cvae_updates:
-            return
-        zeta = self.advantage_condition(state, action)
+    def _cvae_loss(self, inputs, action, zeta):
+        """J_C (Eq. 27) summed over the actors' CVAEs, each on c = input || zeta."""
         cvae_loss, reconstruction = 0.0, 0.0
         for spec in self.actor_specs:
             c = self._condition(inputs[spec.input_key], zeta)
             part = action[:, spec.action_start:spec.action_start + spec.action_dim]
-            loss, rec = self.cvaes[spec.name].loss(part, c, cfg.kl_weight)
+            loss, rec = self.cvaes[spec.name].loss(part, c, self.config.kl_weight)
             cvae_loss, reconstruction = cvae_loss + loss, reconstruction + rec
-        self._step("cvae", cvae_loss)
-        stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item())
-
-    def _cvae_actor_loss(self, inputs, state, action, alpha):
-        cfg = self.config
-        zeta = self.advantage_condition(state, action)
-        # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
-        best_action, log_prob = self.policy(inputs)  # c* = input || zeta* (zeta* = 1)
-        q_best = self.q(state, best_action).min(0).values
-        scale = cfg.q_scale / q_best.abs().mean().detach().clamp_min(1e-6)
-        conditioned_action, _ = self.policy(inputs, zeta=zeta)  # a_zeta: z ~ pi(. | s || zeta), decoded
-        regulariser = ((action - conditioned_action) ** 2).sum(-1)
-        return (-scale * q_best + regulariser + alpha * log_prob).mean(), log_prob
-
-    def _step(self, name, loss):
-        optimizer = self.optimizers[name]
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+        return cvae_loss, reconstruction
 
     # --- saving ----------------------------------------------------------------
     def checkpoint_state(self):
-        return {"networks": self.state_dict(), "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+        return {"networks": self.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "updates": self.updates, "config": asdict(self.config),
                 "actor_specs": [asdict(s) for s in self.actor_specs]}
 
     def load_checkpoint_state(self, saved):
         self.load_state_dict(saved["networks"])
-        for name, optimizer in self.optimizers.items():
-            optimizer.load_state_dict(saved["optimizers"][name])
+        self.optimizer.load_state_dict(saved["optimizer"])
         self.updates = saved["updates"]
+
+
+class _frozen:
+    """Within the block, the modules' parameters take no gradient (inputs still do)."""
+
+    def __init__(self, *modules):
+        self.parameters = [p for m in modules for p in m.parameters()]
+
+    def __enter__(self):
+        for p in self.parameters:
+            p.requires_grad_(False)
+
+    def __exit__(self, *exc):
+        for p in self.parameters:
+            p.requires_grad_(True)
 
 
 def config_from_dict(data):
