@@ -43,7 +43,7 @@ def main(argv=None):
                         help="comma-separated scenario names or paths (a static-Eve variant of the first is added)")
     parser.add_argument("--episodes-train", type=int, default=200)
     parser.add_argument("--episodes-test", type=int, default=50)
-    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--epochs", type=int, default=20, help="training passes over the windows")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-static", action="store_true", help="leave out the static-Eve variant")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")

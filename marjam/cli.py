@@ -150,8 +150,8 @@ def _train(args):
         scenario = _scenario_with_weights(args.scenario, args.weights)
         out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}-seed{args.seed}")
         config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,
-                             actor=args.actor, device=args.device, eval_every=args.eval_every,
-                             predictor=not args.no_predictor)
+                             actor=args.actor, device=args.device, threads=args.threads,
+                             eval_every=args.eval_every, predictor=not args.no_predictor)
         print(f"training {args.algo} on {scenario.name} for {config.steps:,} env steps; run folder {out}",
               file=sys.stderr)
         trainer = Trainer(scenario, config, out=out)
@@ -185,6 +185,8 @@ def _add_train(subparsers):
                    help="per-agent: each UAV's actor on its own observation (default); joint: one actor on "
                         "the global state (the paper's)")
     p.add_argument("--device", choices=("cpu", "cuda", "auto"), default="cpu", help="torch device (default cpu)")
+    p.add_argument("--threads", type=_int_at_least(1), default=TrainConfig.threads, metavar="T",
+                   help=f"torch CPU threads (default {TrainConfig.threads})")
     p.add_argument("--eval-every", type=_int_at_least(1), default=TrainConfig.eval_every, metavar="N",
                    help=f"evaluate and checkpoint every N env steps (default {TrainConfig.eval_every:,}; "
                         "the paper: 80)")

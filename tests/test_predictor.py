@@ -196,3 +196,16 @@ def test_transform_refuses_a_predictor_built_for_another_history(scenario):
     other = dc.replace(scenario, observation=dc.replace(scenario.observation, history=5))
     with pytest.raises(ValueError, match="history"):
         EveEstimateTransform(scenario, EvePredictor(other))
+
+
+def test_transform_names_every_eve_and_gives_each_blind_eve_its_own_prior():
+    """Untrained, the per-Eve priors are the Eves' start positions: with nothing seen,
+    Eve m's estimate is Eve m's start, and its seen bit is 0."""
+    s = load_scenario("extended")
+    transform = EveEstimateTransform(s, EvePredictor(s))
+    tail = transform.state_names()[-12:]
+    assert tail == tuple(f"eve_{m}.{entry}" for m in range(3) for entry in ("est.x_m", "est.y_m", "est.z_m", "seen"))
+    block = transform.estimates(np.zeros((2, 3, s.observation.history, 4))).reshape(2, 3, 4)
+    starts = np.array([e.start for e in s.eves])
+    np.testing.assert_allclose(block[..., :3], np.broadcast_to(starts, (2, 3, 3)), atol=1e-3)
+    assert np.all(block[..., 3] == 0)

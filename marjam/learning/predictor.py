@@ -17,23 +17,28 @@ module holds
 - `EveEstimateTransform`: the wrapper that shrinks observations and state,
   replacing each Eve's history by ``(x, y, z, seen)``.
 
-What the network sees and predicts (**[choice]**, measured to train better
-than an absolute target): a position differs from its neighbour in the window
-by about a metre, a few thousandths of the world's half-width, too fine for an
-absolute regression in normalised units.  So each row's input holds, besides
-the normalised position ``(p - centre) / half_width`` (in [-1, 1]), the mask
-and the row's age ``(Z - 1 - k) / Z``, the row's offset from the *anchor*, the
-most recent observed position of the window, in units of `offset_scale_m`
-(Eve's travel over a window; masked rows are all zeros but their age).  The
-head's first three outputs are the current position's offset from the anchor
-in those units.  When nothing was seen in the window there is no anchor: the
-head's last three outputs, a normalised absolute position, are used (the
-network learns where Eves are a priori, e.g. their start).  Training
+What the network sees and predicts (**[choice]**): a position differs from its
+neighbour in the window by about a metre, a few thousandths of the world's
+half-width, too fine for an absolute regression in normalised units (measured:
+the same network and training with an absolute target and no offset inputs
+scored 2.5 m on `approach`'s unseen rows, against 1.6 m, barely better than
+the last observation's 2.6 m).  So each row's input holds, besides the
+normalised position ``(p - centre) / half_width`` (in [-1, 1]), the mask and
+the row's age ``(Z - 1 - k) / Z``, the row's offset from the *anchor*, the most
+recent observed position of the window, in units of `offset_scale_m` (about
+Eve's travel over a window); masked rows are zeros but for their age.  The
+linear head on the last hidden state predicts the current position's offset
+from the anchor in those units.  When nothing was seen in the window there is
+no anchor, and every such window reads the same (zeros and ages), so the
+network's answer would be one constant: the predictor holds that constant
+explicitly, one learnt prior position per Eve (`EvePredictor.prior`, started at
+the Eves' start positions; their mean when the Eve is not named).  Training
 minimises the mean squared error in those same units (offset units for
-anchored windows, normalised world units otherwise).  Each minibatch also
-hides the current row of half of the windows where it is seen: detections are
-independent of everything, so such a window is a genuine sample of an
-unseen current slot, the case the prediction is used for.
+anchored windows, normalised world units for blind ones), with Adam on
+minibatches.  Each minibatch also hides the current row of half of the
+windows where it is seen: detections are independent of everything, so such a
+window is a genuine sample of an unseen current slot, the case the prediction
+is used for.
 """
 
 import dataclasses
@@ -425,7 +430,7 @@ def _rmse(error_m, where):
 
 
 def rmse_report(scenario_names=("approach", "retreat", "random_walk", "extended"), episodes_train=200,
-                episodes_test=50, seed=0, epochs=30, include_static=True, progress=False):
+                episodes_test=50, seed=0, epochs=20, include_static=True, progress=False):
     """Position RMSE (m, 3D) of the LSTM, last-observed and Kalman estimators, per Eve pattern.
 
     Each scenario gets its own predictor trained on `episodes_train` episodes
@@ -486,11 +491,12 @@ class EveEstimateTransform:
         self.n_eves, self.history = s.n_eves, s.observation.history
         low, high = world_bounds(s)
         config = predictor.config()
-        if config["history"] != self.history or not (np.allclose(config["world_low_m"], low)
-                                                      and np.allclose(config["world_high_m"], high)):
-            raise ValueError(f"the predictor (history {config['history']}, world {config['world_low_m']} .. "
-                             f"{config['world_high_m']}) was not built for scenario {s.name!r} "
-                             f"(history {self.history}, world {low.tolist()} .. {high.tolist()})")
+        if (config["history"], config["n_eves"]) != (self.history, self.n_eves) or not (
+                np.allclose(config["world_low_m"], low) and np.allclose(config["world_high_m"], high)):
+            raise ValueError(f"the predictor (history {config['history']}, {config['n_eves']} Eves, world "
+                             f"{config['world_low_m']} .. {config['world_high_m']}) was not built for scenario "
+                             f"{s.name!r} (history {self.history}, {self.n_eves} Eves, world {low.tolist()} .. "
+                             f"{high.tolist()})")
         self._raw_block = self.n_eves * self.history * 4
         self.raw_observation_layouts = {a: observation_layout(s, a) for a in uav_names(s)}
         self.raw_state_layout = state_layout(s)

@@ -50,10 +50,13 @@ class SACConfig:
     """Latent dimensions per action dimension (A2PO: twice the action size)."""
     latent_scale: float = 2.0
     """The actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
-    cvae_updates: int = 10_000
-    """K: the CVAE is trained for the first K updates, then frozen (Algorithm 2)."""
-    kl_weight: float = 1.0
-    """iota, the KL weight of J_C (A2PO's 1.0)."""
+    cvae_updates: int = 50_000
+    """K: the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours: the
+    length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
+    kl_weight: float = 0.1
+    """iota, the KL weight of J_C.  Ours: A2PO's offline 1.0 collapsed the posterior online
+    (the decoder ignored the latent, leaving the actor no say: no learning in 20,000 steps,
+    measured), 0.1 keeps the latent informative."""
     q_scale: float = 2.5
     """lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
     zeta_star: float = 1.0

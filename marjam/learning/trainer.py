@@ -46,6 +46,9 @@ class TrainConfig:
     """'per-agent' (each UAV's actor on its own observation) or 'joint' (one actor on the state)."""
     device: str = "cpu"
     """'cpu', 'cuda' or 'auto'."""
+    threads: int = 1
+    """torch CPU threads.  One by default: the networks are small, and on a shared machine
+    OpenMP's spinning threads turned a second process into a 30x slowdown here."""
     eval_every: int = 5_000
     """Evaluate (SPEC 12's protocol) and checkpoint every this many env steps (the paper: 80)."""
     eval_episodes: int = 10
@@ -125,6 +128,7 @@ class Trainer:
         self.out = Path(out) if out is not None else None
         self.progress = progress
         torch.manual_seed(config.seed)
+        torch.set_num_threads(config.threads)
         self.predictor = None
         if config.predictor:
             from .predictor import train_predictor
@@ -178,6 +182,7 @@ class Trainer:
 
             trainer.predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
         torch.manual_seed(config.seed + saved["env_steps"])
+        torch.set_num_threads(config.threads)
         trainer._setup()
         trainer.agent.load_checkpoint_state(saved["sac"])
         for k, n in trainer.normalisers.items():
