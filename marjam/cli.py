@@ -147,6 +147,8 @@ def _train(args):
             raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
         trainer = Trainer.resume(args.out, steps=args.steps)
     else:
+        if args.scenario is None:
+            raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
         scenario = _scenario_with_weights(args.scenario, args.weights)
         out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}-seed{args.seed}")
         config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,

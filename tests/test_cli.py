@@ -124,3 +124,44 @@ def test_any_other_failure_exits_1_with_the_traceback_only_under_marjam_debug(mo
     monkeypatch.setenv("MARJAM_DEBUG", "1")
     assert main(argv) == 1
     assert "Traceback" in capsys.readouterr().err
+
+
+# --- train and eval --------------------------------------------------------------
+
+TINY_TRAIN = ["--steps", "64", "--envs", "4", "--no-predictor", "--eval-every", "64"]
+
+
+def test_train_writes_a_run_folder_that_eval_reads(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "approach", "--algo", "sac", *TINY_TRAIN, "--out", str(run), "--no-compare"]) == 0
+    for name in ("checkpoint.pt", "metrics.jsonl", "config.json", "eval.json"):
+        assert (run / name).is_file(), name
+    line = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
+    assert line["env_steps"] == 64 and "total_reward" in line["eval"]
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["policy"] == "sac" and result["episodes"] == 2 and result["seed"] == 1000
+    assert set(result["metrics"]) >= {"total_reward", "total_secrecy_rate", "total_energy_j"}
+    assert main(["eval", str(run / "checkpoint.pt"), "--episodes", "1"]) == 0
+    assert main(["eval", str(run), "--scenario", "extended"]) == 2  # other agents than it was trained for
+    assert "differ" in capsys.readouterr().err
+
+
+def test_train_ends_with_the_policy_beside_random_and_hover(tmp_path, capsys):
+    assert main(["train", "approach", "--algo", "sac-cvae", *TINY_TRAIN, "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert "sac-cvae" in out and "random" in out and "hover" in out and "SPEC 12" in out
+
+
+def test_eval_takes_a_named_policy_instead_of_a_checkpoint(capsys):
+    assert main(["eval", "--policy", "hover", "--scenario", "approach", "--episodes", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == "hover"
+
+
+@pytest.mark.parametrize("argv", [["eval"], ["eval", "/no/such/run"], ["eval", "--policy", "hover"], ["train"],
+                                  ["train", "--resume"], ["train", "approach", "--weights", "0.6"],
+                                  ["train", "approach", "--algo", "ppo"]])
+def test_bad_train_and_eval_input_exits_2_without_a_traceback(argv, capsys):
+    assert main(argv) == 2
+    assert "Traceback" not in capsys.readouterr().err

@@ -32,9 +32,7 @@ class NetworkInputs:
     def batch(self, obs_alice, obs_bobs, state):
         """{'state': [B, Ds], agent: [B, D_agent]} float32 for a batch of the simulator's vectors."""
         if self.transform is not None:
-            history = self.eve_history(obs_alice)
-            obs_alice, obs_bobs = self.transform.observations(obs_alice, obs_bobs, history)
-            state = self.transform.state(state, history)
+            obs_alice, obs_bobs, state = self.transform.apply(obs_alice, obs_bobs, state, self.eve_history(obs_alice))
         out = {"state": np.asarray(state, dtype=np.float32), "alice": np.asarray(obs_alice, dtype=np.float32)}
         for j, agent in enumerate(self.agents[1:]):
             out[agent] = np.asarray(obs_bobs[:, j], dtype=np.float32)

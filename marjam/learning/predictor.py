@@ -548,14 +548,24 @@ class EveEstimateTransform:
         vectors = np.asarray(vectors, dtype=np.float32)
         return np.concatenate([vectors[..., :-self._raw_block], block], axis=-1)
 
-    def observations(self, obs_alice, obs_bobs, eve_hist=None):
-        """obs_alice [B, Da], obs_bobs [B, J, Db], eve_hist [B, M, Z, 4] (default: read from
-        obs_alice) -> (obs_alice' [B, Da'], obs_bobs' [B, J, Db'])."""
-        obs_alice = np.asarray(obs_alice, dtype=np.float32)
-        block = self.estimates(self._histories(obs_alice) if eve_hist is None else eve_hist)
+    def _block_for(self, obs_alice, eve_hist):
+        return self.estimates(self._histories(np.asarray(obs_alice, dtype=np.float32)) if eve_hist is None
+                              else eve_hist)
+
+    def _with_block(self, obs_alice, obs_bobs, block):
         obs_bobs = np.asarray(obs_bobs, dtype=np.float32)
         bobs_block = np.broadcast_to(block[:, None, :], (*obs_bobs.shape[:2], block.shape[-1]))
         return self._replace(obs_alice, block), self._replace(obs_bobs, bobs_block)
+
+    def observations(self, obs_alice, obs_bobs, eve_hist=None):
+        """obs_alice [B, Da], obs_bobs [B, J, Db], eve_hist [B, M, Z, 4] (default: read from
+        obs_alice) -> (obs_alice' [B, Da'], obs_bobs' [B, J, Db'])."""
+        return self._with_block(obs_alice, obs_bobs, self._block_for(obs_alice, eve_hist))
+
+    def apply(self, obs_alice, obs_bobs, state, eve_hist=None):
+        """`observations` and `state` at once, sharing one estimate call."""
+        block = self._block_for(obs_alice, eve_hist)
+        return (*self._with_block(obs_alice, obs_bobs, block), self._replace(state, block))
 
     def state(self, state, eve_hist=None):
         """state [B, Ds], eve_hist [B, M, Z, 4] (default: read from the state) -> [B, Ds']."""
