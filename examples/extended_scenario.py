@@ -11,6 +11,7 @@ objective of this scenario is the minimum total secrecy rate over the Eves,
 import numpy as np
 
 import marjam
+from marjam.uav import power_action
 
 env = marjam.parallel_env("extended", seed=0)
 scenario = env.scenario
@@ -19,14 +20,8 @@ jammers = env.possible_agents[1:]
 eves = [f"eve_{m}" for m in range(scenario.n_eves)]
 
 
-def power_action(mw):
-    """The action p in [-1, 1] that asks for `mw` milliwatts (SPEC 2's power map, inverted)."""
-    c = scenario.constraints
-    return float(np.clip(2 * (mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1, -1, 1))
-
-
-ALICE_POWER = power_action(scenario.constraints.p_total_mw / scenario.time.slots)
-JAMMER_POWER = power_action(0.2)
+ALICE_POWER = power_action(scenario.constraints, scenario.constraints.p_total_mw / scenario.time.slots)
+JAMMER_POWER = power_action(scenario.constraints, 0.2)  # 0.2 mW
 
 
 def entry(agent, observation, name):

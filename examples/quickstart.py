@@ -12,20 +12,15 @@ import argparse
 import numpy as np
 
 import marjam
+from marjam.uav import power_action
 
 env = marjam.parallel_env("approach", seed=0)
 scenario = env.scenario
 step_m = scenario.uav.max_speed_h_mps * scenario.time.slot_s  # the farthest a UAV flies in one slot
 
 
-def power_action(mw):
-    """The action p in [-1, 1] that asks for `mw` milliwatts (SPEC 2's power map, inverted)."""
-    c = scenario.constraints
-    return float(np.clip(2 * (mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1, -1, 1))
-
-
-ALICE_POWER = power_action(scenario.constraints.p_total_mw / scenario.time.slots)
-JAMMER_POWER = power_action(0.2)
+ALICE_POWER = power_action(scenario.constraints, scenario.constraints.p_total_mw / scenario.time.slots)
+JAMMER_POWER = power_action(scenario.constraints, 0.2)  # 0.2 mW
 
 
 def entry(agent, observation, name):

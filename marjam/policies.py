@@ -16,6 +16,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .uav import power_action
+
 from .layout import uav_names
 from .scenario import Scenario, load_scenario
 
@@ -56,11 +58,7 @@ def even_spread_power_action(scenario):
     Solves ``P_min + (p + 1) / 2 (P_max - P_min) = P_total / N`` for p, clipped
     to [-1, 1]; ``-1`` when ``P_max == P_min`` (every p maps to the same power).
     """
-    c = scenario.constraints
-    if c.p_max_mw == c.p_min_mw:
-        return -1.0
-    per_slot_mw = c.p_total_mw / scenario.time.slots
-    return float(np.clip(2.0 * (per_slot_mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1.0, -1.0, 1.0))
+    return power_action(scenario.constraints, scenario.constraints.p_total_mw / scenario.time.slots)
 
 
 class HoverPolicy(Policy):

@@ -34,3 +34,12 @@ def transmit_power_w(p, p_min_w, p_max_w, budget_left_w):
     """C6, C7: map p in [-1, 1] onto [P_min, P_max], then cap at the remaining budget."""
     requested = p_min_w + (p + 1.0) * 0.5 * (p_max_w - p_min_w)
     return np.minimum(requested, np.maximum(budget_left_w, 0.0))
+
+
+def power_action(constraints, power_mw):
+    """The action p in [-1, 1] that asks for `power_mw` (SPEC 2's power map, inverted, clipped);
+    -1 when P_max == P_min (every p then maps to the same power)."""
+    c = constraints
+    if c.p_max_mw == c.p_min_mw:
+        return -1.0
+    return float(np.clip(2.0 * (power_mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1.0, -1.0, 1.0))
