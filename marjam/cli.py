@@ -145,7 +145,10 @@ def _train(args):
     if args.resume:
         if args.out is None:
             raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
-        trainer = Trainer.resume(args.out, steps=args.steps)
+        try:
+            trainer = Trainer.resume(args.out, steps=args.steps)
+        except FileNotFoundError as exc:
+            raise _InvalidInput(str(exc)) from None
     else:
         if args.scenario is None:
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
@@ -156,7 +159,10 @@ def _train(args):
                              eval_every=args.eval_every, predictor=not args.no_predictor)
         print(f"training {args.algo} on {scenario.name} for {config.steps:,} env steps; run folder {out}",
               file=sys.stderr)
-        trainer = Trainer(scenario, config, out=out)
+        try:
+            trainer = Trainer(scenario, config, out=out)
+        except ValueError as exc:  # a setting this machine or scenario cannot honour (e.g. --device cuda)
+            raise _InvalidInput(str(exc)) from None
     result = trainer.train()
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'}", file=sys.stderr)
     if args.no_compare:

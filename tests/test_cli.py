@@ -161,7 +161,16 @@ def test_eval_takes_a_named_policy_instead_of_a_checkpoint(capsys):
 
 @pytest.mark.parametrize("argv", [["eval"], ["eval", "/no/such/run"], ["eval", "--policy", "hover"], ["train"],
                                   ["train", "--resume"], ["train", "approach", "--weights", "0.6"],
-                                  ["train", "approach", "--algo", "ppo"]])
+                                  ["train", "approach", "--algo", "ppo"],
+                                  ["train", "--resume", "--out", "/no/such/run"]])
 def test_bad_train_and_eval_input_exits_2_without_a_traceback(argv, capsys):
     assert main(argv) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_asking_for_cuda_without_a_gpu_is_an_input_error(tmp_path, capsys, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert main(["train", "approach", *TINY_TRAIN, "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
+    assert "CUDA" in capsys.readouterr().err
