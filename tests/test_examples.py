@@ -29,3 +29,12 @@ def test_extended_example_prints_the_secrecy_of_every_eve():
     out = run_example("extended_scenario.py")
     assert all(f"eve_{m}" in out for m in range(3))
     assert "min" in out.lower()
+
+
+def test_decentralised_execution_example_runs_a_trained_checkpoint(tmp_path):
+    from marjam.learning import Trainer, TrainConfig
+
+    Trainer("approach", TrainConfig(steps=64, envs=4, learning_starts=32, eval_every=64, eval_episodes=1,
+                                    predictor=False), out=tmp_path, progress=False).train()
+    out = run_example("decentralised_execution.py", str(tmp_path))
+    assert "total secrecy rate" in out and "slot 100" in out
