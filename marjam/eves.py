@@ -50,7 +50,9 @@ def mean_heading_rad(pattern, x_m, y_m, target_x_m, target_y_m, fixed_heading_ra
 def push_out_horizontally(x_m, y_m, z_m, alice_x_m, alice_y_m, alice_z_m, min_distance_m):
     """The security constraint (scalar): an Eve closer than `min_distance_m` to Alice is
     pushed out radially, in the horizontal plane so that it keeps its altitude band,
-    to exactly that distance.  Returns the new (x, y)."""
+    to exactly that distance.  Returns the new (x, y).  The step kernel then clips the
+    Eve to its area, which wins: the distance holds wherever Alice's box lies at least
+    `min_distance_m` inside the Eve's area (as in every shipped scenario)."""
     rx = x_m - alice_x_m
     ry = y_m - alice_y_m
     rz = z_m - alice_z_m
