@@ -9,6 +9,7 @@ Budgets are env steps summed over the copies stepped at once (SPEC 11):
 
 import json
 import time
+from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -319,14 +320,15 @@ class _HistoryPool:
     """The latest Eve histories seen in training with the true positions, for fine-tuning the predictor."""
 
     def __init__(self, capacity):
-        self.capacity, self.hist, self.target = capacity, [], []
+        self.capacity, self.hist, self.target, self.size = capacity, deque(), deque(), 0
 
     def add(self, eve_hist, eve_pos):
         self.hist.append(eve_hist.reshape(-1, *eve_hist.shape[2:]).astype(np.float32))
         self.target.append(eve_pos.reshape(-1, 3).astype(np.float32))
-        while sum(len(h) for h in self.hist) > self.capacity:
-            self.hist.pop(0)
-            self.target.pop(0)
+        self.size += len(self.hist[-1])
+        while self.size > self.capacity:
+            self.size -= len(self.hist.popleft())
+            self.target.popleft()
 
     def arrays(self):
         return np.concatenate(self.hist), np.concatenate(self.target)
