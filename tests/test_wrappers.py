@@ -1,0 +1,31 @@
+"""The single-agent gymnasium view of the team."""
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import marjam
+from marjam.wrappers import JointGymEnv
+
+
+@pytest.mark.parametrize("scenario", ["approach", "extended"])
+def test_the_joint_env_passes_gymnasiums_checker(scenario):
+    check_env(JointGymEnv(scenario, seed=0), skip_render_check=True)
+
+
+def test_the_joint_env_is_the_parallel_env_seen_whole():
+    joint = JointGymEnv("extended")
+    parallel = marjam.parallel_env("extended")
+    state, _ = joint.reset(seed=4)
+    parallel.reset(seed=4)
+    np.testing.assert_array_equal(state, parallel.state())
+    rng = np.random.default_rng(0)
+    truncated, steps = False, 0
+    while not truncated:
+        action = rng.uniform(-1, 1, 16).astype(np.float32)
+        state, reward, terminated, truncated, info = joint.step(action)
+        _, rewards, _, truncations, _ = parallel.step(dict(zip(parallel.possible_agents, action.reshape(4, 4))))
+        assert reward == rewards["alice"] and not terminated and truncated == truncations["alice"]
+        np.testing.assert_array_equal(state, parallel.state())
+        steps += 1
+    assert steps == 100 and info["slot"] == 100
