@@ -62,6 +62,15 @@ def _add_weights(p):
                    help="reward weights w_secrecy,w_energy, overriding the scenario's (e.g. 0.6,0.4)")
 
 
+def _add_candidates(p):
+    p.add_argument("--candidates", type=_int_at_least(1), default=64, metavar="K",
+                   help="greedy: candidate joint actions tried on clones of the state each slot (default 64)")
+
+
+def _policy_options(args):
+    return {"candidates": args.candidates} if args.policy == "greedy" else {}
+
+
 def _scenario_with_weights(spec, weights):
     scenario = load_scenario(spec)
     return scenario if weights is None else scenario.with_weights(*weights)
@@ -111,7 +120,7 @@ def _add_check(subparsers):
 
 def _run(args):
     scenario = _scenario_with_weights(args.scenario, args.weights)
-    policy, scenario = make_policy(args.policy, scenario, seed=args.seed)
+    policy, scenario = make_policy(args.policy, scenario, seed=args.seed, **_policy_options(args))
     results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
     if args.json:
         print(json.dumps(results, allow_nan=False))
@@ -127,7 +136,9 @@ def _add_run(subparsers):
     p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario name or a scenario YAML file")
     p.add_argument("--policy", required=True, choices=sorted(POLICIES),
                    help="random: uniform actions; hover: no movement, budget spread evenly; "
-                        "nojam: hover with the jammers absent")
+                        "nojam: hover with the jammers absent; greedy: the best immediate reward among "
+                        "--candidates joint actions each slot")
+    _add_candidates(p)
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
     p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
@@ -228,7 +239,7 @@ def _eval(args):
         if args.scenario is None:
             raise _InvalidInput("--policy needs --scenario SCENARIO")
         policy, scenario = make_policy(args.policy, _scenario_with_weights(args.scenario, args.weights),
-                                       seed=args.seed)
+                                       seed=args.seed, **_policy_options(args))
     results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
     print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
     return EXIT_OK
@@ -242,6 +253,7 @@ def _add_eval(subparsers):
     p.add_argument("checkpoint", metavar="CHECKPOINT", nargs="?", default=None,
                    help="a checkpoint file, or a run folder (its latest checkpoint)")
     p.add_argument("--policy", choices=sorted(POLICIES), help="a policy that needs no training, instead")
+    _add_candidates(p)
     p.add_argument("--scenario", metavar="SCENARIO",
                    help="scenario to evaluate on (default: the checkpoint's; required with --policy)")
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")

@@ -66,6 +66,7 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     sim = BatchedSimulator(scenario, num_envs=episodes, seed=seed, autoreset=False)
+    policy.bind(sim)
     B, M = episodes, sim.n_eves
     sums = {name: np.zeros(B) for name in METRICS}
     per_eve = np.zeros((B, M))  # sum_n max(0, R_M - R_Em)

@@ -21,7 +21,7 @@ from .uav import power_action
 from .layout import uav_names
 from .scenario import Scenario, load_scenario
 
-__all__ = ["POLICIES", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
+__all__ = ["POLICIES", "GreedyPolicy", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
            "register_policy"]
 
 
@@ -33,6 +33,10 @@ class Policy:
 
     def act(self, obs_alice, obs_bobs, state):
         raise NotImplementedError
+
+    def bind(self, simulator):
+        """Called by `marjam.evaluation.evaluate` with the simulator it is about to step;
+        a policy that plans on copies of the state (greedy) keeps it."""
 
 
 class RandomPolicy(Policy):
@@ -94,6 +98,52 @@ def register_policy(name):
     return decorate
 
 
+class GreedyPolicy(Policy):
+    """Each slot, the best immediate reward among `candidates` joint actions (the paper's greedy).
+
+    For every copy, the candidates (uniform random joint actions, and the hover
+    action) are stepped on clones of its current state in one batched call; the
+    clones carry the episode's pre-drawn randomness, so each candidate's reward is
+    exactly what the slot would give it, and the original is not disturbed.
+    """
+
+    name = "greedy"
+
+    def __init__(self, scenario, candidates=64, seed=None):
+        if int(candidates) < 1:
+            raise ValueError(f"greedy needs at least one candidate, got {candidates}")
+        self.n_uavs = len(uav_names(scenario))
+        self.candidates = int(candidates)
+        self.hover = HoverPolicy(scenario)
+        self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+        self.simulator = None
+        self.last_candidate_rewards = None  # [B, K] of the last decision, for inspection
+
+    def bind(self, simulator):
+        self.simulator = simulator
+
+    def act(self, obs_alice, obs_bobs, state):
+        if self.simulator is None:
+            raise RuntimeError("the greedy policy plans on the simulator's state: bind(simulator) first "
+                               "(marjam.evaluation.evaluate does)")
+        batch = len(obs_alice)
+        actions = np.empty((batch, self.n_uavs, 4))
+        self.last_candidate_rewards = np.empty((batch, self.candidates))
+        for b in range(batch):
+            candidates = self.rng.uniform(-1.0, 1.0, (self.candidates, self.n_uavs, 4))
+            candidates[0] = self.hover.act(obs_alice[b:b + 1], obs_bobs[b:b + 1], state[b:b + 1])[0]
+            clones = self.simulator.clone(index=b, copies=self.candidates)
+            clones.step(candidates)
+            self.last_candidate_rewards[b] = clones.reward
+            actions[b] = candidates[int(np.argmax(clones.reward))]
+        return actions
+
+
+@register_policy("greedy")
+def _greedy(scenario, seed, candidates=64):
+    return GreedyPolicy(scenario, candidates, seed), scenario
+
+
 @register_policy("random")
 def _random(scenario, seed):
     return RandomPolicy(len(uav_names(scenario)), seed), scenario
@@ -111,10 +161,11 @@ def _nojam(scenario, seed):
     return HoverPolicy(scenario), scenario
 
 
-def make_policy(name, scenario, seed=None):
-    """``(policy, scenario_to_run)`` for a registered policy name; the scenario may be a name or path."""
+def make_policy(name, scenario, seed=None, **options):
+    """``(policy, scenario_to_run)`` for a registered policy name; the scenario may be a name or path.
+    `options` go to the policy's factory (greedy: ``candidates``)."""
     if name not in POLICIES:
         raise KeyError(f"unknown policy {name!r}; policies: {', '.join(sorted(POLICIES))}")
-    policy, scenario = POLICIES[name](load_scenario(scenario), seed)
+    policy, scenario = POLICIES[name](load_scenario(scenario), seed, **options)
     policy.name = name
     return policy, scenario

@@ -189,3 +189,34 @@ def test_table_shows_mean_and_std_with_units():
     secrecy = next(line for line in table.splitlines() if line.strip().startswith("total secrecy rate "))
     assert secrecy.count("bit/s/Hz") == 3
     assert "0 slots" in next(line for line in table.splitlines() if "interference violations" in line)
+
+
+def test_greedy_takes_the_best_candidate_and_the_slot_then_gives_exactly_its_reward():
+    import marjam
+    from marjam.policies import make_policy
+
+    policy, scenario = make_policy("greedy", "approach", seed=0, candidates=16)
+    sim = marjam.BatchedSimulator(scenario, 3, seed=1000, autoreset=False)
+    policy.bind(sim)
+    obs = sim.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        actions = policy.act(*obs)
+        best = policy.last_candidate_rewards.max(axis=1)
+        uniform_pick = policy.last_candidate_rewards[np.arange(3), rng.integers(0, 16, 3)]
+        sim.step(actions)
+        np.testing.assert_array_equal(sim.reward, best)  # the clones saw this slot's very draws
+        assert np.all(sim.reward >= uniform_pick)
+        obs = sim.obs_alice, sim.obs_bobs, sim.state
+
+
+def test_greedy_secures_more_than_random_though_it_spends_its_budget_early():
+    from marjam.evaluation import evaluate, is_above
+    from marjam.policies import make_policy
+
+    greedy = evaluate(*reversed(make_policy("greedy", "approach", seed=1000, candidates=16)), episodes=3,
+                      progress=False)
+    random = evaluate(*reversed(make_policy("random", "approach", seed=1000)), episodes=3, progress=False)
+    assert is_above(greedy, random, "total_secrecy_rate")
+    # myopic by design: full power early, then silence and the rate penalty
+    assert greedy["metrics"]["rate_violations"]["mean"] > 50
