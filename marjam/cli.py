@@ -63,7 +63,7 @@ def _add_weights(p):
 
 
 def _add_candidates(p):
-    p.add_argument("--candidates", type=_int_at_least(1), default=64, metavar="K",
+    p.add_argument("--candidates", type=_int_at_least(1), default=64, metavar="C",
                    help="greedy: candidate joint actions tried on clones of the state each slot (default 64)")
 
 
