@@ -91,18 +91,23 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
     assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvaes.parameters()))
 
 
+def fit(cvae, action, condition, kl_weight, steps):
+    """Train a CVAE on its ELBO (J_C) with Adam."""
+    optimizer = torch.optim.Adam(cvae.parameters(), lr=3e-3)
+    for _ in range(steps):
+        loss, _ = cvae.loss(action, condition, kl_weight=kl_weight)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+
 def test_the_cvae_reconstructs_a_fixed_synthetic_dataset():
     torch.manual_seed(0)
     condition = torch.rand(512, 3) * 2 - 1
     action = torch.tanh(torch.stack([condition[:, 0] + condition[:, 1], condition[:, 2] - 0.5 * condition[:, 0]], 1))
     cvae = CVAE(2, 3, 4, hidden=(64, 64))
-    optimizer = torch.optim.Adam(cvae.parameters(), lr=3e-3)
     first = cvae.loss(action, condition, kl_weight=0.05)[1].item()
-    for _ in range(600):
-        loss, _ = cvae.loss(action, condition, kl_weight=0.05)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+    fit(cvae, action, condition, kl_weight=0.05, steps=600)
     with torch.no_grad():
         decoded = cvae.decode(torch.zeros(512, 4), condition)
     error = ((decoded - action) ** 2).sum(-1).mean().item()
@@ -118,12 +123,7 @@ def test_actions_decoded_under_a_higher_advantage_earn_a_higher_q():
     state = torch.zeros(2048, 1)
     condition = torch.cat([state, zeta], 1)
     cvae = CVAE(1, 2, 2, hidden=(64, 64))
-    optimizer = torch.optim.Adam(cvae.parameters(), lr=3e-3)
-    for _ in range(800):
-        loss, _ = cvae.loss(action, condition, kl_weight=0.5)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+    fit(cvae, action, condition, kl_weight=0.5, steps=800)
     with torch.no_grad():
         latent = torch.randn(256, 2)
         quality = []
