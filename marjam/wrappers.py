@@ -4,6 +4,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from .policies import Policy
 from .scenario import load_scenario
 from .simulator import BatchedSimulator
 
@@ -40,3 +41,22 @@ class JointGymEnv(gymnasium.Env):
         result = self._sim.step(action)
         return (self._sim.state[0].copy(), float(result.reward[0]), False, bool(result.truncated[0]),
                 self._sim.info(0))
+
+
+class JointActionPolicy(Policy):
+    """A controller of the joint view as a `marjam.policies.Policy`, for `marjam.evaluation.evaluate`.
+
+    `act_joint` maps global states ``[B, D_state]`` (float32, the `JointGymEnv`
+    observation) to joint actions ``[B, 4 U]`` (the `JointGymEnv` action); e.g. a
+    Stable-Baselines3 model trained on `JointGymEnv`:
+    ``JointActionPolicy(lambda states: model.predict(states, deterministic=True)[0], "sb3-sac")``.
+    """
+
+    def __init__(self, act_joint, name="joint"):
+        self.act_joint = act_joint
+        self.name = name
+
+    def act(self, obs_alice, obs_bobs, state):
+        joint = np.asarray(self.act_joint(state), dtype=np.float64)
+        return joint.reshape(len(state), -1, 4)  # the simulator checks U and clips to [-1, 1]
+

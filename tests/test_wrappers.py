@@ -1,11 +1,13 @@
-"""The single-agent gymnasium view of the team."""
+"""The single-agent gymnasium view of the team, and its controllers under marjam's evaluation."""
 
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 import marjam
-from marjam.wrappers import JointGymEnv
+from marjam.evaluation import evaluate
+from marjam.policies import HoverPolicy
+from marjam.wrappers import JointActionPolicy, JointGymEnv
 
 
 @pytest.mark.parametrize("scenario", ["approach", "extended"])
@@ -29,3 +31,17 @@ def test_the_joint_env_is_the_parallel_env_seen_whole():
         np.testing.assert_array_equal(state, parallel.state())
         steps += 1
     assert steps == 100 and info["slot"] == 100
+
+
+def test_a_joint_action_policy_is_evaluated_like_the_policy_it_mirrors():
+    hover = HoverPolicy("approach")
+    seen = []
+
+    def hover_joint(states):
+        seen.append(states.shape)
+        return np.tile([0.0, 0.0, 0.0, hover.power_action], (len(states), 2))  # [B, 4 U], U = 2
+
+    joint = evaluate("approach", JointActionPolicy(hover_joint, name="hover"), episodes=2, progress=False)
+    assert joint == evaluate("approach", hover, episodes=2, progress=False)
+    assert seen[0] == (2, marjam.parallel_env("approach").state_space.shape[0])  # global states, one per episode
+
