@@ -1,13 +1,16 @@
-"""The single-agent gymnasium view of the team, and its controllers under marjam's evaluation."""
+"""The views of the team for other libraries: one gymnasium agent, and SuperSuit's parameter sharing."""
 
 import numpy as np
 import pytest
+import torch
 from gymnasium.utils.env_checker import check_env
+from stable_baselines3 import PPO
+from torch.nn.utils import parameters_to_vector
 
 import marjam
 from marjam.evaluation import evaluate
 from marjam.policies import HoverPolicy
-from marjam.wrappers import JointActionPolicy, JointGymEnv
+from marjam.wrappers import JointActionPolicy, JointGymEnv, parameter_sharing_vec_env
 
 
 @pytest.mark.parametrize("scenario", ["approach", "extended"])
@@ -45,3 +48,46 @@ def test_a_joint_action_policy_is_evaluated_like_the_policy_it_mirrors():
     assert joint == evaluate("approach", hover, episodes=2, progress=False)
     assert seen[0] == (2, marjam.parallel_env("approach").state_space.shape[0])  # global states, one per episode
 
+
+def test_ppo_trains_one_policy_shared_by_every_agent_on_the_supersuit_vector_env():
+    vec = parameter_sharing_vec_env("approach", copies=2)
+    parallel = marjam.parallel_env("approach")
+    sizes = [parallel.observation_space(agent).shape[0] for agent in parallel.possible_agents]
+    assert sizes == [56, 57]  # alice, bob_0
+    assert vec.num_envs == 2 * 2 and vec.observation_space.shape == (57,)
+
+    model = PPO("MlpPolicy", vec, n_steps=16, batch_size=32, n_epochs=1, seed=7)
+    first = model.env.reset()
+    for copy in range(2):  # SB3's seed reaches the copies: copy c starts as reset(seed=7 + c)
+        observations, _ = parallel.reset(seed=7 + copy)
+        np.testing.assert_array_equal(first[2 * copy], np.append(observations["alice"], 0.0))  # zero-padded
+        np.testing.assert_array_equal(first[2 * copy + 1], observations["bob_0"])
+    model.learn(total_timesteps=64)
+    assert model.num_timesteps == 64  # 16 steps of 4 rows
+
+
+def test_two_ppo_runs_with_the_same_seed_are_the_same_run():
+    def run(seed):
+        model = PPO("MlpPolicy", parameter_sharing_vec_env("approach", copies=2), n_steps=16, batch_size=32,
+                    n_epochs=1, seed=seed)
+        model.learn(total_timesteps=64)
+        return model.rollout_buffer.actions.copy(), parameters_to_vector(model.policy.parameters()).detach()
+
+    actions, parameters = run(0)
+    again_actions, again_parameters = run(0)
+    np.testing.assert_array_equal(actions, again_actions)
+    assert torch.equal(parameters, again_parameters)
+    other_actions, _ = run(1)
+    assert not np.array_equal(actions, other_actions)
+
+
+def test_the_agent_indicator_follows_the_padding_and_unseeded_copies_differ():
+    vec = parameter_sharing_vec_env("approach", copies=2, agent_indicator=True)
+    assert vec.observation_space.shape == (57 + 2,)
+    rows = vec.reset()
+    top = vec.observation_space.high.max()  # SuperSuit's indicator value
+    for copy in range(2):
+        alice, bob = rows[2 * copy], rows[2 * copy + 1]
+        assert alice[56] == 0.0 and list(alice[57:]) == [top, 0.0]
+        assert list(bob[57:]) == [0.0, top]
+    assert not np.array_equal(rows[0], rows[2])  # each copy has its own seed, none given
