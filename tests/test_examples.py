@@ -38,3 +38,10 @@ def test_decentralised_execution_example_runs_a_trained_checkpoint(tmp_path):
                                     predictor=False), out=tmp_path, progress=False).train()
     out = run_example("decentralised_execution.py", str(tmp_path))
     assert "total secrecy rate" in out and "slot 100" in out
+
+
+def test_sb3_sac_example_trains_and_prints_marjams_evaluation():
+    out = run_example("train_sb3_sac.py", "--steps", "300", "--episodes", "2")
+    assert "trained SAC for 300 steps" in out
+    assert "policy sb3-sac: 2 episodes (seeds 1000-1001)" in out
+    assert "total secrecy rate" in out and "bit/s/Hz" in out and "MU rate violations" in out
