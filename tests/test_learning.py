@@ -1,19 +1,30 @@
-"""SAC and SAC-CVAE: training runs, one update's effect, the CVAE, checkpoints, decentralised execution."""
+"""The learning algorithms: training runs, one update's effect, the CVAE, PPO's advantages,
+checkpoints, decentralised execution."""
 
-import copy
+import dataclasses
+import json
 
 import numpy as np
 import pytest
 import torch
 
 import marjam
+from marjam.learning.actors import per_agent_specs
+from marjam.learning.algorithms import ALGORITHMS, algorithm
 from marjam.learning.checkpoint import load_checkpoint, save_checkpoint
+from marjam.learning.ddpg import DDPG, TD3
 from marjam.learning.networks import CVAE
 from marjam.learning.policy import DecentralisedPolicy, load_trained
-from marjam.learning.sac import SAC, SACConfig, joint_specs, per_agent_specs
+from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
+from marjam.learning.sac import SAC, SACConfig
 from marjam.learning.trainer import LearnedPolicy, Trainer, TrainConfig
 
 TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False)
+TINY_PPO = dict(rollout_steps=48, batch_size=16, epochs=2)  # 2 rollouts of 12 slots x 4 copies, 3 minibatches each
+
+
+def tiny_config(algo):
+    return algorithm(algo).config(**(TINY_PPO if algo == "ppo" else {}))
 
 
 def finite(stats):
@@ -21,18 +32,40 @@ def finite(stats):
 
 
 @pytest.mark.parametrize("scenario", ["approach", "extended"])
-@pytest.mark.parametrize("algo", ["sac-cvae", "sac"])
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
 @pytest.mark.parametrize("actor", ["per-agent", "joint"])
 def test_a_tiny_budget_trains_without_error_and_losses_stay_finite(scenario, algo, actor, tmp_path):
-    trainer = Trainer(scenario, TrainConfig(algo=algo, actor=actor, **TINY), out=tmp_path)
+    trainer = Trainer(scenario, TrainConfig(algo=algo, actor=actor, **TINY), algo_config=tiny_config(algo),
+                      out=tmp_path)
     result = trainer.train()
-    assert trainer.env_steps == 96 and trainer.agent.updates == 48
+    assert trainer.env_steps == 96
+    # off-policy: one update per env step after the 48 warm-up steps; PPO: 2 rollouts x 2 epochs x 3 minibatches
+    assert trainer.agent.updates == (12 if algo == "ppo" else 48)
     assert np.isfinite(result["metrics"]["total_reward"]["mean"])
-    stats = trainer.agent.update(trainer._sample())
-    assert finite(stats)
+    train_stats = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[-1])["train"]
+    losses = {k: v for k, v in train_stats.items() if k.endswith("loss")}
+    assert losses and finite(losses)
     if algo == "sac-cvae":
-        assert "cvae_loss" in stats
-    assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.jsonl").is_file()
+        assert "cvae_loss" in losses
+    assert (tmp_path / "checkpoint.pt").is_file()
+    assert load_trained(tmp_path).agent.config == trainer.algo_config
+
+
+def test_without_jamming_alice_alone_is_trained_and_no_jammer_transmits_or_spends_energy():
+    scenario = dataclasses.replace(marjam.load_scenario("approach"), jamming=False)
+    trainer = Trainer(scenario, TrainConfig(algo="sac", **TINY), progress=False)
+    trainer.train()
+    assert [spec.name for spec in trainer.agent.actor_specs] == ["alice"] and trainer.agent.action_dim == 4
+    policy, sim = trainer.policy(), marjam.BatchedSimulator(scenario, 2, seed=1000, autoreset=False)
+    obs, energy = sim.reset(), 0.0
+    for _ in range(sim.slots):
+        sim.step(policy.act(*obs))
+        obs = sim.obs_alice, sim.obs_bobs, sim.state
+        assert sim.uav_power.shape == sim.energy_j.shape == (2, 1)  # Alice's column only
+        assert np.all(sim.interference_w == 0.0)
+        energy += sim.energy_j[:, 0]
+    result = trainer.evaluate(episodes=2, seed=1000)
+    np.testing.assert_allclose([row["total_energy_j"] for row in result["per_episode"]], energy, rtol=1e-9)
 
 
 def test_the_lstm_predictor_shrinks_the_inputs_and_trains_along(tmp_path):
@@ -56,6 +89,7 @@ def random_batch(n=16, seed=0):
     g = torch.Generator().manual_seed(seed)
     return {"state": torch.randn(n, 6, generator=g), "next_state": torch.randn(n, 6, generator=g),
             "alice": torch.randn(n, 5, generator=g), "bob_0": torch.randn(n, 4, generator=g),
+            "next_alice": torch.randn(n, 5, generator=g), "next_bob_0": torch.randn(n, 4, generator=g),
             "action": torch.rand(n, 8, generator=g) * 2 - 1, "reward": torch.randn(n, generator=g),
             "done": torch.zeros(n)}
 
@@ -89,6 +123,72 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
     frozen = parameters(agent.cvaes)
     agent.update(random_batch(seed=2))
     assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvaes.parameters()))
+
+
+def deterministic_agent(cls):
+    return cls(6, per_agent_specs({"alice": 5, "bob_0": 4}), cls.config_class(hidden=(32, 32)))
+
+
+def test_ddpg_moves_actor_critic_and_targets_every_update():
+    agent = deterministic_agent(DDPG)
+    before = {name: parameters(getattr(agent, name)) for name in ("actors", "q", "actors_target", "q_target")}
+    stats = agent.update(random_batch())
+    assert finite(stats) and {"q_loss", "actor_loss"} <= set(stats)
+    for name, old in before.items():
+        assert changed(old, getattr(agent, name)), name
+
+
+def test_td3_updates_its_actor_and_targets_only_every_policy_delay_updates():
+    agent = deterministic_agent(TD3)
+    assert agent.config.policy_delay == 2 and agent.q.n == 2
+    agent.update(random_batch(seed=1))  # update 0: actor, critics and targets
+    actor, target, q = parameters(agent.actors), parameters(agent.q_target), parameters(agent.q)
+    stats = agent.update(random_batch(seed=2))  # update 1: the critics only
+    assert "actor_loss" not in stats
+    assert all(torch.equal(b, p) for b, p in zip(actor, agent.actors.parameters()))
+    assert all(torch.equal(b, p) for b, p in zip(target, agent.q_target.parameters()))
+    assert changed(q, agent.q)
+    assert "actor_loss" in agent.update(random_batch(seed=3))  # update 2: the actor again
+    assert changed(actor, agent.actors)
+
+
+def test_exploration_noise_stays_in_the_action_box_and_the_mode_is_deterministic():
+    agent = deterministic_agent(TD3)
+    inputs = {k: v for k, v in random_batch(n=256).items() if k in ("alice", "bob_0")}
+    noisy, mode = agent.act(inputs), agent.act(inputs, deterministic=True)
+    assert noisy.abs().max() <= 1 and not torch.equal(noisy, mode)
+    assert torch.equal(mode, agent.act(inputs, deterministic=True))
+    assert 0.05 < (noisy - mode).std().item() < 0.15  # exploration_noise 0.1, a little lost to clipping
+
+
+def test_generalised_advantages_match_a_hand_computation():
+    gamma, lam = 0.9, 0.5
+    rewards = torch.tensor([[1.0], [2.0], [3.0]])
+    values = torch.tensor([[0.5], [1.0], [1.5]])
+    dones = torch.tensor([[0.0], [1.0], [0.0]])  # the episode ends after the second step
+    last_value = torch.tensor([2.0])
+    advantages, returns = generalised_advantages(rewards, values, dones, last_value, gamma, lam)
+    delta2 = 3.0 + gamma * 2.0 - 1.5  # the new episode bootstraps from last_value
+    delta1 = 2.0 - 1.0  # terminal: no bootstrap, and the next episode's advantage does not leak in
+    delta0 = 1.0 + gamma * 1.0 - 0.5
+    expected = torch.tensor([[delta0 + gamma * lam * delta1], [delta1], [delta2]])
+    torch.testing.assert_close(advantages, expected)
+    torch.testing.assert_close(returns, expected + values)
+
+
+def test_a_ppo_update_makes_actions_with_a_positive_advantage_more_likely():
+    torch.manual_seed(0)
+    agent = PPO(6, per_agent_specs({"alice": 5, "bob_0": 4}), PPOConfig(hidden=(32, 32), batch_size=64, epochs=4))
+    batch = random_batch(n=256)
+    inputs = {k: batch[k] for k in ("state", "alice", "bob_0")}
+    action, log_prob, value = agent.explore(inputs)
+    advantage = action[:, 0]  # pushing alice's dx up is good
+    rollout = dict(inputs, action=action, log_prob=log_prob, advantage=advantage, **{"return": value})
+    mean_before = agent.act(inputs, deterministic=True)[:, 0].mean()
+    stats = agent.update(rollout)
+    assert finite(stats) and agent.updates == 4 * 4
+    assert agent.act(inputs, deterministic=True)[:, 0].mean() > mean_before + 0.05
+    assert 0 < stats["clip_fraction"] < 1  # the ratio was clipped for some samples, not all
 
 
 def fit(cvae, action, condition, kl_weight, steps):
@@ -134,7 +234,8 @@ def test_actions_decoded_under_a_higher_advantage_earn_a_higher_q():
 
 
 def trained_run(tmp_path, actor="per-agent", algo="sac-cvae"):
-    trainer = Trainer("approach", TrainConfig(algo=algo, actor=actor, **TINY), out=tmp_path)
+    trainer = Trainer("approach", TrainConfig(algo=algo, actor=actor, **TINY), algo_config=tiny_config(algo),
+                      out=tmp_path)
     trainer.train()
     return trainer
 
@@ -174,8 +275,9 @@ def test_a_crash_mid_write_leaves_the_latest_checkpoint_intact(tmp_path, monkeyp
     assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
 
 
-def test_decentralised_actions_depend_on_the_agents_own_observation_only(tmp_path):
-    trained_run(tmp_path)
+@pytest.mark.parametrize("algo", ["sac-cvae", "td3", "ppo"])
+def test_decentralised_actions_depend_on_the_agents_own_observation_only(algo, tmp_path):
+    trained_run(tmp_path, algo=algo)
     policy = DecentralisedPolicy.load(tmp_path)
     env = marjam.parallel_env("approach", seed=0)
     observations, _ = env.reset(seed=0)

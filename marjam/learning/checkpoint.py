@@ -7,6 +7,8 @@ from pathlib import Path
 import torch
 
 CHECKPOINT_NAME = "checkpoint.pt"
+FORMAT = 2
+"""Version of the training checkpoint's layout (2: any algorithm, its state under 'agent')."""
 
 
 def save_checkpoint(path, payload):
@@ -38,3 +40,13 @@ def checkpoint_path(path):
 
 def load_checkpoint(path, device="cpu"):
     return torch.load(checkpoint_path(path), map_location=device, weights_only=False)
+
+
+def load_training_checkpoint(path, device="cpu"):
+    """A trainer's checkpoint (file or run folder), refused if its layout is not this version's."""
+    saved = load_checkpoint(path, device)
+    if not isinstance(saved, dict) or saved.get("format") != FORMAT:
+        found = saved.get("format") if isinstance(saved, dict) else None
+        raise ValueError(f"{checkpoint_path(path)}: checkpoint format {found}, this marjam reads format {FORMAT} "
+                         "(written by a different version: train again)")
+    return saved

@@ -29,22 +29,24 @@ class EnsembleLinear(nn.Module):
         return torch.baddbmm(self.bias, x, self.weight)
 
 
-class TwinQ(nn.Module):
-    """The twin soft Q networks Q_1, Q_2 (s, a) fused into one ensemble: one pass evaluates both."""
+class QEnsemble(nn.Module):
+    """`n` Q networks Q_i(s, a) fused into one ensemble: one pass evaluates them all
+    (SAC and TD3: the twin Q, n = 2; DDPG: n = 1)."""
 
-    def __init__(self, state_dim, action_dim, hidden=(256, 256)):
+    def __init__(self, state_dim, action_dim, hidden=(256, 256), n=2):
         super().__init__()
+        self.n = n
         layers, last = [], state_dim + action_dim
         for width in hidden:
-            layers += [EnsembleLinear(2, last, width), nn.ReLU()]
+            layers += [EnsembleLinear(n, last, width), nn.ReLU()]
             last = width
-        layers.append(EnsembleLinear(2, last, 1))
+        layers.append(EnsembleLinear(n, last, 1))
         self.net = nn.Sequential(*layers)
 
     def forward(self, state, action):
-        """[2, B] Q values of both networks."""
+        """[n, B] Q values of every network."""
         x = torch.cat([state, action], dim=-1)
-        return self.net(x.unsqueeze(0).expand(2, -1, -1)).squeeze(-1)
+        return self.net(x.unsqueeze(0).expand(self.n, -1, -1)).squeeze(-1)
 
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0

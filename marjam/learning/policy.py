@@ -7,9 +7,11 @@ import numpy as np
 import torch
 
 from ..scenario import scenario_from_dict
-from .checkpoint import checkpoint_path, load_checkpoint
+from .actors import ActorSpec
+from .agent import Agent
+from .algorithms import algorithm, config_from_dict
+from .checkpoint import checkpoint_path, load_training_checkpoint
 from .normaliser import RunningNormaliser
-from .sac import SAC, ActorSpec, config_from_dict
 
 
 @dataclass
@@ -17,7 +19,7 @@ class Trained:
     """What a checkpoint holds, rebuilt: the agent, its input normalisers and predictor, the
     scenario it was trained on, and the raw checkpoint."""
 
-    agent: SAC
+    agent: Agent
     normalisers: dict
     predictor: object
     scenario: object
@@ -28,9 +30,15 @@ class Trained:
         same agents and Eves as the training scenario."""
         from .trainer import build_inputs
 
-        inputs = build_inputs(scenario or self.scenario, self.predictor)
+        scenario = scenario or self.scenario
+        if scenario.jamming != self.scenario.jamming:
+            raise ValueError(f"the checkpoint was trained with jamming {'on' if self.scenario.jamming else 'off'}: "
+                             f"it cannot drive {scenario.name} with jamming {'on' if scenario.jamming else 'off'} "
+                             "(its actors are those of the UAVs it was trained with; train with the same "
+                             "--no-jamming setting)")
+        inputs = build_inputs(scenario, self.predictor)
         if inputs.dims != {k: n.mean.shape[0] for k, n in self.normalisers.items()}:
-            raise ValueError(f"{(scenario or self.scenario).name}: its agents, Eves or history length differ "
+            raise ValueError(f"{scenario.name}: its agents, Eves or history length differ "
                              f"from those the checkpoint was trained on ({self.scenario.name})")
         return inputs
 
@@ -39,7 +47,7 @@ def load_trained(path, device="cpu"):
     """A `Trained` rebuilt from a checkpoint file or run folder."""
     from .trainer import build_inputs
 
-    saved = load_checkpoint(path, device)
+    saved = load_training_checkpoint(path, device)
     scenario = scenario_from_dict(saved["scenario"], source=f"{checkpoint_path(path)} (checkpoint)")
     predictor = None
     if saved["predictor"] is not None:
@@ -47,10 +55,11 @@ def load_trained(path, device="cpu"):
 
         predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
     inputs = build_inputs(scenario, predictor)
-    sac = saved["sac"]
-    specs = [ActorSpec(**spec) for spec in sac["actor_specs"]]
-    agent = SAC(inputs.dims["state"], specs, config_from_dict(sac["config"]), device)
-    agent.load_state_dict(sac["networks"])
+    algo = algorithm(saved["train_config"]["algo"])
+    specs = [ActorSpec(**spec) for spec in saved["agent"]["actor_specs"]]
+    config = config_from_dict(algo.agent_class.config_class, saved["agent"]["config"])
+    agent = algo.build(inputs.dims["state"], specs, config, device)
+    agent.load_state_dict(saved["agent"]["networks"])
     agent.eval()
     normalisers = {}
     for key, state in saved["normalisers"].items():

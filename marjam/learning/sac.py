@@ -8,20 +8,19 @@ the paper says they do: the actor's loss and what the actor outputs.
 Equation numbers are those of ``paper.tex``: J_V (22), J_Q (23), J_pi (24),
 the condition c (25), the advantage zeta (26), J_C (27), the refined J_pi (29).
 
-Critics are centralised: V(s) and the twin Q(s, a) read the global state and
-the joint action of all UAVs.  Actors are described by `ActorSpec`s: in the
-``per-agent`` layout each UAV's actor reads only its own observation (and in
-SAC-CVAE so do its CVAE and its condition c_i = o_i || zeta); in the
-``joint`` layout one actor reads the state and outputs every UAV's action.
+V(s) and the twin Q(s, a) are centralised (global state, joint action); in
+the ``per-agent`` actor layout each UAV's CVAE reads its own observation too,
+with the condition c_i = o_i || zeta.
 """
 
 import copy
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 from torch import nn
 
-from .networks import CVAE, SquashedGaussian, TwinQ, mlp
+from .agent import Agent, frozen, soft_update
+from .networks import CVAE, QEnsemble, SquashedGaussian, mlp
 
 
 @dataclass
@@ -63,39 +62,17 @@ class SACConfig:
     """The optimal advantage condition zeta* (paper: 1)."""
 
 
-@dataclass(frozen=True)
-class ActorSpec:
-    """One actor: the input it reads (an agent's observation or 'state') and the
-    slice of the joint action it outputs."""
-
-    name: str
-    input_key: str
-    input_dim: int
-    action_start: int
-    action_dim: int
-
-
-def per_agent_specs(observation_dims):
-    """`per-agent` layout: each UAV's actor on its own observation; {agent: obs dim}, in UAV order."""
-    return [ActorSpec(agent, agent, dim, 4 * u, 4) for u, (agent, dim) in enumerate(observation_dims.items())]
-
-
-def joint_specs(state_dim, n_uavs):
-    """`joint` layout (the paper's): one actor on the global state outputs every UAV's action."""
-    return [ActorSpec("joint", "state", state_dim, 0, 4 * n_uavs)]
-
-
-class SAC(nn.Module):
+class SAC(Agent):
     """Centralised critics, one actor (and, in SAC-CVAE, one CVAE) per `ActorSpec`."""
 
+    config_class = SACConfig
+
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
-        super().__init__()
-        self.config = config = config or SACConfig()
-        self.actor_specs = list(actor_specs)
-        self.action_dim = sum(spec.action_dim for spec in self.actor_specs)
+        config = config or self.config_class()
+        super().__init__(actor_specs, config)
         self.value = mlp(state_dim, 1, config.hidden)
         self.value_target = copy.deepcopy(self.value).requires_grad_(False)
-        self.q = TwinQ(state_dim, self.action_dim, config.hidden)
+        self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2)
         condition = 1 if config.use_cvae else 0  # c = input || zeta
         self.actors = nn.ModuleDict()
         self.cvaes = nn.ModuleDict()
@@ -111,13 +88,8 @@ class SAC(nn.Module):
                           for s in self.actor_specs)
         self.target_entropy = config.target_entropy_per_dim * policy_dims
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
-        self.to(device)
-        self.device = torch.device(device)
-        # One Adam over every learner: a CVAE past its K updates gets no gradient, so no step.
-        learners = [self.value, self.q, self.actors, self.cvaes]
-        self.optimizer = torch.optim.Adam([p for m in learners for p in m.parameters()] + [self.log_alpha],
-                                          lr=config.lr, foreach=True)
-        self.updates = 0
+        learners = [self.value, self.q, self.actors, self.cvaes]  # a CVAE past its K updates: no gradient
+        self._finish([p for m in learners for p in m.parameters()] + [self.log_alpha], device, config.lr)
 
     # --- acting ---------------------------------------------------------------
     def _condition(self, x, zeta):
@@ -134,26 +106,6 @@ class SAC(nn.Module):
         c = self._condition(x, zeta)
         latent, log_prob = self.actors[spec.name](c, deterministic)
         return self.cvaes[spec.name].decode(latent, c), log_prob
-
-    def policy(self, inputs, deterministic=False, zeta=None):
-        """Joint action [B, action_dim] and the summed log-density of the policy's sample (None
-        when deterministic)."""
-        actions, log_prob = [], 0.0
-        for spec in self.actor_specs:
-            action, lp = self._actor(spec, inputs[spec.input_key], deterministic, zeta)
-            actions.append(action)
-            if lp is not None:
-                log_prob = log_prob + lp
-        return torch.cat(actions, dim=-1), (None if deterministic else log_prob)
-
-    @torch.no_grad()
-    def single_actor_action(self, spec, x, deterministic=True):
-        """The action of one actor from its own input alone (decentralised execution)."""
-        return self._actor(spec, x, deterministic)[0]
-
-    @torch.no_grad()
-    def act(self, inputs, deterministic=False):
-        return self.policy(inputs, deterministic)[0]
 
     # --- learning -------------------------------------------------------------
     @property
@@ -182,7 +134,7 @@ class SAC(nn.Module):
                 self.value_target(batch["next_state"]).squeeze(-1)
             # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
             zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
-        with _frozen(self.q, self.cvaes):  # the actor's losses move the actor only
+        with frozen(self.q, self.cvaes):  # the actor's losses move the actor only
             new_action, log_prob = self.policy(inputs)  # SAC: a ~ pi(.|s); SAC-CVAE: z* ~ pi(.|c*), decoded
             q_new = self.q(state, new_action).min(0).values
             if cfg.use_cvae:
@@ -211,8 +163,7 @@ class SAC(nn.Module):
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         self.optimizer.step()
-        with torch.no_grad():
-            torch._foreach_lerp_(list(self.value_target.parameters()), list(self.value.parameters()), cfg.tau)
+        soft_update(self.value_target, self.value, cfg.tau)
         self.updates += 1
         stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=actor_loss.item(),
                      alpha=alpha.item(), entropy=-log_prob.mean().item())
@@ -228,38 +179,5 @@ class SAC(nn.Module):
             cvae_loss, reconstruction = cvae_loss + loss, reconstruction + rec
         return cvae_loss, reconstruction
 
-    # --- saving ----------------------------------------------------------------
-    def checkpoint_state(self):
-        return {"networks": self.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "updates": self.updates, "config": asdict(self.config),
-                "actor_specs": [asdict(s) for s in self.actor_specs]}
 
-    def load_checkpoint_state(self, saved):
-        self.load_state_dict(saved["networks"])
-        self.optimizer.load_state_dict(saved["optimizer"])
-        self.updates = saved["updates"]
-
-
-class _frozen:
-    """Within the block, the modules' parameters take no gradient (inputs still do)."""
-
-    def __init__(self, *modules):
-        self.parameters = [p for m in modules for p in m.parameters()]
-
-    def __enter__(self):
-        for p in self.parameters:
-            p.requires_grad_(False)
-
-    def __exit__(self, *exc):
-        for p in self.parameters:
-            p.requires_grad_(True)
-
-
-def config_from_dict(data):
-    data = dict(data)
-    for key in ("hidden", "cvae_hidden"):
-        data[key] = tuple(data[key])
-    return SACConfig(**data)
-
-
-__all__ = ["ActorSpec", "SAC", "SACConfig", "config_from_dict", "joint_specs", "per_agent_specs"]
+__all__ = ["SAC", "SACConfig"]

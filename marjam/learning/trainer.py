@@ -5,6 +5,9 @@ Budgets are env steps summed over the copies stepped at once (SPEC 11):
 ``updates_per_step=1`` as many gradient updates.  A run folder holds
 ``config.json``, ``metrics.jsonl`` (one line per evaluation), ``checkpoint.pt``
 (the latest, written atomically) and ``eval.json`` (the final evaluation).
+Every algorithm of `marjam.learning.algorithms` runs through this one loop, on
+the same budget, inputs and evaluation; how each learns from the transitions
+is its learner's business (`marjam.learning.learners`).
 """
 
 import json
@@ -21,22 +24,21 @@ from ..evaluation import evaluate
 from ..policies import Policy
 from ..scenario import load_scenario, scenario_from_dict
 from ..simulator import BatchedSimulator
-from .checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from .actors import ACTOR_LAYOUTS, actor_specs
+from .algorithms import ALGORITHMS, algorithm, config_from_dict
+from .checkpoint import CHECKPOINT_NAME, FORMAT, load_training_checkpoint, save_checkpoint
 from .inputs import NetworkInputs
+from .learners import make_learner, normalise
 from .normaliser import RunningNormaliser
-from .replay import ReplayBuffer
-from .sac import SAC, SACConfig, config_from_dict, joint_specs, per_agent_specs
-
-ALGORITHMS = ("sac-cvae", "sac")
-ACTOR_LAYOUTS = ("per-agent", "joint")
 
 
 @dataclass
 class TrainConfig:
-    """What a training run does; the algorithm's own hyper-parameters live in `SACConfig`."""
+    """What a training run does; each algorithm's own hyper-parameters live in its config
+    (`SACConfig`, `DDPGConfig`, `TD3Config`, `PPOConfig`)."""
 
     algo: str = "sac-cvae"
-    """'sac-cvae' or 'sac'."""
+    """'sac-cvae', 'sac', 'ddpg', 'td3' or 'ppo' (`marjam.learning.algorithms`)."""
     steps: int = 50_000
     """Budget in env steps, summed over all copies."""
     envs: int = 8
@@ -57,11 +59,11 @@ class TrainConfig:
     eval_seed: int = 1000
     """First evaluation seed (SPEC 12)."""
     learning_starts: int = 2_000
-    """Env steps of uniform random actions before the first update."""
+    """Off-policy: env steps of uniform random actions before the first update."""
     updates_per_step: float = 1.0
-    """Gradient updates per env step."""
+    """Off-policy: gradient updates per env step."""
     buffer_size: int = 200_000
-    """Replay capacity in transitions."""
+    """Off-policy: replay capacity in transitions."""
     predictor: bool = True
     """Replace each Eve's history by the LSTM's estimate (paper V-C); False keeps the full history."""
     predictor_episodes: int = 200
@@ -90,18 +92,13 @@ class LearnedPolicy(Policy):
 
     def act(self, obs_alice, obs_bobs, state):
         raw = self.inputs.batch(obs_alice, obs_bobs, state)
-        device = self.agent.device
-        normalised = {k: self.normalisers[k](torch.as_tensor(v, device=device)) for k, v in raw.items()}
-        action = self.agent.act(normalised, self.deterministic)
+        action = self.agent.act(normalise(self.normalisers, raw, self.agent.device), self.deterministic)
         return action.cpu().numpy().astype(np.float64).reshape(len(obs_alice), -1, 4)
 
 
-def build_agent(inputs, config, sac_config, device):
-    if config.actor == "per-agent":
-        specs = per_agent_specs({a: inputs.dims[a] for a in inputs.agents})
-    else:
-        specs = joint_specs(inputs.dims["state"], len(inputs.agents))
-    return SAC(inputs.dims["state"], specs, sac_config, device)
+def build_agent(inputs, config, algo_config, device):
+    specs = actor_specs(config.actor, inputs.dims, inputs.agents)
+    return algorithm(config.algo).build(inputs.dims["state"], specs, algo_config, device)
 
 
 def build_inputs(scenario, predictor):
@@ -113,19 +110,18 @@ def build_inputs(scenario, predictor):
 
 
 class Trainer:
-    """Trains SAC or SAC-CVAE centrally on a scenario; see the module docstring for the run folder."""
+    """Trains any algorithm of `ALGORITHMS` centrally on a scenario; see the module docstring
+    for the run folder.  `algo_config` defaults to the algorithm's own defaults."""
 
-    def __init__(self, scenario, config=None, sac_config=None, out=None, progress=True):
+    def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True):
         self.config = config = config or TrainConfig()
-        if config.algo not in ALGORITHMS:
-            raise ValueError(f"algo must be one of {ALGORITHMS}, got {config.algo!r}")
+        self.algo_config = algo_config or algorithm(config.algo).config()
         if config.actor not in ACTOR_LAYOUTS:
             raise ValueError(f"actor must be one of {ACTOR_LAYOUTS}, got {config.actor!r}")
         if config.steps < 1 or config.envs < 1 or config.eval_every < 1:
             raise ValueError("steps, envs and eval_every must be at least 1")
         self.scenario = load_scenario(scenario)
         self.device = resolve_device(config.device)
-        self.sac_config = sac_config or SACConfig(use_cvae=config.algo == "sac-cvae")
         self.out = Path(out) if out is not None else None
         self.progress = progress
         torch.manual_seed(config.seed)
@@ -136,17 +132,16 @@ class Trainer:
 
             self.predictor = train_predictor(self.scenario, episodes=config.predictor_episodes,
                                              epochs=config.predictor_epochs, seed=config.seed)
-        self._setup()
         self.env_steps = 0
         self.episodes = 0
         self.recent = {"reward": [], "secrecy": []}
+        self._setup()
 
     def _setup(self):
         self.inputs = build_inputs(self.scenario, self.predictor)
-        self.agent = build_agent(self.inputs, self.config, self.sac_config, self.device)
+        self.agent = build_agent(self.inputs, self.config, self.algo_config, self.device)
         self.normalisers = {k: RunningNormaliser(d) for k, d in self.inputs.dims.items()}
-        self.buffer = ReplayBuffer(self.config.buffer_size, self.inputs.dims, self.agent.action_dim, self.device,
-                                   seed=self.config.seed)
+        self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
 
     # --- checkpoints ------------------------------------------------------------
     def checkpoint(self):
@@ -154,9 +149,9 @@ class Trainer:
         if self.predictor is not None:
             predictor = {"config": self.predictor.config(), "state_dict": self.predictor.state_dict()}
         return {
-            "format": 1,
+            "format": FORMAT,
             "train_config": asdict(self.config),
-            "sac": self.agent.checkpoint_state(),
+            "agent": self.agent.checkpoint_state(),
             "normalisers": {k: n.state_dict() for k, n in self.normalisers.items()},
             "predictor": predictor,
             "scenario": self.scenario.to_dict(),
@@ -168,7 +163,7 @@ class Trainer:
     @classmethod
     def resume(cls, run_dir, steps=None, progress=True):
         """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all)."""
-        saved = load_checkpoint(run_dir)
+        saved = load_training_checkpoint(run_dir)
         config = TrainConfig(**saved["train_config"])
         if steps is not None:
             config.steps = steps
@@ -176,7 +171,8 @@ class Trainer:
         trainer.config, trainer.out, trainer.progress = config, Path(run_dir), progress
         trainer.scenario = scenario_from_dict(saved["scenario"], source=f"{run_dir} (checkpoint)")
         trainer.device = resolve_device(config.device)
-        trainer.sac_config = config_from_dict(saved["sac"]["config"])
+        trainer.algo_config = config_from_dict(algorithm(config.algo).agent_class.config_class,
+                                               saved["agent"]["config"])
         trainer.predictor = None
         if saved["predictor"] is not None:
             from .predictor import EvePredictor
@@ -184,12 +180,12 @@ class Trainer:
             trainer.predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
         torch.manual_seed(config.seed + saved["env_steps"])
         torch.set_num_threads(config.threads)
-        trainer._setup()
-        trainer.agent.load_checkpoint_state(saved["sac"])
-        for k, n in trainer.normalisers.items():
-            n.load_state_dict(saved["normalisers"][k])
         trainer.env_steps, trainer.episodes = saved["env_steps"], saved["episodes"]
         trainer.recent = {"reward": [], "secrecy": []}
+        trainer._setup()
+        trainer.agent.load_checkpoint_state(saved["agent"])
+        for k, n in trainer.normalisers.items():
+            n.load_state_dict(saved["normalisers"][k])
         return trainer
 
     def save(self):
@@ -211,16 +207,14 @@ class Trainer:
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "config.json").write_text(json.dumps(
-                {"train": asdict(c), "sac": asdict(self.sac_config), "scenario": self.scenario.to_dict()}, indent=2))
+                {"train": asdict(c), "algorithm": asdict(self.algo_config), "scenario": self.scenario.to_dict()}, indent=2))
         # a resumed run draws fresh episodes: its copies are seeded past the steps already taken
         sim = BatchedSimulator(self.scenario, c.envs, seed=c.seed + self.env_steps)
         raw = self.inputs.batch(*sim.reset())
-        rng = np.random.default_rng(c.seed + self.env_steps)
         episode_reward = np.zeros(c.envs)
         episode_secrecy = np.zeros(c.envs)
         history_pool = _HistoryPool(20_000)
         stats, last_eval, started = {}, None, time.perf_counter()
-        updates_done = int(max(0, self.env_steps - c.learning_starts) * c.updates_per_step)
         next_eval = (self.env_steps // c.eval_every + 1) * c.eval_every
         next_finetune = (self.env_steps // c.predictor_finetune_every + 1) * c.predictor_finetune_every
         bar = tqdm(total=c.steps, initial=self.env_steps, unit="step", desc=f"{c.algo} on {self.scenario.name}",
@@ -228,10 +222,7 @@ class Trainer:
         while self.env_steps < c.steps:
             for k, v in raw.items():
                 self.normalisers[k].update(v)
-            if self.env_steps < c.learning_starts:
-                action = rng.uniform(-1.0, 1.0, (c.envs, self.agent.action_dim))
-            else:
-                action = self.agent.act(self._normalised(raw), deterministic=False).cpu().numpy()
+            action = self.learner.explore(raw, self.env_steps)
             result = sim.step(action.reshape(c.envs, -1, 4))
             done = result.truncated.copy()
             next_raw = self.inputs.batch(sim.obs_alice, sim.obs_bobs, sim.state)
@@ -240,7 +231,7 @@ class Trainer:
                 stored_next = {k: np.where(done[:, None], final[k], v) for k, v in next_raw.items()}
             else:
                 stored_next = next_raw
-            self.buffer.add(raw, action, sim.reward, stored_next, done)
+            self.learner.record(raw, action, sim.reward, stored_next, done)
             if self.predictor is not None:
                 history_pool.add(sim.eve_hist, sim.eve_pos)
             episode_reward += sim.reward
@@ -253,10 +244,7 @@ class Trainer:
             self.env_steps += c.envs
             bar.update(c.envs)
 
-            due = int(max(0, self.env_steps - c.learning_starts) * c.updates_per_step) - updates_done
-            for _ in range(due):
-                stats = self.agent.update(self._sample())
-            updates_done += max(due, 0)
+            stats = self.learner.learn(self.env_steps) or stats
             if self.predictor is not None and self.env_steps >= next_finetune:
                 from .predictor import fine_tune
 
@@ -274,16 +262,6 @@ class Trainer:
         if self.out is not None:
             (self.out / "eval.json").write_text(json.dumps(last_eval, indent=2))
         return last_eval
-
-    def _normalised(self, raw):
-        return {k: self.normalisers[k](torch.as_tensor(v, device=self.agent.device)) for k, v in raw.items()}
-
-    def _sample(self):
-        batch = self.buffer.sample(self.sac_config.batch_size)
-        for k, normaliser in self.normalisers.items():
-            batch[k] = normaliser(batch[k])
-            batch[f"next_{k}"] = normaliser(batch[f"next_{k}"])
-        return batch
 
     def _finish_episode(self, reward, secrecy):
         self.episodes += 1
@@ -334,9 +312,9 @@ class _HistoryPool:
         return np.concatenate(self.hist), np.concatenate(self.target)
 
 
-def train(scenario, out=None, progress=True, sac_config=None, **config):
+def train(scenario, out=None, progress=True, algo_config=None, **config):
     """Train with `TrainConfig(**config)`; returns (trainer, final evaluation)."""
-    trainer = Trainer(scenario, TrainConfig(**config), sac_config=sac_config, out=out, progress=progress)
+    trainer = Trainer(scenario, TrainConfig(**config), algo_config=algo_config, out=out, progress=progress)
     return trainer, trainer.train()
 
 

@@ -1,0 +1,63 @@
+"""The algorithms the centralised trainer runs, by the names the command line uses.
+
+=========== ================================= ==========================================
+name        agent (module)                    what
+=========== ================================= ==========================================
+sac-cvae    `SAC` (sac), ``use_cvae=True``    the paper's method: SAC whose actor picks CVAE latents
+sac         `SAC` (sac), ``use_cvae=False``   conventional SAC with its state-value net
+ddpg        `DDPG` (ddpg)                     deterministic actor, one critic
+td3         `TD3` (ddpg)                      DDPG + twin critics, target smoothing, delayed actor
+ppo         `PPO` (ppo)                       on-policy, clipped surrogate, GAE
+=========== ================================= ==========================================
+"""
+
+import dataclasses
+import typing
+from dataclasses import dataclass
+
+from .ddpg import DDPG, TD3
+from .ppo import PPO
+from .sac import SAC
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    name: str
+    agent_class: type
+    defaults: dict = dataclasses.field(default_factory=dict)
+    """Config fields that set this algorithm apart from its class's defaults."""
+
+    def config(self, **changes):
+        """This algorithm's typed config (its class's `config_class`), with `changes`."""
+        return self.agent_class.config_class(**{**self.defaults, **changes})
+
+    def build(self, state_dim, actor_specs, config=None, device="cpu"):
+        return self.agent_class(state_dim, actor_specs, config or self.config(), device)
+
+
+ALGORITHMS = {a.name: a for a in (
+    Algorithm("sac-cvae", SAC, {"use_cvae": True}),
+    Algorithm("sac", SAC, {"use_cvae": False}),
+    Algorithm("ddpg", DDPG),
+    Algorithm("td3", TD3),
+    Algorithm("ppo", PPO),
+)}
+
+
+def algorithm(name):
+    if name not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {', '.join(ALGORITHMS)}, got {name!r}")
+    return ALGORITHMS[name]
+
+
+def config_from_dict(config_class, data):
+    """A config dataclass rebuilt from its `asdict` form (JSON and checkpoints keep tuples as lists)."""
+    hints = typing.get_type_hints(config_class)
+    fields = {f.name for f in dataclasses.fields(config_class)}
+    unknown = set(data) - fields
+    if unknown:
+        raise ValueError(f"{config_class.__name__} has no field(s) {', '.join(sorted(unknown))}")
+    return config_class(**{k: tuple(v) if typing.get_origin(hints[k]) is tuple else v for k, v in data.items()})
+
+
+__all__ = ["ALGORITHMS", "Algorithm", "algorithm", "config_from_dict"]

@@ -1,0 +1,134 @@
+"""DDPG (Lillicrap et al. 2016) and TD3 (Fujimoto et al. 2018), the paper's deterministic baselines.
+
+DDPG: a deterministic actor mu(x) in [-1, 1] (tanh output) is moved up the
+critic's gradient, maximising Q(s, mu(x)); the critic regresses on
+r + gamma Q'(s', mu'(x')) from slowly tracking (soft-updated) target copies of
+both; exploration adds Gaussian noise to the actor's action.  TD3 changes three
+things: twin critics and the smaller of their targets (clipped double Q),
+clipped noise on the target action (target policy smoothing), and the actor and
+the targets updated once every `policy_delay` critic updates.
+
+The critics are centralised (global state, joint action); the actors follow an
+actor layout (`marjam.learning.actors`).  As in `marjam.learning.sac`, the
+actor's and the critic's losses are summed and back-propagated once, the actor's
+seeing the critic frozen: the same step as two separate backwards on the
+pre-update critic.
+"""
+
+import copy
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from .agent import Agent, frozen, soft_update
+from .networks import QEnsemble, mlp
+
+
+@dataclass
+class DDPGConfig:
+    """DDPG's hyper-parameters: Stable-Baselines3's defaults, except the problem's own batch,
+    discount and networks, the same for every algorithm here (the paper's)."""
+
+    batch_size: int = 128
+    """Minibatch size (the paper's, for every algorithm)."""
+    gamma: float = 0.9
+    """Discount factor (the paper's)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the actors and critics (as SAC's)."""
+    lr: float = 1e-3
+    """Adam learning rate of actors and critics (SB3's default for DDPG and TD3)."""
+    tau: float = 0.005
+    """Soft update rate of the target networks (SB3, Fujimoto et al.)."""
+    exploration_noise: float = 0.1
+    """Standard deviation of the Gaussian noise added to the action while training (Fujimoto et al.)."""
+
+
+@dataclass
+class TD3Config(DDPGConfig):
+    """TD3's hyper-parameters: DDPG's, plus its three changes at Fujimoto et al.'s values."""
+
+    policy_noise: float = 0.2
+    """Standard deviation of the noise on the target action (target policy smoothing)."""
+    noise_clip: float = 0.5
+    """That noise is clipped to [-noise_clip, noise_clip]."""
+    policy_delay: int = 2
+    """The actor and the targets are updated once every this many critic updates."""
+
+
+class DDPG(Agent):
+    """Deterministic actors per `ActorSpec`, a centralised Q critic, soft target copies of both."""
+
+    config_class = DDPGConfig
+    n_critics = 1
+
+    def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
+        config = config or self.config_class()
+        super().__init__(actor_specs, config)
+        self.actors = nn.ModuleDict({s.name: mlp(s.input_dim, s.action_dim, config.hidden) for s in self.actor_specs})
+        self.actors_target = copy.deepcopy(self.actors).requires_grad_(False)
+        self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=self.n_critics)
+        self.q_target = copy.deepcopy(self.q).requires_grad_(False)
+        self._finish(list(self.actors.parameters()) + list(self.q.parameters()), device, config.lr)
+
+    def _actor(self, spec, x, deterministic=False):
+        """mu(x), plus the exploration noise (clipped back into [-1, 1]) unless deterministic."""
+        action = torch.tanh(self.actors[spec.name](x))
+        if not deterministic:
+            action = (action + self.config.exploration_noise * torch.randn_like(action)).clamp(-1.0, 1.0)
+        return action, None
+
+    def _target_action(self, batch):
+        """mu'(x'): the target actors on the next inputs."""
+        return torch.cat([torch.tanh(self.actors_target[s.name](batch[f"next_{s.input_key}"]))
+                          for s in self.actor_specs], dim=-1)
+
+    def _actor_due(self):
+        return True
+
+    def update(self, batch):
+        """One critic step on a replay minibatch, and an actor step with the target updates when due.
+
+        batch: 'state', 'next_state', 'action', 'reward', 'done', and each actor's input now and
+        next ('alice' and 'next_alice', ...), normalised."""
+        cfg = self.config
+        state = batch["state"]
+        with torch.no_grad():
+            next_q = self.q_target(batch["next_state"], self._target_action(batch)).min(0).values
+            q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * next_q
+        q_loss = ((self.q(state, batch["action"]) - q_target) ** 2).mean(-1).sum()
+        total, stats = q_loss, {"q_loss": q_loss.item()}
+        update_actor = self._actor_due()
+        if update_actor:
+            with frozen(self.q):
+                mu, _ = self.policy({s.input_key: batch[s.input_key] for s in self.actor_specs}, deterministic=True)
+                actor_loss = -self.q(state, mu)[0].mean()  # the first critic's Q (TD3 as DDPG)
+            total = total + actor_loss
+            stats["actor_loss"] = actor_loss.item()
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
+        if update_actor:
+            soft_update(self.q_target, self.q, cfg.tau)
+            soft_update(self.actors_target, self.actors, cfg.tau)
+        self.updates += 1
+        return stats
+
+
+class TD3(DDPG):
+    """DDPG with twin critics, target policy smoothing and delayed actor updates."""
+
+    config_class = TD3Config
+    n_critics = 2
+
+    def _target_action(self, batch):
+        action = super()._target_action(batch)
+        noise = (self.config.policy_noise * torch.randn_like(action)).clamp(-self.config.noise_clip,
+                                                                            self.config.noise_clip)
+        return (action + noise).clamp(-1.0, 1.0)
+
+    def _actor_due(self):
+        return self.updates % self.config.policy_delay == 0
+
+
+__all__ = ["DDPG", "DDPGConfig", "TD3", "TD3Config"]

@@ -1,0 +1,104 @@
+"""How an agent learns from the trainer's stream of batched transitions.
+
+The trainer steps B copies at once and, each step, asks its learner for the
+actions (`explore`), hands it the transitions (`record`) and lets it learn
+(`learn`).  Off-policy agents (SAC, SAC-CVAE, DDPG, TD3) keep a replay buffer
+and make `updates_per_step` gradient updates per env step after a warm-up of
+uniform random actions; on-policy agents (PPO) collect a rollout of their own
+actions and learn from it once it is full.
+"""
+
+import numpy as np
+import torch
+
+from .ppo import generalised_advantages
+from .replay import ReplayBuffer
+
+
+def normalise(normalisers, raw, device):
+    """{key: normalised float32 tensor on `device`} for raw arrays keyed like the normalisers."""
+    return {k: normalisers[k](torch.as_tensor(v, device=device)) for k, v in raw.items()}
+
+
+class OffPolicyLearner:
+    """A replay buffer; uniform random actions for `learning_starts` env steps, then the agent's
+    exploring actions and `updates_per_step` updates per env step."""
+
+    def __init__(self, agent, normalisers, dims, config, env_steps=0):
+        self.agent, self.normalisers, self.config = agent, normalisers, config
+        self.buffer = ReplayBuffer(config.buffer_size, dims, agent.action_dim, agent.device, seed=config.seed)
+        self.rng = np.random.default_rng(config.seed + env_steps)
+        self.updates_done = self._updates_due(env_steps)
+
+    def _updates_due(self, env_steps):
+        return int(max(0, env_steps - self.config.learning_starts) * self.config.updates_per_step)
+
+    def explore(self, raw, env_steps):
+        if env_steps < self.config.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, (len(raw["state"]), self.agent.action_dim))
+        return self.agent.act(normalise(self.normalisers, raw, self.agent.device)).cpu().numpy()
+
+    def record(self, raw, action, reward, stored_next, done):
+        self.buffer.add(raw, action, reward, stored_next, done)
+
+    def learn(self, env_steps):
+        """The updates due by `env_steps`; the last one's losses, or {} if none was due."""
+        stats = {}
+        for _ in range(self._updates_due(env_steps) - self.updates_done):
+            stats = self.agent.update(self.sample())
+            self.updates_done += 1
+        return stats
+
+    def sample(self):
+        """A normalised replay minibatch."""
+        batch = self.buffer.sample(self.agent.config.batch_size)
+        for k, normaliser in self.normalisers.items():
+            batch[k] = normaliser(batch[k])
+            batch[f"next_{k}"] = normaliser(batch[f"next_{k}"])
+        return batch
+
+
+class OnPolicyLearner:
+    """Rollouts of the agent's own actions, `rollout_steps / envs` slots per copy, then one update.
+
+    An episode's end (after its N slots, the horizon of the objective) is terminal, as in the
+    off-policy learner: no value is bootstrapped across it."""
+
+    def __init__(self, agent, normalisers, dims, config, env_steps=0):
+        self.agent, self.normalisers = agent, normalisers
+        self.length = max(1, agent.config.rollout_steps // config.envs)
+        self.steps, self._pending, self._next_state = [], None, None
+
+    def explore(self, raw, env_steps):
+        inputs = normalise(self.normalisers, raw, self.agent.device)
+        sample, log_prob, value = self.agent.explore(inputs)
+        self._pending = inputs, sample, log_prob, value
+        return sample.clamp(-1.0, 1.0).cpu().numpy()
+
+    def record(self, raw, action, reward, stored_next, done):
+        inputs, sample, log_prob, value = self._pending
+        device = self.agent.device
+        self.steps.append((inputs, sample, log_prob, value,
+                           torch.as_tensor(reward, dtype=torch.float32, device=device),
+                           torch.as_tensor(done, dtype=torch.float32, device=device)))
+        self._next_state = stored_next["state"]
+
+    def learn(self, env_steps):
+        """One PPO update once the rollout is full; its losses, or {} while it fills."""
+        if len(self.steps) < self.length:
+            return {}
+        inputs, samples, log_probs, values, rewards, dones = zip(*self.steps)
+        next_state = self.normalisers["state"](torch.as_tensor(self._next_state, device=self.agent.device))
+        advantages, returns = generalised_advantages(
+            torch.stack(rewards), torch.stack(values), torch.stack(dones), self.agent.state_value(next_state),
+            self.agent.config.gamma, self.agent.config.gae_lambda)
+        rollout = {k: torch.cat([step[k] for step in inputs]) for k in inputs[0]}
+        rollout.update(action=torch.cat(samples), log_prob=torch.cat(log_probs),
+                       advantage=advantages.reshape(-1), **{"return": returns.reshape(-1)})
+        self.steps.clear()
+        return self.agent.update(rollout)
+
+
+def make_learner(agent, normalisers, dims, config, env_steps=0):
+    cls = OnPolicyLearner if agent.on_policy else OffPolicyLearner
+    return cls(agent, normalisers, dims, config, env_steps)

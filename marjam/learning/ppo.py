@@ -1,0 +1,147 @@
+"""PPO (Schulman et al. 2017), the paper's on-policy baseline, with a centralised value function.
+
+Each actor is a diagonal Gaussian on its input (mean from an MLP, a learnt
+state-independent log standard deviation); the action sent to the simulator
+is the sample clipped to [-1, 1], the log-density that of the unclipped sample
+(as Stable-Baselines3 does).  The value function V(s) reads the global state
+(as MAPPO's centralised critic).  Learning alternates a rollout of
+`rollout_steps` env steps with `epochs` passes of minibatch steps on the
+clipped surrogate objective, advantages from GAE(lambda).
+"""
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from .agent import Agent
+from .networks import mlp
+
+
+@dataclass
+class PPOConfig:
+    """PPO's hyper-parameters: Stable-Baselines3's defaults (Schulman et al.'s), except the
+    problem's own discount and networks, the same for every algorithm here (the paper's)."""
+
+    gamma: float = 0.9
+    """Discount factor (the paper's)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the actors and the value net (as SAC's)."""
+    lr: float = 3e-4
+    """Adam learning rate."""
+    rollout_steps: int = 2048
+    """Env steps per rollout, summed over the copies (SB3: n_steps 2048 for one env); each copy
+    contributes rollout_steps / envs consecutive slots."""
+    batch_size: int = 64
+    """Minibatch size of the optimisation passes."""
+    epochs: int = 10
+    """Passes over each rollout."""
+    gae_lambda: float = 0.95
+    """lambda of the generalised advantage estimate."""
+    clip_range: float = 0.2
+    """epsilon of the clipped surrogate: the probability ratio is kept within [1 - eps, 1 + eps]."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus."""
+    value_coef: float = 0.5
+    """Weight of the value loss."""
+    max_grad_norm: float = 0.5
+    """Gradients are clipped to this global norm."""
+    initial_log_std: float = 0.0
+    """Initial log standard deviation of every action dimension."""
+    normalize_advantage: bool = True
+    """Standardise the advantages within each minibatch."""
+
+
+def generalised_advantages(rewards, values, dones, last_value, gamma, lam):
+    """GAE(lambda) advantages and returns for a rollout [T, B]; `dones[t]` ends the episode after
+    step t (no bootstrap across it), `last_value` [B] is V of the state after the last step."""
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(last_value)
+    for t in reversed(range(len(rewards))):
+        next_value = last_value if t == len(rewards) - 1 else values[t + 1]
+        live = 1.0 - dones[t]
+        delta = rewards[t] + gamma * live * next_value - values[t]
+        running = delta + gamma * lam * live * running
+        advantages[t] = running
+    return advantages, advantages + values
+
+
+class PPO(Agent):
+    """Gaussian actors per `ActorSpec`, a centralised V(s), the clipped surrogate objective."""
+
+    config_class = PPOConfig
+    on_policy = True
+
+    def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
+        config = config or self.config_class()
+        super().__init__(actor_specs, config)
+        self.actors = nn.ModuleDict({s.name: mlp(s.input_dim, s.action_dim, config.hidden) for s in self.actor_specs})
+        self.log_std = nn.ParameterDict({s.name: nn.Parameter(torch.full((s.action_dim,), config.initial_log_std))
+                                         for s in self.actor_specs})
+        self.value = mlp(state_dim, 1, config.hidden)
+        self._finish(list(self.parameters()), device, config.lr)
+
+    def _distribution(self, inputs):
+        """The joint Gaussian over every actor's action dimensions."""
+        means = torch.cat([self.actors[s.name](inputs[s.input_key]) for s in self.actor_specs], dim=-1)
+        log_std = torch.cat([self.log_std[s.name] for s in self.actor_specs])
+        return torch.distributions.Normal(means, log_std.exp().expand_as(means))
+
+    def _actor(self, spec, x, deterministic=False):
+        mean = self.actors[spec.name](x)
+        if deterministic:
+            return mean.clamp(-1.0, 1.0), None
+        sample = mean + self.log_std[spec.name].exp() * torch.randn_like(mean)
+        return sample.clamp(-1.0, 1.0), None
+
+    @torch.no_grad()
+    def explore(self, inputs):
+        """For a rollout: the unclipped joint sample [B, A], its log-density [B] and V(s) [B]."""
+        distribution = self._distribution(inputs)
+        sample = distribution.sample()
+        return sample, distribution.log_prob(sample).sum(-1), self.state_value(inputs["state"])
+
+    @torch.no_grad()
+    def state_value(self, state):
+        return self.value(state).squeeze(-1)
+
+    def update(self, rollout):
+        """`epochs` passes of shuffled minibatches over a rollout: a dict of [N, ...] tensors, the
+        actors' inputs and 'state' by key, 'action' (unclipped samples), 'log_prob',
+        'advantage', 'return'.  Returns the losses averaged over the minibatch steps."""
+        cfg = self.config
+        n = len(rollout["action"])
+        keys = {"state"} | {s.input_key for s in self.actor_specs}
+        totals = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "clip_fraction": 0.0, "approx_kl": 0.0}
+        steps = 0
+        for _ in range(cfg.epochs):
+            for index in torch.randperm(n, device=self.device).split(cfg.batch_size):
+                distribution = self._distribution({k: rollout[k][index] for k in keys})
+                log_prob = distribution.log_prob(rollout["action"][index]).sum(-1)
+                advantage = rollout["advantage"][index]
+                if cfg.normalize_advantage and len(index) > 1:
+                    advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+                log_ratio = log_prob - rollout["log_prob"][index]
+                ratio = log_ratio.exp()
+                surrogate = torch.min(ratio * advantage,
+                                      ratio.clamp(1.0 - cfg.clip_range, 1.0 + cfg.clip_range) * advantage)
+                policy_loss = -surrogate.mean()
+                value_loss = ((self.value(rollout["state"][index]).squeeze(-1) - rollout["return"][index]) ** 2).mean()
+                entropy = distribution.entropy().sum(-1).mean()
+                loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.parameters(), cfg.max_grad_norm, foreach=True)
+                self.optimizer.step()
+                self.updates += 1
+                steps += 1
+                with torch.no_grad():
+                    totals["policy_loss"] += policy_loss.item()
+                    totals["value_loss"] += value_loss.item()
+                    totals["entropy"] += entropy.item()
+                    totals["clip_fraction"] += ((ratio - 1.0).abs() > cfg.clip_range).float().mean().item()
+                    totals["approx_kl"] += ((ratio - 1.0) - log_ratio).mean().item()  # Schulman's k3 estimator
+        return {k: v / steps for k, v in totals.items()}
+
+
+__all__ = ["PPO", "PPOConfig", "generalised_advantages"]
