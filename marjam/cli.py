@@ -3,7 +3,7 @@
     marjam scenarios                      list the shipped scenarios
     marjam check FILE                     validate a scenario file and summarise it
     marjam run SCENARIO --policy NAME     evaluate an untrained policy (table, or --json)
-    marjam train SCENARIO --algo ALGO     train SAC-CVAE or SAC, then compare with random and hover
+    marjam train SCENARIO --algo ALGO     train sac-cvae, sac, ddpg, td3 or ppo, then compare with random and hover
     marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
 
 Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
@@ -16,6 +16,7 @@ exit status; add a command by writing one and listing it in `COMMANDS`.
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -57,9 +58,12 @@ def _weights(text):
         raise argparse.ArgumentTypeError(f"expected W1,W2 (two numbers), got {text!r}") from None
 
 
-def _add_weights(p):
+def _add_scenario_changes(p):
     p.add_argument("--weights", type=_weights, metavar="W1,W2",
                    help="reward weights w_secrecy,w_energy, overriding the scenario's (e.g. 0.6,0.4)")
+    p.add_argument("--no-jamming", action="store_true",
+                   help="the non-jamming baseline: the jammers are absent (they neither fly nor transmit, and "
+                        "their energy is not counted); Alice alone is controlled")
 
 
 def _add_candidates(p):
@@ -71,9 +75,12 @@ def _policy_options(args):
     return {"candidates": args.candidates} if args.policy == "greedy" else {}
 
 
-def _scenario_with_weights(spec, weights):
+def _changed_scenario(spec, args):
+    """The scenario named or loaded, with --weights and --no-jamming applied."""
     scenario = load_scenario(spec)
-    return scenario if weights is None else scenario.with_weights(*weights)
+    if args.weights is not None:
+        scenario = scenario.with_weights(*args.weights)
+    return dataclasses.replace(scenario, jamming=False) if args.no_jamming else scenario
 
 
 # --- scenarios -----------------------------------------------------------------
@@ -119,7 +126,7 @@ def _add_check(subparsers):
 
 
 def _run(args):
-    scenario = _scenario_with_weights(args.scenario, args.weights)
+    scenario = _changed_scenario(args.scenario, args)
     policy, scenario = make_policy(args.policy, scenario, seed=args.seed, **_policy_options(args))
     results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
     if args.json:
@@ -142,7 +149,7 @@ def _add_run(subparsers):
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
     p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
-    _add_weights(p)
+    _add_scenario_changes(p)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     p.set_defaults(func=_run)
 
@@ -163,13 +170,14 @@ def _train(args):
     else:
         if args.scenario is None:
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
-        scenario = _scenario_with_weights(args.scenario, args.weights)
-        out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}-seed{args.seed}")
+        scenario = _changed_scenario(args.scenario, args)
+        condition = "" if scenario.jamming else "-nojam"
+        out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}{condition}-seed{args.seed}")
         config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,
                              actor=args.actor, device=args.device, threads=args.threads,
                              eval_every=args.eval_every, predictor=not args.no_predictor)
-        print(f"training {args.algo} on {scenario.name} for {config.steps:,} env steps; run folder {out}",
-              file=sys.stderr)
+        print(f"training {args.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
+              f"{config.steps:,} env steps; run folder {out}", file=sys.stderr)
         try:
             trainer = Trainer(scenario, config, out=out)
         except ValueError as exc:  # a setting this machine or scenario cannot honour (e.g. --device cuda)
@@ -187,19 +195,21 @@ def _add_train(subparsers):
     from .learning.trainer import ACTOR_LAYOUTS, ALGORITHMS, TrainConfig
 
     p = subparsers.add_parser(
-        "train", help="train SAC-CVAE or SAC on a scenario",
+        "train", help="train a controller (sac-cvae, sac, ddpg, td3, ppo) on a scenario",
         description="Train centrally on many simulated episodes at once; evaluate every --eval-every env steps "
                     "(SPEC 12's protocol), write metrics.jsonl and checkpoint.pt to the run folder, and end with "
                     "the trained policy beside the random and hover policies.")
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
                    help="a shipped scenario name or a scenario YAML file (not needed with --resume)")
-    p.add_argument("--algo", choices=ALGORITHMS, default="sac-cvae", help="algorithm (default sac-cvae)")
+    p.add_argument("--algo", choices=list(ALGORITHMS), default="sac-cvae",
+                   help="sac-cvae: the paper's method; sac: conventional SAC; ddpg; td3; ppo (default sac-cvae; "
+                        "hyper-parameters in each algorithm's config, see the README)")
     p.add_argument("--steps", type=_int_at_least(1), default=None, metavar="N",
                    help=f"budget in env steps over all copies (default {TrainConfig.steps:,})")
     p.add_argument("--envs", type=_int_at_least(1), default=TrainConfig.envs, metavar="B",
                    help=f"episodes simulated at once (default {TrainConfig.envs})")
     p.add_argument("--seed", type=_int_at_least(0), default=0, metavar="S", help="seed (default 0)")
-    _add_weights(p)
+    _add_scenario_changes(p)
     p.add_argument("--actor", choices=ACTOR_LAYOUTS, default="per-agent",
                    help="per-agent: each UAV's actor on its own observation (default); joint: one actor on "
                         "the global state (the paper's)")
@@ -229,7 +239,9 @@ def _eval(args):
 
         try:
             trained = load_trained(args.checkpoint)
-            scenario = _scenario_with_weights(args.scenario or trained.scenario, args.weights)
+            scenario = _changed_scenario(args.scenario or trained.scenario, args)
+            if not trained.scenario.jamming:  # trained without jammers: evaluated without them
+                scenario = dataclasses.replace(scenario, jamming=False)
             inputs = trained.inputs(scenario)
         except (FileNotFoundError, ValueError) as exc:
             raise _InvalidInput(str(exc)) from None
@@ -238,7 +250,7 @@ def _eval(args):
     else:
         if args.scenario is None:
             raise _InvalidInput("--policy needs --scenario SCENARIO")
-        policy, scenario = make_policy(args.policy, _scenario_with_weights(args.scenario, args.weights),
+        policy, scenario = make_policy(args.policy, _changed_scenario(args.scenario, args),
                                        seed=args.seed, **_policy_options(args))
     results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
     print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
@@ -259,7 +271,7 @@ def _add_eval(subparsers):
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
     p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
-    _add_weights(p)
+    _add_scenario_changes(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     p.set_defaults(func=_eval)

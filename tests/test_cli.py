@@ -148,6 +148,41 @@ def test_train_writes_a_run_folder_that_eval_reads(tmp_path, capsys):
     assert "differ" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "ppo"])
+def test_every_baseline_trains_and_evaluates_from_the_command_line(algo, tmp_path, capsys):
+    run = tmp_path / algo
+    assert main(["train", "approach", "--algo", algo, *TINY_TRAIN, "--out", str(run), "--no-compare"]) == 0
+    assert json.loads((run / "config.json").read_text())["train"]["algo"] == algo
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == algo
+
+
+def test_no_jamming_trains_alice_alone_and_evaluates_without_jammers(tmp_path, capsys):
+    run = tmp_path / "nojam"
+    assert main(["train", "approach", "--no-jamming", *TINY_TRAIN, "--out", str(run), "--no-compare"]) == 0
+    assert json.loads((run / "config.json").read_text())["scenario"]["jamming"] is False
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert all(row["interference_violations"] == 0 for row in result["per_episode"])
+    assert "total_secrecy_rate_unclipped" in result["metrics"]
+    jamming_run = tmp_path / "jam"
+    assert main(["train", "approach", *TINY_TRAIN, "--out", str(jamming_run), "--no-compare"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(jamming_run), "--no-jamming"]) == 2
+    assert "trained with jamming on" in capsys.readouterr().err
+
+
+def test_run_and_eval_take_no_jamming_for_any_named_policy(capsys):
+    assert main(["eval", "--policy", "hover", "--scenario", "approach", "--no-jamming", "--episodes", "1",
+                 "--json"]) == 0
+    hover_alone = json.loads(capsys.readouterr().out)
+    assert main(["run", "approach", "--policy", "nojam", "--episodes", "1", "--json"]) == 0
+    nojam = json.loads(capsys.readouterr().out)
+    assert hover_alone["metrics"] == nojam["metrics"]  # nojam is hover with the jammers absent
+
+
 def test_train_ends_with_the_policy_beside_random_and_hover(tmp_path, capsys):
     assert main(["train", "approach", "--algo", "sac-cvae", *TINY_TRAIN, "--out", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
@@ -161,7 +196,7 @@ def test_eval_takes_a_named_policy_instead_of_a_checkpoint(capsys):
 
 @pytest.mark.parametrize("argv", [["eval"], ["eval", "/no/such/run"], ["eval", "--policy", "hover"], ["train"],
                                   ["train", "--resume"], ["train", "approach", "--weights", "0.6"],
-                                  ["train", "approach", "--algo", "ppo"],
+                                  ["train", "approach", "--algo", "a2c"],
                                   ["train", "--resume", "--out", "/no/such/run"]])
 def test_bad_train_and_eval_input_exits_2_without_a_traceback(argv, capsys):
     assert main(argv) == 2
