@@ -105,11 +105,11 @@ def changed(before, module):
 @pytest.mark.parametrize("use_cvae", [True, False])
 def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_update(use_cvae):
     agent = small_agent(use_cvae)
-    before = {name: parameters(getattr(agent, name)) for name in ("value", "q", "actors", "cvaes")}
+    before = {name: parameters(getattr(agent, name)) for name in ("value", "q", "actor", "cvae")}
     target_before = parameters(agent.value_target)
     alpha_before = agent.log_alpha.item()
     agent.update(random_batch())
-    for name in ("value", "q", "actors") + (("cvaes",) if use_cvae else ()):
+    for name in ("value", "q", "actor") + (("cvae",) if use_cvae else ()):
         assert changed(before[name], getattr(agent, name)), name
     assert agent.log_alpha.item() != alpha_before
     tau = agent.config.tau
@@ -120,9 +120,9 @@ def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_updat
 def test_the_cvae_is_frozen_after_its_first_k_updates():
     agent = small_agent(True, cvae_updates=1)
     agent.update(random_batch(seed=1))
-    frozen = parameters(agent.cvaes)
+    frozen = parameters(agent.cvae)
     agent.update(random_batch(seed=2))
-    assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvaes.parameters()))
+    assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvae.parameters()))
 
 
 def deterministic_agent(cls):
@@ -131,7 +131,7 @@ def deterministic_agent(cls):
 
 def test_ddpg_moves_actor_critic_and_targets_every_update():
     agent = deterministic_agent(DDPG)
-    before = {name: parameters(getattr(agent, name)) for name in ("actors", "q", "actors_target", "q_target")}
+    before = {name: parameters(getattr(agent, name)) for name in ("actor", "q", "actor_target", "q_target")}
     stats = agent.update(random_batch())
     assert finite(stats) and {"q_loss", "actor_loss"} <= set(stats)
     for name, old in before.items():
@@ -142,14 +142,14 @@ def test_td3_updates_its_actor_and_targets_only_every_policy_delay_updates():
     agent = deterministic_agent(TD3)
     assert agent.config.policy_delay == 2 and agent.q.n == 2
     agent.update(random_batch(seed=1))  # update 0: actor, critics and targets
-    actor, target, q = parameters(agent.actors), parameters(agent.q_target), parameters(agent.q)
+    actor, target, q = parameters(agent.actor), parameters(agent.q_target), parameters(agent.q)
     stats = agent.update(random_batch(seed=2))  # update 1: the critics only
     assert "actor_loss" not in stats
-    assert all(torch.equal(b, p) for b, p in zip(actor, agent.actors.parameters()))
+    assert all(torch.equal(b, p) for b, p in zip(actor, agent.actor.parameters()))
     assert all(torch.equal(b, p) for b, p in zip(target, agent.q_target.parameters()))
     assert changed(q, agent.q)
     assert "actor_loss" in agent.update(random_batch(seed=3))  # update 2: the actor again
-    assert changed(actor, agent.actors)
+    assert changed(actor, agent.actor)
 
 
 def test_exploration_noise_stays_in_the_action_box_and_the_mode_is_deterministic():
@@ -205,11 +205,12 @@ def test_the_cvae_reconstructs_a_fixed_synthetic_dataset():
     torch.manual_seed(0)
     condition = torch.rand(512, 3) * 2 - 1
     action = torch.tanh(torch.stack([condition[:, 0] + condition[:, 1], condition[:, 2] - 0.5 * condition[:, 0]], 1))
+    condition, action = condition[None], action[None]  # an ensemble of one CVAE: [n = 1, B, ...]
     cvae = CVAE(2, 3, 4, hidden=(64, 64))
     first = cvae.loss(action, condition, kl_weight=0.05)[1].item()
     fit(cvae, action, condition, kl_weight=0.05, steps=600)
     with torch.no_grad():
-        decoded = cvae.decode(torch.zeros(512, 4), condition)
+        decoded = cvae.decode(torch.zeros(1, 512, 4), condition)
     error = ((decoded - action) ** 2).sum(-1).mean().item()
     assert error < first / 10  # the reconstruction error falls more than tenfold
 
@@ -223,12 +224,12 @@ def test_actions_decoded_under_a_higher_advantage_earn_a_higher_q():
     state = torch.zeros(2048, 1)
     condition = torch.cat([state, zeta], 1)
     cvae = CVAE(1, 2, 2, hidden=(64, 64))
-    fit(cvae, action, condition, kl_weight=0.5, steps=800)
+    fit(cvae, action[None], condition[None], kl_weight=0.5, steps=800)
     with torch.no_grad():
-        latent = torch.randn(256, 2)
+        latent = torch.randn(1, 256, 2)
         quality = []
         for z in (-1.0, 0.0, 1.0):
-            decoded = cvae.decode(latent, torch.cat([torch.zeros(256, 1), torch.full((256, 1), z)], 1))
+            decoded = cvae.decode(latent, torch.cat([torch.zeros(1, 256, 1), torch.full((1, 256, 1), z)], -1))
             quality.append((-(decoded - 0.5) ** 2).mean().item())
     assert quality[0] < quality[1] < quality[2]
 

@@ -5,7 +5,7 @@ centralised critics on the global state.  The trainer feeds it normalised
 inputs, ``{'state': [B, Ds], agent: [B, D_agent]}`` tensors, and asks for
 actions in [-1, 1]; off-policy agents learn from replay minibatches
 (`update(batch)`), on-policy ones from rollouts (see `marjam.learning.ppo`).
-Subclasses write `_actor` and `update`; acting, checkpoints and the optimiser
+Subclasses write `_actors` and `update`; acting, checkpoints and the optimiser
 are shared.
 """
 
@@ -16,7 +16,13 @@ from torch import nn
 
 
 class Agent(nn.Module):
-    """Actors per `ActorSpec`, critics, one optimiser; `updates` counts gradient updates."""
+    """Actors per `ActorSpec`, critics, one optimiser; `updates` counts gradient updates.
+
+    The actors are one ensemble (`marjam.learning.networks.ensemble_mlp`), member i
+    the actor of `actor_specs[i]`: their inputs are stacked into [n, B, W], each
+    zero-padded to the widest W, and their actions [n, B, a] laid side by side
+    into the joint action [B, n a], UAV after UAV.
+    """
 
     on_policy = False
     """True for agents that learn from their own fresh rollouts (PPO) rather than a replay buffer."""
@@ -25,7 +31,12 @@ class Agent(nn.Module):
         super().__init__()
         self.config = config
         self.actor_specs = list(actor_specs)
-        self.action_dim = sum(spec.action_dim for spec in self.actor_specs)
+        action_dims = {spec.action_dim for spec in self.actor_specs}
+        if len(action_dims) != 1:
+            raise ValueError(f"the actors of one ensemble must output equally many actions, got {action_dims}")
+        self.member_action_dim = action_dims.pop()
+        self.action_dim = self.member_action_dim * len(self.actor_specs)
+        self.input_width = max(spec.input_dim for spec in self.actor_specs)
         self.updates = 0
         self.device = torch.device("cpu")
 
@@ -33,27 +44,36 @@ class Agent(nn.Module):
         """Move to `device` and build the one Adam over `parameter_groups` (parameters or param-group
         dicts).  A parameter that gets no gradient in an update (a frozen CVAE, TD3's actor between its
         delayed updates) is skipped by that step, so one optimiser serves networks updated at
-        different rates."""
+        different rates.  Fused: one kernel for every parameter (twice as fast as foreach here)."""
         self.to(device)
         self.device = torch.device(device)
-        self.optimizer = torch.optim.Adam(parameter_groups, lr=lr, foreach=True)
+        self.optimizer = torch.optim.Adam(parameter_groups, lr=lr, fused=True)
 
-    # --- acting ---------------------------------------------------------------
-    def _actor(self, spec, x, deterministic=False):
-        """One actor's action [B, spec.action_dim] in [-1, 1] for input x, and the log-density of a
-        sampled action (None where the policy has none or when deterministic)."""
+    # --- the actor ensemble -------------------------------------------------------
+    def stack_inputs(self, inputs, prefix=""):
+        """[n, B, W]: actor i's input ``inputs[prefix + input_key]`` zero-padded to W, in actor order."""
+        return torch.stack([nn.functional.pad(inputs[prefix + s.input_key], (0, self.input_width - s.input_dim))
+                            for s in self.actor_specs])
+
+    def joint_action(self, actions):
+        """[n, B, a] per-actor actions -> the joint action [B, n a]."""
+        return actions.transpose(0, 1).reshape(actions.shape[1], self.action_dim)
+
+    def split_action(self, action):
+        """The joint action [B, n a] -> per-actor actions [n, B, a]."""
+        return action.reshape(len(action), len(self.actor_specs), self.member_action_dim).transpose(0, 1)
+
+    def _actors(self, x, deterministic=False):
+        """Every actor's action [n, B, a] in [-1, 1] from the stacked inputs x [n, B, W], and the
+        log-densities [n, B] of sampled actions (None where the policy has none, or deterministic)."""
         raise NotImplementedError
 
+    # --- acting ---------------------------------------------------------------
     def policy(self, inputs, deterministic=False, **options):
-        """The joint action [B, action_dim] and the actors' summed log-density (None if any lacks
-        one); `options` go to every `_actor` call (SAC-CVAE: the condition zeta)."""
-        actions, log_probs = [], []
-        for spec in self.actor_specs:
-            action, log_prob = self._actor(spec, inputs[spec.input_key], deterministic, **options)
-            actions.append(action)
-            log_probs.append(log_prob)
-        log_prob = None if any(lp is None for lp in log_probs) else sum(log_probs)
-        return torch.cat(actions, dim=-1), log_prob
+        """The joint action [B, action_dim] and the actors' summed log-density [B] (or None);
+        `options` go to `_actors` (SAC-CVAE: the condition zeta)."""
+        actions, log_prob = self._actors(self.stack_inputs(inputs), deterministic, **options)
+        return self.joint_action(actions), (None if log_prob is None else log_prob.sum(0))
 
     @torch.no_grad()
     def act(self, inputs, deterministic=False):
@@ -62,8 +82,12 @@ class Agent(nn.Module):
 
     @torch.no_grad()
     def single_actor_action(self, spec, x, deterministic=True):
-        """The action of one actor from its own input alone (decentralised execution)."""
-        return self._actor(spec, x, deterministic)[0]
+        """The action of one actor from its own input x [B, D] alone (decentralised execution).
+        The members are independent networks, so the others' inputs (zeros here) cannot matter."""
+        i = self.actor_specs.index(spec)
+        stacked = x.new_zeros(len(self.actor_specs), x.shape[0], self.input_width)
+        stacked[i, :, :spec.input_dim] = x
+        return self._actors(stacked, deterministic)[0][i]
 
     # --- learning and saving ----------------------------------------------------
     def update(self, batch):

@@ -19,10 +19,9 @@ import copy
 from dataclasses import dataclass
 
 import torch
-from torch import nn
 
 from .agent import Agent, frozen, soft_update
-from .networks import QEnsemble, mlp
+from .networks import QEnsemble, ensemble_mlp
 
 
 @dataclass
@@ -65,23 +64,22 @@ class DDPG(Agent):
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
         config = config or self.config_class()
         super().__init__(actor_specs, config)
-        self.actors = nn.ModuleDict({s.name: mlp(s.input_dim, s.action_dim, config.hidden) for s in self.actor_specs})
-        self.actors_target = copy.deepcopy(self.actors).requires_grad_(False)
+        self.actor = ensemble_mlp(len(self.actor_specs), self.input_width, self.member_action_dim, config.hidden)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=self.n_critics)
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
-        self._finish(list(self.actors.parameters()) + list(self.q.parameters()), device, config.lr)
+        self._finish(list(self.actor.parameters()) + list(self.q.parameters()), device, config.lr)
 
-    def _actor(self, spec, x, deterministic=False):
+    def _actors(self, x, deterministic=False):
         """mu(x), plus the exploration noise (clipped back into [-1, 1]) unless deterministic."""
-        action = torch.tanh(self.actors[spec.name](x))
+        action = torch.tanh(self.actor(x))
         if not deterministic:
             action = (action + self.config.exploration_noise * torch.randn_like(action)).clamp(-1.0, 1.0)
         return action, None
 
     def _target_action(self, batch):
-        """mu'(x'): the target actors on the next inputs."""
-        return torch.cat([torch.tanh(self.actors_target[s.name](batch[f"next_{s.input_key}"]))
-                          for s in self.actor_specs], dim=-1)
+        """mu'(x'): the target actors on the next inputs, as a joint action."""
+        return self.joint_action(torch.tanh(self.actor_target(self.stack_inputs(batch, prefix="next_"))))
 
     def _actor_due(self):
         return True
@@ -101,7 +99,7 @@ class DDPG(Agent):
         update_actor = self._actor_due()
         if update_actor:
             with frozen(self.q):
-                mu, _ = self.policy({s.input_key: batch[s.input_key] for s in self.actor_specs}, deterministic=True)
+                mu, _ = self.policy(batch, deterministic=True)
                 actor_loss = -self.q(state, mu)[0].mean()  # the first critic's Q (TD3 as DDPG)
             total = total + actor_loss
             stats["actor_loss"] = actor_loss.item()
@@ -110,7 +108,7 @@ class DDPG(Agent):
         self.optimizer.step()
         if update_actor:
             soft_update(self.q_target, self.q, cfg.tau)
-            soft_update(self.actors_target, self.actors, cfg.tau)
+            soft_update(self.actor_target, self.actor, cfg.tau)
         self.updates += 1
         return stats
 

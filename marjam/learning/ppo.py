@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from .agent import Agent
-from .networks import mlp
+from .networks import ensemble_mlp, mlp
 
 
 @dataclass
@@ -75,31 +75,29 @@ class PPO(Agent):
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
         config = config or self.config_class()
         super().__init__(actor_specs, config)
-        self.actors = nn.ModuleDict({s.name: mlp(s.input_dim, s.action_dim, config.hidden) for s in self.actor_specs})
-        self.log_std = nn.ParameterDict({s.name: nn.Parameter(torch.full((s.action_dim,), config.initial_log_std))
-                                         for s in self.actor_specs})
+        n, a = len(self.actor_specs), self.member_action_dim
+        self.actor = ensemble_mlp(n, self.input_width, a, config.hidden)  # the means
+        self.log_std = nn.Parameter(torch.full((n, 1, a), config.initial_log_std))
         self.value = mlp(state_dim, 1, config.hidden)
         self._finish(list(self.parameters()), device, config.lr)
 
-    def _distribution(self, inputs):
-        """The joint Gaussian over every actor's action dimensions."""
-        means = torch.cat([self.actors[s.name](inputs[s.input_key]) for s in self.actor_specs], dim=-1)
-        log_std = torch.cat([self.log_std[s.name] for s in self.actor_specs])
-        return torch.distributions.Normal(means, log_std.exp().expand_as(means))
+    def _distribution(self, x):
+        """The actors' Gaussians over their actions [n, B, a], from stacked inputs x [n, B, W]."""
+        mean = self.actor(x)
+        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
 
-    def _actor(self, spec, x, deterministic=False):
-        mean = self.actors[spec.name](x)
-        if deterministic:
-            return mean.clamp(-1.0, 1.0), None
-        sample = mean + self.log_std[spec.name].exp() * torch.randn_like(mean)
-        return sample.clamp(-1.0, 1.0), None
+    def _actors(self, x, deterministic=False):
+        distribution = self._distribution(x)
+        action = distribution.mean if deterministic else distribution.sample()
+        return action.clamp(-1.0, 1.0), None
 
     @torch.no_grad()
     def explore(self, inputs):
         """For a rollout: the unclipped joint sample [B, A], its log-density [B] and V(s) [B]."""
-        distribution = self._distribution(inputs)
+        distribution = self._distribution(self.stack_inputs(inputs))
         sample = distribution.sample()
-        return sample, distribution.log_prob(sample).sum(-1), self.state_value(inputs["state"])
+        log_prob = distribution.log_prob(sample).sum(-1).sum(0)
+        return self.joint_action(sample), log_prob, self.state_value(inputs["state"])
 
     @torch.no_grad()
     def state_value(self, state):
@@ -111,13 +109,13 @@ class PPO(Agent):
         'advantage', 'return'.  Returns the losses averaged over the minibatch steps."""
         cfg = self.config
         n = len(rollout["action"])
-        keys = {"state"} | {s.input_key for s in self.actor_specs}
         totals = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "clip_fraction": 0.0, "approx_kl": 0.0}
         steps = 0
         for _ in range(cfg.epochs):
             for index in torch.randperm(n, device=self.device).split(cfg.batch_size):
-                distribution = self._distribution({k: rollout[k][index] for k in keys})
-                log_prob = distribution.log_prob(rollout["action"][index]).sum(-1)
+                distribution = self._distribution(self.stack_inputs({s.input_key: rollout[s.input_key][index]
+                                                                     for s in self.actor_specs}))
+                log_prob = distribution.log_prob(self.split_action(rollout["action"][index])).sum(-1).sum(0)
                 advantage = rollout["advantage"][index]
                 if cfg.normalize_advantage and len(index) > 1:
                     advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
@@ -127,7 +125,7 @@ class PPO(Agent):
                                       ratio.clamp(1.0 - cfg.clip_range, 1.0 + cfg.clip_range) * advantage)
                 policy_loss = -surrogate.mean()
                 value_loss = ((self.value(rollout["state"][index]).squeeze(-1) - rollout["return"][index]) ** 2).mean()
-                entropy = distribution.entropy().sum(-1).mean()
+                entropy = distribution.entropy().sum(-1).sum(0).mean()
                 loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()

@@ -73,39 +73,34 @@ class SAC(Agent):
         self.value = mlp(state_dim, 1, config.hidden)
         self.value_target = copy.deepcopy(self.value).requires_grad_(False)
         self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2)
-        condition = 1 if config.use_cvae else 0  # c = input || zeta
-        self.actors = nn.ModuleDict()
-        self.cvaes = nn.ModuleDict()
-        for spec in self.actor_specs:
-            if config.use_cvae:
-                latent = config.latent_per_action * spec.action_dim
-                self.cvaes[spec.name] = CVAE(spec.action_dim, spec.input_dim + condition, latent, config.cvae_hidden)
-                self.actors[spec.name] = SquashedGaussian(spec.input_dim + condition, latent, config.hidden,
-                                                          scale=config.latent_scale)
-            else:
-                self.actors[spec.name] = SquashedGaussian(spec.input_dim, spec.action_dim, config.hidden)
-        policy_dims = sum(config.latent_per_action * s.action_dim if config.use_cvae else s.action_dim
-                          for s in self.actor_specs)
-        self.target_entropy = config.target_entropy_per_dim * policy_dims
+        n, width, a = len(self.actor_specs), self.input_width, self.member_action_dim
+        if config.use_cvae:  # the actor reads c = input || zeta and picks latents the CVAE decodes
+            latent = config.latent_per_action * a
+            self.cvae = CVAE(a, width + 1, latent, config.cvae_hidden, n=n)
+            self.actor = SquashedGaussian(width + 1, latent, config.hidden, scale=config.latent_scale, n=n)
+        else:
+            self.cvae = nn.Module()  # none: SAC's actor outputs the action itself
+            self.actor = SquashedGaussian(width, a, config.hidden, n=n)
+        self.target_entropy = config.target_entropy_per_dim * n * (latent if config.use_cvae else a)
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
-        learners = [self.value, self.q, self.actors, self.cvaes]  # a CVAE past its K updates: no gradient
+        learners = [self.value, self.q, self.actor, self.cvae]  # a CVAE past its K updates: no gradient
         self._finish([p for m in learners for p in m.parameters()] + [self.log_alpha], device, config.lr)
 
     # --- acting ---------------------------------------------------------------
     def _condition(self, x, zeta):
-        """c = x || zeta (Eq. 25), zeta a scalar per sample."""
-        return torch.cat([x, zeta.expand(x.shape[0], 1)], dim=-1)
+        """c = x || zeta (Eq. 25) for every actor: x [n, B, W], zeta [B, 1] -> [n, B, W + 1]."""
+        return torch.cat([x, zeta.unsqueeze(0).expand(x.shape[0], -1, -1)], dim=-1)
 
-    def _actor(self, spec, x, deterministic=False, zeta=None):
-        """One actor's action and log-density.  SAC: a ~ pi(. | x).  SAC-CVAE: z ~ pi(. | c)
+    def _actors(self, x, deterministic=False, zeta=None):
+        """Every actor's action and log-density.  SAC: a ~ pi(. | x).  SAC-CVAE: z ~ pi(. | c)
         with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's."""
         if not self.config.use_cvae:
-            return self.actors[spec.name](x, deterministic)
+            return self.actor(x, deterministic)
         if zeta is None:
-            zeta = torch.full((x.shape[0], 1), self.config.zeta_star, device=x.device)
+            zeta = torch.full((x.shape[1], 1), self.config.zeta_star, device=x.device)
         c = self._condition(x, zeta)
-        latent, log_prob = self.actors[spec.name](c, deterministic)
-        return self.cvaes[spec.name].decode(latent, c), log_prob
+        latent, log_prob = self.actor(c, deterministic)
+        return self.cvae.decode(latent, c), log_prob
 
     # --- learning -------------------------------------------------------------
     @property
@@ -123,7 +118,7 @@ class SAC(Agent):
         """
         cfg = self.config
         state, action = batch["state"], batch["action"]
-        inputs = {spec.input_key: batch[spec.input_key] for spec in self.actor_specs}
+        x = self.stack_inputs(batch)
         alpha = self.alpha.detach()
 
         value = self.value(state).squeeze(-1)
@@ -134,11 +129,19 @@ class SAC(Agent):
                 self.value_target(batch["next_state"]).squeeze(-1)
             # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
             zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
-        with frozen(self.q, self.cvaes):  # the actor's losses move the actor only
-            new_action, log_prob = self.policy(inputs)  # SAC: a ~ pi(.|s); SAC-CVAE: z* ~ pi(.|c*), decoded
-            q_new = self.q(state, new_action).min(0).values
+        with frozen(self.q, self.cvae):  # the actor's losses move the actor only
             if cfg.use_cvae:
-                conditioned_action, _ = self.policy(inputs, zeta=zeta)  # a_zeta: z ~ pi(.|s || zeta), decoded
+                # a*: z* ~ pi(.|c*) with c* = s || zeta*, and a_zeta: z ~ pi(.|s || zeta), both decoded,
+                # in one pass over the batch twice
+                n_batch = len(state)
+                both, log_prob = self._actors(torch.cat([x, x], dim=1),
+                                              zeta=torch.cat([torch.full_like(zeta, cfg.zeta_star), zeta]))
+                new_action, conditioned_action = (self.joint_action(a) for a in both.split(n_batch, dim=1))
+                log_prob = log_prob[:, :n_batch].sum(0)
+            else:  # a ~ pi(.|s)
+                new_action, log_prob = self._actors(x)
+                new_action, log_prob = self.joint_action(new_action), log_prob.sum(0)
+            q_new = self.q(state, new_action).min(0).values
 
         # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
         value_loss = 0.5 * ((value - (q_new - alpha * log_prob).detach()) ** 2).mean()
@@ -156,7 +159,9 @@ class SAC(Agent):
         total = value_loss + q_loss + actor_loss + alpha_loss
         stats = {}
         if cfg.use_cvae and self.updates < cfg.cvae_updates:  # Algorithm 2: J_C (Eq. 27) for the first K
-            cvae_loss, reconstruction = self._cvae_loss(inputs, action, zeta)
+            # summed over the actors' CVAEs, each on c = its own input || zeta
+            cvae_loss, reconstruction = self.cvae.loss(self.split_action(action), self._condition(x, zeta),
+                                                       cfg.kl_weight)
             total = total + cvae_loss
             stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item())
 
@@ -168,16 +173,6 @@ class SAC(Agent):
         stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=actor_loss.item(),
                      alpha=alpha.item(), entropy=-log_prob.mean().item())
         return stats
-
-    def _cvae_loss(self, inputs, action, zeta):
-        """J_C (Eq. 27) summed over the actors' CVAEs, each on c = input || zeta."""
-        cvae_loss, reconstruction = 0.0, 0.0
-        for spec in self.actor_specs:
-            c = self._condition(inputs[spec.input_key], zeta)
-            part = action[:, spec.action_start:spec.action_start + spec.action_dim]
-            loss, rec = self.cvaes[spec.name].loss(part, c, self.config.kl_weight)
-            cvae_loss, reconstruction = cvae_loss + loss, reconstruction + rec
-        return cvae_loss, reconstruction
 
 
 __all__ = ["SAC", "SACConfig"]
