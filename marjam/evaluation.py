@@ -50,7 +50,7 @@ METRICS = {
 _COUNTS = ("rate_violations", "interference_violations")
 
 
-def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
+def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=None):
     """Run `episodes` episodes of `policy` (episode k seeded ``seed + k``) and summarise them.
 
     scenario: a `Scenario`, a path or a shipped name (the one to run: for
@@ -59,7 +59,8 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
     `progress`.  Returns the SPEC 12 dict: ``scenario``, ``policy``,
     ``episodes``, ``seed``, ``metrics`` (name -> mean, std (ddof = 1; 0.0 for
     one episode), min, max) and ``per_episode`` (``seed`` and every metric),
-    as plain Python numbers.
+    as plain Python numbers.  A `marjam.episodes.EpisodeRecorder` given as `recorder`
+    records every episode slot by slot.
     """
     scenario = load_scenario(scenario)
     episodes, seed = int(episodes), int(seed)
@@ -73,6 +74,8 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
     per_eve_unclipped = np.zeros((B, M))  # sum_n (R_M - R_Em)
 
     obs_alice, obs_bobs, state = sim.reset()
+    if recorder is not None:
+        recorder.begin(sim, seed, policy.name, policy.eve_estimate)
     for _ in tqdm(range(sim.slots), desc=f"{scenario.name}/{policy.name}", unit="slot", file=sys.stderr,
                   disable=not progress, leave=False):
         result = sim.step(policy.act(obs_alice, obs_bobs, state))
@@ -85,6 +88,8 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True):
         sums["total_energy_j"] += sim.energy_j.sum(axis=1)
         sums["rate_violations"] += sim.violations[:, 0]
         sums["interference_violations"] += sim.violations[:, 1]
+        if recorder is not None:
+            recorder.record(sim)
     sums["min_total_secrecy_rate"] = per_eve.min(axis=1)
     sums["min_total_secrecy_rate_unclipped"] = per_eve_unclipped.min(axis=1)
 

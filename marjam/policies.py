@@ -38,6 +38,11 @@ class Policy:
         """Called by `marjam.evaluation.evaluate` with the simulator it is about to step;
         a policy that plans on copies of the state (greedy) keeps it."""
 
+    def eve_estimate(self, eve_hist):
+        """[B, M, 3] the policy's own estimate of each Eve's position from the histories
+        [B, M, Z, 4] (a learned policy's LSTM predictor), or None when it has none."""
+        return None
+
 
 class RandomPolicy(Policy):
     """Uniform actions in [-1, 1] from the policy's own generator.

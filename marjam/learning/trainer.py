@@ -95,6 +95,12 @@ class LearnedPolicy(Policy):
         action = self.agent.act(normalise(self.normalisers, raw, self.agent.device), self.deterministic)
         return action.cpu().numpy().astype(np.float64).reshape(len(obs_alice), -1, 4)
 
+    def eve_estimate(self, eve_hist):
+        transform = self.inputs.transform
+        if transform is None:
+            return None
+        return transform.estimates(eve_hist).reshape(len(eve_hist), -1, 4)[..., :3].astype(np.float64)
+
 
 def build_agent(inputs, config, algo_config, device):
     specs = actor_specs(config.actor, inputs.dims, inputs.agents)
