@@ -5,6 +5,7 @@
     marjam run SCENARIO --policy NAME     evaluate an untrained policy (table, or --json)
     marjam train SCENARIO --algo ALGO     train sac-cvae, sac, ddpg, td3 or ppo, then compare with random and hover
     marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
+    marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png)
 
 Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
 flag: a one-paragraph message on stderr, no traceback); 1 any other failure
@@ -75,6 +76,82 @@ def _policy_options(args):
     return {"candidates": args.candidates} if args.policy == "greedy" else {}
 
 
+def _add_rerun(p):
+    p.add_argument("--rerun", nargs="+", metavar=("SINK", "TARGET"),
+                   help="log the episodes to rerun: 'spawn' (a local viewer, live), 'save FILE.rrd', 'serve' "
+                        "(gRPC plus the web viewer on this machine; prints the URL; Ctrl-C stops) or "
+                        "'connect [URL]' (a running viewer)")
+
+
+def _add_episode_output(p):
+    _add_rerun(p)
+    p.add_argument("--save-episodes", metavar="DIR",
+                   help="store every episode (positions, estimates, powers, metrics) as DIR/episode_<seed>.npz, "
+                        "for `marjam replay`")
+
+
+def _rerun_sink(args):
+    """(sink, target) of --rerun, checked; (None, None) without it."""
+    if not args.rerun:
+        return None, None
+    from .rerun_log import SINKS
+
+    sink, *rest = args.rerun
+    if sink not in SINKS or len(rest) > 1:
+        raise _InvalidInput(f"--rerun takes spawn, save FILE.rrd, serve or connect [URL], got {' '.join(args.rerun)}")
+    if sink == "save" and not rest:
+        raise _InvalidInput("--rerun save needs a FILE.rrd to write")
+    if sink in ("spawn", "serve") and rest:
+        raise _InvalidInput(f"--rerun {sink} takes no argument, got {rest[0]!r}")
+    return sink, (rest[0] if rest else None)
+
+
+class _EpisodeOutput:
+    """What --rerun and --save-episodes ask of an evaluation or a replay."""
+
+    def __init__(self, args):
+        self.sink, target = _rerun_sink(args)
+        self.directory = getattr(args, "save_episodes", None)
+        self.recording = self.logger = None
+        if self.sink is not None:
+            from .rerun_log import EpisodeLogger, open_recording
+
+            self.recording, self.sink = open_recording(self.sink, target,
+                                                       announce=lambda line: print(line, file=sys.stderr))
+            self.logger = EpisodeLogger(self.recording)
+
+    def recorder(self):
+        """An `EpisodeRecorder` logging live, or None when nothing is asked for."""
+        if self.logger is None and self.directory is None:
+            return None
+        from .episodes import EpisodeRecorder
+
+        return EpisodeRecorder([self.logger.log_row] if self.logger is not None else [])
+
+    def finish(self, episodes):
+        if self.directory is not None:
+            from .episodes import save_episode
+
+            for episode in episodes:
+                save_episode(episode, self.directory)
+            print(f"saved {len(episodes)} episode(s) to {self.directory}", file=sys.stderr)
+        if self.recording is not None:
+            from .rerun_log import wait_while_served
+
+            self.recording.flush()
+            wait_while_served(self.sink)
+            self.recording.disconnect()
+
+
+def _evaluate_with_output(scenario, policy, args):
+    output = _EpisodeOutput(args)
+    recorder = output.recorder()
+    results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True, recorder=recorder)
+    if recorder is not None:
+        output.finish(recorder.episodes)
+    return results
+
+
 def _changed_scenario(spec, args):
     """The scenario named or loaded, with --weights and --no-jamming applied."""
     scenario = load_scenario(spec)
@@ -128,7 +205,7 @@ def _add_check(subparsers):
 def _run(args):
     scenario = _changed_scenario(args.scenario, args)
     policy, scenario = make_policy(args.policy, scenario, seed=args.seed, **_policy_options(args))
-    results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
+    results = _evaluate_with_output(scenario, policy, args)
     if args.json:
         print(json.dumps(results, allow_nan=False))
     else:
@@ -151,6 +228,7 @@ def _add_run(subparsers):
                    help="seed of the first episode (default 1000)")
     _add_scenario_changes(p)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
+    _add_episode_output(p)
     p.set_defaults(func=_run)
 
 
@@ -252,7 +330,7 @@ def _eval(args):
             raise _InvalidInput("--policy needs --scenario SCENARIO")
         policy, scenario = make_policy(args.policy, _changed_scenario(args.scenario, args),
                                        seed=args.seed, **_policy_options(args))
-    results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True)
+    results = _evaluate_with_output(scenario, policy, args)
     print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
     return EXIT_OK
 
@@ -274,10 +352,54 @@ def _add_eval(subparsers):
     _add_scenario_changes(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
+    _add_episode_output(p)
     p.set_defaults(func=_eval)
 
 
-COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval]
+# --- replay --------------------------------------------------------------------
+
+
+def _replay(args):
+    from .episodes import load_episodes
+
+    try:
+        episodes = load_episodes(args.path)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _InvalidInput(str(exc)) from None
+    if args.seed is not None:
+        episodes = [e for e in episodes if e.seed == args.seed]
+        if not episodes:
+            raise _InvalidInput(f"{args.path}: no episode with seed {args.seed}")
+    if not args.rerun and not args.png:
+        raise _InvalidInput("replay needs --rerun SINK (a viewer or a file) and/or --png FILE")
+    if args.png:
+        from .figures import episode_figure
+
+        episode_figure(episodes[0], args.png)
+        print(f"wrote {args.png} (episode seed {episodes[0].seed})", file=sys.stderr)
+    if args.rerun:
+        output = _EpisodeOutput(args)
+        for index, episode in enumerate(episodes):
+            output.logger.log_episode(episode, index)
+        print(f"logged {len(episodes)} episode(s) to rerun ({output.sink})", file=sys.stderr)
+        output.finish([])
+    return EXIT_OK
+
+
+def _add_replay(subparsers):
+    p = subparsers.add_parser(
+        "replay", help="log stored episodes to rerun, or draw one as a PNG",
+        description="Log episodes stored by `marjam eval --save-episodes DIR` (or `marjam run`) to rerun without "
+                    "recomputing them, and/or draw the first as a static figure: 3D trajectories beside the "
+                    "secrecy rate per slot.")
+    p.add_argument("path", metavar="FILE_OR_DIR", help="an episode_<seed>.npz file, or a folder of them")
+    p.add_argument("--seed", type=_int_at_least(0), metavar="S", help="only the episode of seed S")
+    p.add_argument("--png", metavar="FILE", help="draw the (first) episode to FILE (1200 x 500 pixels)")
+    _add_rerun(p)
+    p.set_defaults(func=_replay)
+
+
+COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay]
 
 
 def build_parser():

@@ -19,9 +19,14 @@ class MarjamParallelEnv(ParallelEnv):
     actions are ``Box(-1, 1, (4,))``: ``[dx, dy, dz, p]`` (SPEC 2).  Episodes are
     truncated after N slots.  Every agent's `infos` entry holds the same
     metrics of the slot (SPEC 9); after `reset` it holds ``positions`` only.
+
+    ``render_mode="human"`` streams every slot to rerun (`marjam.rerun_log`): a
+    viewer is spawned where one can open; where none can (no display), the
+    environment says so on stderr and serves the stream for a web viewer
+    instead.  ``"ansi"``: `render()` returns the slot's metrics as one line.
     """
 
-    metadata = {"name": "marjam_v0", "render_modes": ["ansi"], "is_parallelizable": True}
+    metadata = {"name": "marjam_v0", "render_modes": ["ansi", "human"], "is_parallelizable": True}
 
     def __init__(self, scenario, seed=None, render_mode=None):
         self.scenario = load_scenario(scenario)
@@ -41,6 +46,7 @@ class MarjamParallelEnv(ParallelEnv):
         self.state_space = spaces.Box(self.state_layout.low, self.state_layout.high, dtype=np.float32)
         self._actions = np.zeros((1, len(self.possible_agents), 4))
         self._last_info = {}
+        self._recording = self._recorder = None
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
@@ -60,6 +66,8 @@ class MarjamParallelEnv(ParallelEnv):
         if seed is not None:
             self._sim.seed(seed)
         self._sim.reset()
+        if self.render_mode == "human":
+            self._stream_episode()
         self.agents = list(self.possible_agents)
         info = {"positions": self._sim.positions(0)}
         self._last_info = info
@@ -77,6 +85,8 @@ class MarjamParallelEnv(ParallelEnv):
                                  f"got {action.shape}")
             self._actions[0, u] = action
         result = self._sim.step(self._actions)
+        if self._recorder is not None:
+            self._recorder.record(self._sim)
         info = self._sim.info(0)
         self._last_info = info
         reward = float(result.reward[0])
@@ -111,8 +121,23 @@ class MarjamParallelEnv(ParallelEnv):
                 f"R_M {info['rate_mu']:.3f} bit/s/Hz, energy {sum(info['energy_j'].values()):.1f} J, "
                 f"reward {info['reward']:.4f}")
 
+    def _stream_episode(self):
+        """Start logging the new episode to rerun (opening the viewer or the server the first time)."""
+        import sys
+
+        from .episodes import EpisodeRecorder
+        from .rerun_log import EpisodeLogger, open_recording
+
+        if self._recording is None:
+            self._recording, _ = open_recording("spawn", announce=lambda line: print(line, file=sys.stderr))
+            self._recorder = EpisodeRecorder([EpisodeLogger(self._recording).log_row])
+        self._recorder.begin(self._sim, self._sim.base_seed, "env")
+
     def close(self):
-        pass
+        if self._recording is not None:
+            self._recording.flush()
+            self._recording.disconnect()
+            self._recording = self._recorder = None
 
 
 def parallel_env(scenario="approach", seed=None, render_mode=None):
