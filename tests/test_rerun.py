@@ -104,6 +104,21 @@ def test_stored_episodes_round_trip_and_say_how_each_eve_estimate_was_made(tmp_p
     assert error.max() < 6.0  # an observation is the true position plus 1 m noise per axis
 
 
+def test_a_trained_policys_lstm_estimates_are_recorded_as_predicted(tmp_path):
+    from marjam.episodes import PREDICTED
+    from marjam.learning import Trainer, TrainConfig
+
+    trainer = Trainer("approach", TrainConfig(steps=32, envs=4, learning_starts=32, eval_every=32, eval_episodes=1,
+                                              predictor_episodes=4, predictor_epochs=1), progress=False)
+    trainer.train()
+    recorder = EpisodeRecorder()
+    evaluate("approach", trainer.policy(), episodes=1, seed=1000, progress=False, recorder=recorder)
+    episode, = recorder.episodes
+    kinds = set(episode.eve_estimate_kind.ravel().tolist())
+    assert kinds == {OBSERVED, PREDICTED}  # the LSTM always has an estimate; observed slots say so
+    assert np.isfinite(episode.eve_estimate).all()
+
+
 def test_the_extended_scenario_replays_with_every_entity_distinct(tmp_path):
     episode, = record_live(tmp_path, scenario="extended")
     save_episode(episode, tmp_path / "episodes")
@@ -174,6 +189,11 @@ def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
         assert any("rerun+http://127.0.0.1:9876/proxy" in line for line in lines)
         with socket.create_connection(("127.0.0.1", 9876), timeout=5):  # the gRPC server answers on loopback
             pass
+        # a second run streams into the served one, as into any running viewer
+        connect = subprocess.run([sys.executable, "-m", "marjam.cli", "run", "approach", "--policy", "random",
+                                  "--episodes", "1", "--rerun", "connect", "rerun+http://127.0.0.1:9876/proxy"],
+                                 capture_output=True, text=True, timeout=120)
+        assert connect.returncode == 0, connect.stderr
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=30) == 0
         time.sleep(0.2)  # the reader thread drains the last lines
