@@ -68,6 +68,23 @@ def test_without_jamming_alice_alone_is_trained_and_no_jammer_transmits_or_spend
     np.testing.assert_allclose([row["total_energy_j"] for row in result["per_episode"]], energy, rtol=1e-9)
 
 
+@pytest.mark.parametrize("predictor", [False, True])
+def test_the_replay_buffer_holds_each_transitions_own_start_and_next_state(predictor):
+    # regression: without the predictor the inputs were views of the simulator's buffers, so the
+    # next step overwrote a transition's start with its next state before it was stored
+    config = TrainConfig(algo="sac", steps=40, envs=2, learning_starts=40, eval_every=40, eval_episodes=1,
+                         predictor=predictor, predictor_episodes=2, predictor_epochs=1)
+    trainer = Trainer("approach", config, progress=False)
+    trainer.train()
+    buffer = trainer.learner.buffer
+    now, after = buffer.now["state"][:40], buffer.next["state"][:40]
+    assert not torch.equal(now, after)
+    torch.testing.assert_close(after[:-2], now[2:])  # row t's next state is row t + B's start (B = 2)
+    sim = marjam.BatchedSimulator("approach", 2, seed=0)
+    first = trainer.inputs.batch(*sim.reset())["state"]
+    torch.testing.assert_close(now[:2], torch.as_tensor(first))  # the first stored starts are the resets
+
+
 def test_the_lstm_predictor_shrinks_the_inputs_and_trains_along(tmp_path):
     config = TrainConfig(algo="sac-cvae", predictor=True, predictor_episodes=4, predictor_epochs=2,
                          predictor_finetune_every=48, **{k: v for k, v in TINY.items() if k != "predictor"})

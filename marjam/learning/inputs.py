@@ -30,12 +30,15 @@ class NetworkInputs:
         return tail.reshape(len(obs_alice), s.n_eves, s.observation.history, 4)
 
     def batch(self, obs_alice, obs_bobs, state):
-        """{'state': [B, Ds], agent: [B, D_agent]} float32 for a batch of the simulator's vectors."""
+        """{'state': [B, Ds], agent: [B, D_agent]} float32 copies of a batch of the simulator's vectors.
+
+        Copies: the simulator's vectors are its buffers, overwritten by its next step, and the
+        trainer keeps these inputs past it (as the transition's start)."""
         if self.transform is not None:
             obs_alice, obs_bobs, state = self.transform.apply(obs_alice, obs_bobs, state, self.eve_history(obs_alice))
-        out = {"state": np.asarray(state, dtype=np.float32), "alice": np.asarray(obs_alice, dtype=np.float32)}
+        out = {"state": np.array(state, dtype=np.float32), "alice": np.array(obs_alice, dtype=np.float32)}
         for j, agent in enumerate(self.agents[1:]):
-            out[agent] = np.asarray(obs_bobs[:, j], dtype=np.float32)
+            out[agent] = np.array(obs_bobs[:, j], dtype=np.float32)
         return out
 
     def agent(self, agent, observation):
