@@ -112,7 +112,7 @@ class MarjamParallelEnv(ParallelEnv):
         return self._sim.state[0].copy()
 
     def render(self):
-        if self.render_mode is None:
+        if self.render_mode != "ansi":  # "human" already streamed the slot to rerun in step()
             return None
         info = self._last_info
         if "secrecy_rate" not in info:
