@@ -6,6 +6,7 @@
     marjam train SCENARIO --algo ALGO     train sac-cvae, sac, ddpg, td3 or ppo, then compare with random and hover
     marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
     marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png)
+    marjam experiment FILE                run a grid of training runs, resuming where it stopped
 
 Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
 flag: a one-paragraph message on stderr, no traceback); 1 any other failure
@@ -22,6 +23,7 @@ import json
 import os
 import sys
 import traceback
+from pathlib import Path
 
 from .evaluation import evaluate, format_comparison, format_results
 from .policies import POLICIES, make_policy
@@ -399,7 +401,43 @@ def _add_replay(subparsers):
     p.set_defaults(func=_replay)
 
 
-COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay]
+# --- experiment ----------------------------------------------------------------
+
+
+def _experiment(args):
+    from .experiments import ExperimentError, load_experiment, run_experiment
+
+    try:
+        experiment = load_experiment(args.file)
+    except ExperimentError as exc:
+        raise _InvalidInput(str(exc)) from None
+    out = args.out or os.path.join("results", experiment.name)
+    print(f"experiment {experiment.name}: {len(experiment.runs)} runs into {out}", file=sys.stderr)
+    status = run_experiment(experiment, out, workers=args.workers)
+    width = max(len(name) for name in status)
+    for run in experiment.runs:
+        marker = json.loads((Path(out) / run.name / "run.json").read_text())
+        metrics = marker["eval"]["metrics"]
+        print(f"{run.name.ljust(width)}  {status[run.name]:7}  total reward {metrics['total_reward']['mean']:9.2f}  "
+              f"total secrecy {metrics['total_secrecy_rate']['mean']:8.2f} bit/s/Hz  "
+              f"energy {metrics['total_energy_j']['mean']:10,.0f} J")
+    return EXIT_OK
+
+
+def _add_experiment(subparsers):
+    p = subparsers.add_parser(
+        "experiment", help="run a grid of training runs (scenarios x algorithms x ... x seeds)",
+        description="Train every point of an experiment file's grid into its own run folder, several at once on "
+                    "a process pool; finished runs are skipped, so a stopped experiment resumes (the file format "
+                    "is in marjam/experiments.py and the README).")
+    p.add_argument("file", metavar="FILE", help="an experiment YAML file")
+    p.add_argument("--out", metavar="DIR", help="results folder (default results/NAME)")
+    p.add_argument("--workers", type=_int_at_least(1), metavar="W",
+                   help="runs trained at once (default: one per CPU)")
+    p.set_defaults(func=_experiment)
+
+
+COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay, _add_experiment]
 
 
 def build_parser():

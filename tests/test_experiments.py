@@ -1,0 +1,63 @@
+"""Experiment grids: expansion, checks, and resuming where a stopped experiment left off."""
+
+import json
+
+import pytest
+
+from marjam.cli import main
+from marjam.experiments import ExperimentError, experiment_from_dict, run_experiment
+
+TINY_TRAIN = {"envs": 4, "learning_starts": 32, "eval_every": 64, "eval_episodes": 1, "predictor": False}
+
+
+def test_a_grid_expands_to_every_combination_with_distinct_names():
+    experiment = experiment_from_dict({"name": "g", "scenarios": ["approach", "extended"],
+                                       "algorithms": ["sac", "ppo", "td3"], "jamming": [True, False],
+                                       "weights": [None, [0.4, 0.6]], "budgets": [100, 200], "seeds": [0, 1, 2]})
+    assert len(experiment.runs) == 2 * 3 * 2 * 2 * 2 * 3
+    names = [run.name for run in experiment.runs]
+    assert len(set(names)) == len(names)
+    assert "extended-ppo-nojam-w0.4_0.6-n200-seed2" in names and "approach-sac-n100-seed0" in names
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"scenarios": ["approach"]}, "name"),
+    ({"name": "x", "algorithms": ["a2c"]}, "a2c"),
+    ({"name": "x", "seeds": []}, "non-empty list"),
+    ({"name": "x", "weights": [[0.5]]}, "w_secrecy"),
+    ({"name": "x", "train": {"stepz": 3}}, "TrainConfig"),
+    ({"name": "x", "algo_config": {"ppo": {"rollout": 3}}}, "ppo"),
+    ({"name": "x", "grid": 1}, "unknown key"),
+])
+def test_a_bad_experiment_file_is_refused_with_the_key(data, message):
+    with pytest.raises(ExperimentError, match=message):
+        experiment_from_dict(data, source="exp.yaml")
+
+
+def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
+    experiment = experiment_from_dict({"name": "tiny", "algorithms": ["sac", "ppo"], "budgets": [64],
+                                       "train": TINY_TRAIN, "algo_config": {"ppo": {"rollout_steps": 32,
+                                                                                   "batch_size": 16}}})
+    status = run_experiment(experiment, tmp_path, workers=2, progress=False)
+    assert status == {"approach-sac-n64-seed0": "done", "approach-ppo-n64-seed0": "done"}
+    sac, ppo = tmp_path / "approach-sac-n64-seed0", tmp_path / "approach-ppo-n64-seed0"
+    for folder in (sac, ppo):
+        marker = json.loads((folder / "run.json").read_text())
+        assert marker["eval"]["episodes"] == 1 and (folder / "checkpoint.pt").is_file()
+    finished = (sac / "run.json").stat().st_mtime_ns
+    (ppo / "run.json").unlink()  # as if the run had been killed before its end
+    (ppo / "half-written").write_text("left by the killed run")
+    status = run_experiment(experiment, tmp_path, workers=1, progress=False)
+    assert status == {"approach-sac-n64-seed0": "skipped", "approach-ppo-n64-seed0": "done"}
+    assert (sac / "run.json").stat().st_mtime_ns == finished
+    assert (ppo / "run.json").is_file() and not (ppo / "half-written").exists()
+
+
+def test_the_experiment_command_reads_a_file_and_reports_every_run(tmp_path, capsys):
+    path = tmp_path / "exp.yaml"
+    path.write_text("name: cli\nalgorithms: [td3]\njamming: [true, false]\nbudgets: [64]\n"
+                    "train: {envs: 4, learning_starts: 32, eval_every: 64, eval_episodes: 1, predictor: false}\n")
+    assert main(["experiment", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "approach-td3-n64-seed0" in out and "approach-td3-nojam-n64-seed0" in out and "bit/s/Hz" in out
+    assert main(["experiment", str(tmp_path / "missing.yaml")]) == 2
