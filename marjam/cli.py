@@ -412,8 +412,10 @@ def _experiment(args):
     except ExperimentError as exc:
         raise _InvalidInput(str(exc)) from None
     out = args.out or os.path.join("results", experiment.name)
-    print(f"experiment {experiment.name}: {len(experiment.runs)} runs into {out}", file=sys.stderr)
-    status = run_experiment(experiment, out, workers=args.workers)
+    where = "on a process pool" if args.ray is None else f"on Ray ({args.ray or 'a local Ray'})"
+    print(f"experiment {experiment.name}: {len(experiment.runs)} runs {where} into {out}", file=sys.stderr)
+    status = run_experiment(experiment, out, workers=args.workers, use_ray=args.ray is not None,
+                            ray_address=args.ray or None)
     width = max(len(name) for name in status)
     for run in experiment.runs:
         marker = json.loads((Path(out) / run.name / "run.json").read_text())
@@ -434,6 +436,9 @@ def _add_experiment(subparsers):
     p.add_argument("--out", metavar="DIR", help="results folder (default results/NAME)")
     p.add_argument("--workers", type=_int_at_least(1), metavar="W",
                    help="runs trained at once (default: one per CPU)")
+    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="run the grid as Ray tasks: on the cluster at ADDRESS ('auto', 'ray://head:10001'), or "
+                        "on a local Ray started here when no ADDRESS is given (needs pip install 'marjam[ray]')")
     p.set_defaults(func=_experiment)
 
 

@@ -1,4 +1,5 @@
-"""Experiment grids: scenarios x algorithms x jamming x reward weights x budgets x seeds, one run folder each.
+"""Experiment grids: scenarios x algorithms x jamming x reward weights x budgets x seeds (x LSTM
+predictor x actor layout), one run folder each, on a local process pool or a Ray cluster.
 
 An experiment file (YAML) names the grid; every key but ``name`` has a default:
 
@@ -6,26 +7,34 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
 
     name: smoke
     scenarios: [approach, extended]      # shipped names or scenario files
-    algorithms: [sac-cvae, sac, ddpg, td3, ppo]
+    algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]   # learners, or planners (greedy, hover, random)
     jamming: [true, false]               # false: the non-jamming baseline (Alice trained alone)
     weights: [null, [0.4, 0.6]]          # null: the scenario's own; else [w_secrecy, w_energy]
-    budgets: [2000]                      # env steps per run
+    budgets: [2000]                      # env steps per run (planners are not trained: no budget)
     seeds: [0, 1]
+    predictor: [true]                    # false: no LSTM, the full Eve history in the state (ablation)
+    actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor
     train: {envs: 8, eval_every: 1000, eval_episodes: 5}     # TrainConfig fields for every run
     algo_config: {ppo: {rollout_steps: 256}}                  # per-algorithm config fields
+    grids:                               # optional: more grids, each a product of its own keys,
+      - {algorithms: [sac-cvae], weights: [[0.4, 0.6], [0.8, 0.2]]}   # the rest from the top level
 
-Each run trains with `marjam.learning.Trainer` into ``OUT/<run name>/`` (its
-``config.json``, ``metrics.jsonl``, ``checkpoint.pt``, ``eval.json``) and, once
-finished, writes ``run.json`` (the run's grid point and final evaluation) last
-and atomically: a folder with ``run.json`` is a finished run, skipped when the
-experiment runs again; a folder without it (a run killed mid-way) is cleared
-and run again, so no half-finished run is ever reported.
+The runs are the union of the top-level grid (unless ``grids`` is given, in which case each
+entry of ``grids`` is a grid that takes its missing keys from the top level), in order, each
+run once.  Each run trains with `marjam.learning.Trainer` into ``OUT/<run name>/`` (its
+``config.json``, ``metrics.jsonl``, ``checkpoint.pt``), is evaluated (SPEC 12's protocol) into
+``eval.json`` with every evaluation episode kept under ``episodes/`` (`marjam.episodes`), and,
+once finished, writes ``run.json`` (the run's grid point, its final evaluation and its training
+time) last and atomically: a folder with ``run.json`` is a finished run, skipped when the
+experiment runs again; a folder without it (a run killed mid-way) is cleared and run again, so
+no half-finished run is ever reported.  A planner (greedy, hover, random) is only evaluated.
 """
 
 import json
 import os
 import shutil
 import sys
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, fields
 from itertools import product
@@ -36,7 +45,11 @@ from ruamel.yaml import YAML
 from tqdm import tqdm
 
 RUN_MARKER = "run.json"
-_KEYS = {"name", "scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "train", "algo_config"}
+PLANNERS = ("greedy", "hover", "random")
+"""Policies that need no training: evaluated as they are, beside the learners."""
+ACTOR_LAYOUTS = ("per-agent", "joint")
+_GRID_KEYS = {"scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors"}
+_KEYS = _GRID_KEYS | {"name", "train", "algo_config", "grids"}
 
 
 class ExperimentError(ValueError):
@@ -45,7 +58,7 @@ class ExperimentError(ValueError):
 
 @dataclass(frozen=True)
 class Run:
-    """One point of the grid."""
+    """One point of the grid.  `steps` is 0 for a planner, which is not trained."""
 
     scenario: str
     algo: str
@@ -53,12 +66,20 @@ class Run:
     weights: tuple | None
     steps: int
     seed: int
+    predictor: bool = True
+    actor: str = "per-agent"
+
+    @property
+    def trained(self):
+        return self.algo not in PLANNERS
 
     @property
     def name(self):
         stem = Path(self.scenario).stem if self.scenario.endswith((".yaml", ".yml")) else self.scenario
         weights = "" if self.weights is None else f"-w{self.weights[0]:g}_{self.weights[1]:g}"
-        return f"{stem}-{self.algo}{'' if self.jamming else '-nojam'}{weights}-n{self.steps}-seed{self.seed}"
+        variant = ("" if self.predictor else "-nolstm") + ("" if self.actor == "per-agent" else f"-{self.actor}")
+        budget = f"-n{self.steps}" if self.trained else ""
+        return f"{stem}-{self.algo}{variant}{'' if self.jamming else '-nojam'}{weights}{budget}-seed{self.seed}"
 
 
 @dataclass
@@ -81,6 +102,46 @@ def _list(data, key, default, source, check):
     return value
 
 
+def _weights_ok(w):
+    if w is None:
+        return None
+    if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and x >= 0 for x in w)):
+        return "expected null or [w_secrecy, w_energy], two non-negative numbers"
+    return None
+
+
+def _positive_int(n):
+    return None if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else "not a positive integer"
+
+
+def _grid_runs(data, source):
+    """The runs of one grid (a mapping of grid keys, defaults filled in), in product order."""
+    from .learning.algorithms import ALGORITHMS
+    from .learning.trainer import TrainConfig
+
+    names = (*ALGORITHMS, *PLANNERS)
+    scenarios = _list(data, "scenarios", ["approach"], source, lambda s: None if isinstance(s, str) else "not a name")
+    algorithms = _list(data, "algorithms", ["sac-cvae"], source,
+                       lambda a: None if a in names else f"not one of {', '.join(names)}")
+    jamming = _list(data, "jamming", [True], source, lambda j: None if isinstance(j, bool) else "not true or false")
+    weights = _list(data, "weights", [None], source, _weights_ok)
+    budgets = _list(data, "budgets", [TrainConfig.steps], source, _positive_int)
+    seeds = _list(data, "seeds", [0], source,
+                  lambda s: None if isinstance(s, int) and not isinstance(s, bool) and s >= 0 else "not a seed >= 0")
+    predictor = _list(data, "predictor", [True], source,
+                      lambda p: None if isinstance(p, bool) else "not true or false")
+    actors = _list(data, "actors", ["per-agent"], source,
+                   lambda a: None if a in ACTOR_LAYOUTS else f"not one of {', '.join(ACTOR_LAYOUTS)}")
+    runs = []
+    for s, a, j, w, n, seed, p, layout in product(scenarios, algorithms, jamming, weights, budgets, seeds,
+                                                  predictor, actors):
+        w = None if w is None else (float(w[0]), float(w[1]))
+        if a in PLANNERS:  # not trained: one run per point, whatever the budget, predictor or layout
+            n, p, layout = 0, True, "per-agent"
+        runs.append(Run(s, a, j, w, int(n), int(seed), p, layout))
+    return runs
+
+
 def experiment_from_dict(data, source="<experiment>"):
     """An `Experiment` from a parsed experiment file, every value checked."""
     from .learning.algorithms import ALGORITHMS
@@ -94,28 +155,11 @@ def experiment_from_dict(data, source="<experiment>"):
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise ExperimentError(f"{source}: name: expected a non-empty string, got {name!r}")
-
-    def weights_ok(w):
-        if w is None:
-            return None
-        if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and x >= 0 for x in w)):
-            return "expected null or [w_secrecy, w_energy], two non-negative numbers"
-        return None
-
-    scenarios = _list(data, "scenarios", ["approach"], source, lambda s: None if isinstance(s, str) else "not a name")
-    algorithms = _list(data, "algorithms", ["sac-cvae"], source,
-                       lambda a: None if a in ALGORITHMS else f"not one of {', '.join(ALGORITHMS)}")
-    jamming = _list(data, "jamming", [True], source, lambda j: None if isinstance(j, bool) else "not true or false")
-    weights = _list(data, "weights", [None], source, weights_ok)
-    budgets = _list(data, "budgets", [TrainConfig.steps], source,
-                    lambda n: None if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else "not a positive integer")
-    seeds = _list(data, "seeds", [0], source,
-                  lambda s: None if isinstance(s, int) and not isinstance(s, bool) and s >= 0 else "not a seed >= 0")
     train = data.get("train", {}) or {}
-    allowed = {f.name for f in fields(TrainConfig)} - {"algo", "steps", "seed"}
+    allowed = {f.name for f in fields(TrainConfig)} - {"algo", "steps", "seed", "predictor", "actor"}
     if not isinstance(train, dict) or set(train) - allowed:
         raise ExperimentError(f"{source}: train: keys must be TrainConfig fields ({', '.join(sorted(allowed))}), "
-                              f"got {train!r}")
+                              f"got {train!r} (predictor and actor layout are grid keys: predictor, actors)")
     algo_config = data.get("algo_config", {}) or {}
     for algo, changes in algo_config.items():
         if algo not in ALGORITHMS or not isinstance(changes, dict):
@@ -124,9 +168,22 @@ def experiment_from_dict(data, source="<experiment>"):
             ALGORITHMS[algo].config(**changes)
         except TypeError as exc:
             raise ExperimentError(f"{source}: algo_config: {algo}: {exc}") from None
-    runs = [Run(s, a, j, None if w is None else (float(w[0]), float(w[1])), int(n), int(seed))
-            for s, a, j, w, n, seed in product(scenarios, algorithms, jamming, weights, budgets, seeds)]
-    return Experiment(name, runs, dict(train), {k: dict(v) for k, v in algo_config.items()}, source)
+    top = {k: v for k, v in data.items() if k in _GRID_KEYS}
+    grids = data.get("grids")
+    if grids is None:
+        runs = _grid_runs(top, source)
+    else:
+        if not isinstance(grids, list) or not grids:
+            raise ExperimentError(f"{source}: grids: expected a non-empty list of grids, got {grids!r}")
+        runs = []
+        for i, grid in enumerate(grids):
+            where = f"{source}: grids[{i}]"
+            if not isinstance(grid, dict) or set(grid) - _GRID_KEYS:
+                raise ExperimentError(f"{where}: expected a mapping of grid keys ({', '.join(sorted(_GRID_KEYS))}), "
+                                      f"got {grid!r}")
+            runs += _grid_runs({**top, **grid}, where)
+    unique = list(dict.fromkeys(runs))  # a point shared by two grids runs once
+    return Experiment(name, unique, dict(train), {k: dict(v) for k, v in algo_config.items()}, source)
 
 
 def load_experiment(path):
@@ -144,37 +201,101 @@ def is_finished(folder):
     return (Path(folder) / RUN_MARKER).is_file()
 
 
-def train_run(run, folder, train, algo_config):
-    """Train one grid point into `folder` (cleared first if a killed run left it half-written);
-    returns its final evaluation."""
+def run_scenario(run):
+    """The scenario `run` plays: its file or shipped name, with the run's weights and jamming."""
     import dataclasses
 
-    from .learning.algorithms import algorithm
-    from .learning.trainer import Trainer, TrainConfig
     from .scenario import load_scenario
 
-    folder = Path(folder)
-    if folder.exists():
-        shutil.rmtree(folder)
     scenario = load_scenario(run.scenario)
     if run.weights is not None:
         scenario = scenario.with_weights(*run.weights)
     if not run.jamming:
         scenario = dataclasses.replace(scenario, jamming=False)
-    config = TrainConfig(**{**train, "algo": run.algo, "steps": run.steps, "seed": run.seed})
-    trainer = Trainer(scenario, config, algo_config=algorithm(run.algo).config(**algo_config.get(run.algo, {})),
-                      out=folder, progress=False)
-    result = trainer.train()
+    return scenario
+
+
+def train_run(run, folder, train, algo_config):
+    """Train (a learner) or take (a planner) one grid point's policy into `folder` (cleared first
+    if a killed run left it half-written), evaluate it with its episodes kept; returns its
+    final evaluation."""
+    import torch
+
+    from .episodes import EpisodeRecorder, save_episode
+    from .evaluation import evaluate
+    from .learning.algorithms import algorithm
+    from .learning.trainer import Trainer, TrainConfig
+    from .policies import make_policy
+
+    folder = Path(folder)
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    scenario = run_scenario(run)
+    config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
+                            "predictor": run.predictor, "actor": run.actor})
+    torch.set_num_threads(config.threads)
+    started = time.perf_counter()
+    if run.trained:
+        trainer = Trainer(scenario, config, algo_config=algorithm(run.algo).config(**algo_config.get(run.algo, {})),
+                          out=folder, progress=False)
+        trainer.train()
+        policy = trainer.policy()
+    else:
+        policy, scenario = make_policy(run.algo, scenario, seed=run.seed)
+    train_s = time.perf_counter() - started
+    recorder = EpisodeRecorder()
+    result = evaluate(scenario, policy, config.eval_episodes, config.eval_seed, progress=False, recorder=recorder)
+    for episode in recorder.episodes:
+        save_episode(episode, folder / "episodes")
+    (folder / "eval.json").write_text(json.dumps(result, indent=2))
     marker = folder / RUN_MARKER
     tmp = marker.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"run": asdict(run), "name": run.name, "eval": result}, indent=2))
+    tmp.write_text(json.dumps({"run": asdict(run), "name": run.name, "train_s": round(train_s, 2),
+                               "eval": result}, indent=2))
     os.replace(tmp, marker)  # last, and atomic: its presence means the run finished
     return result
 
 
-def run_experiment(experiment, out, workers=None, progress=True):
+class RayPool:
+    """The `submit` / context-manager face of a process pool, on Ray tasks.
+
+    `address` None starts a local Ray in this process (``num_cpus`` = `workers`) and stops it
+    on exit; otherwise it joins that cluster (``"auto"``, ``"ray://head:10001"``) and leaves it
+    running.  Each run is one task of one CPU; its folder is written by the worker that runs
+    it, so on a multi-node cluster the results folder must be storage every node sees.
+    """
+
+    def __init__(self, address=None, workers=None):
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError("--ray needs Ray: pip install 'marjam[ray]'") from None
+        self._ray = ray
+        self._started = not ray.is_initialized()
+        if self._started:
+            options = {"num_cpus": workers} if address is None else {"address": address}
+            ray.init(**options, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        self._tasks = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._started:
+            self._ray.shutdown()
+
+    def submit(self, fn, *args):
+        """`fn(*args)` as a one-CPU Ray task; a `concurrent.futures.Future` of its result."""
+        if fn not in self._tasks:
+            self._tasks[fn] = self._ray.remote(num_cpus=1)(fn)
+        return self._tasks[fn].remote(*args).future()
+
+
+def run_experiment(experiment, out, workers=None, progress=True, ray_address=None, use_ray=False):
     """Run every unfinished run of `experiment` into `out`, `workers` at a time (default: one per
-    CPU, at most the runs left); returns {run name: 'skipped' | 'done'}."""
+    CPU, at most the runs left), on a local process pool, or with `use_ray` on Ray (a local one
+    when `ray_address` is None); returns {run name: 'skipped' | 'done'} in grid order."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     status = {run.name: "skipped" for run in experiment.runs if is_finished(out / run.name)}
@@ -182,7 +303,9 @@ def run_experiment(experiment, out, workers=None, progress=True):
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     bar = tqdm(total=len(experiment.runs), initial=len(status), unit="run", desc=experiment.name,
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    pool = (RayPool(ray_address, workers) if use_ray
+            else ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")))
+    with pool:
         pending = {pool.submit(train_run, run, out / run.name, experiment.train, experiment.algo_config): run
                    for run in todo}
         while pending:
@@ -194,4 +317,4 @@ def run_experiment(experiment, out, workers=None, progress=True):
                 status[run.name] = "done"
                 bar.update(1)
     bar.close()
-    return {run.name: status[run.name] for run in experiment.runs}  # in grid order
+    return {run.name: status[run.name] for run in experiment.runs}
