@@ -7,6 +7,7 @@
     marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
     marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png)
     marjam experiment FILE                run a grid of training runs, resuming where it stopped
+    marjam report RESULTS_DIR             tables and figures from an experiment's runs
 
 Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
 flag: a one-paragraph message on stderr, no traceback); 1 any other failure
@@ -442,7 +443,34 @@ def _add_experiment(subparsers):
     p.set_defaults(func=_experiment)
 
 
-COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay, _add_experiment]
+def _report(args):
+    from .report import ReportError, write_report
+
+    try:
+        written, skipped = write_report(args.results)
+    except ReportError as exc:
+        raise _InvalidInput(str(exc)) from None
+    print((Path(args.results) / "report" / "summary.md").read_text())
+    print(f"wrote {len(written)} files into {Path(args.results) / 'report'}:", file=sys.stderr)
+    for name in written:
+        print(f"  {name}", file=sys.stderr)
+    for name, why in skipped.items():
+        print(f"  (no {name} figure: {why})", file=sys.stderr)
+    return EXIT_OK
+
+
+def _add_report(subparsers):
+    p = subparsers.add_parser(
+        "report", help="aggregate an experiment's runs into tables (CSV, Markdown) and figures (PNG)",
+        description="Read every finished run under RESULTS_DIR and write RESULTS_DIR/report/: the summary table "
+                    "(mean and 95%% confidence interval over seeds per scenario, method, weights and budget), "
+                    "Pareto fronts and hypervolumes, the gap to the offline upper bound, and one PNG per figure "
+                    "(the paper's Figs. 3-11, the ablation, the predictor's error, layouts).")
+    p.add_argument("results", metavar="RESULTS_DIR", help="a folder `marjam experiment` wrote")
+    p.set_defaults(func=_report)
+
+
+COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay, _add_experiment, _add_report]
 
 
 def build_parser():

@@ -1,0 +1,293 @@
+"""`marjam report`: an experiment's finished runs aggregated into tables and figures.
+
+Each finished run folder (one with ``run.json``, `marjam.experiments`) gives one value per
+metric: the mean over its evaluation episodes.  Runs that differ only in their seed form a
+group; a group's row is the mean over its seeds with a 95% confidence interval from
+Student's t (``t(0.975, n - 1) * s / sqrt(n)``, s the sample standard deviation; none for a
+single seed).  ``RESULTS/report/`` receives:
+
+- ``summary.csv`` and ``summary.md``: one row per scenario, method, reward weights and budget;
+- ``pareto.csv`` and ``pareto.md``: each algorithm's Pareto front of total secrecy rate against
+  total energy over the weights it was run with, and its hypervolume (`marjam.pareto`);
+- ``upper_bound.csv`` and ``upper_bound.md`` when runs carry an offline upper bound
+  (`marjam.upper_bound`): each method's gap to it;
+- one PNG per figure of `marjam.report_figures` that the runs have data for.
+"""
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from .evaluation import METRICS
+from .experiments import RUN_MARKER, Run
+
+REPORT_DIR = "report"
+TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate_unclipped",
+                 "total_energy_j", "total_reward", "rate_violations", "interference_violations")
+"""The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
+
+ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
+               "greedy": "Greedy", "hover": "Hover", "random": "Random"}
+
+
+class ReportError(ValueError):
+    """Nothing to report: the message says what was looked for and where."""
+
+
+@dataclass
+class RunResult:
+    """A finished run read back from its folder."""
+
+    run: Run
+    folder: Path
+    eval: dict
+    train_s: float
+    w_secrecy: float
+    """The reward weights the run trained and was evaluated with (the scenario's own when the
+    grid left them null)."""
+    w_energy: float
+    n_eves: int
+    curve: list = field(default_factory=list)
+    """``metrics.jsonl``'s lines: the periodic evaluations during training (none for a planner)."""
+    upper_bound: dict | None = None
+
+    def value(self, metric):
+        """The run's value of `metric`: its mean over the evaluation episodes."""
+        return float(self.eval["metrics"][metric]["mean"])
+
+    @property
+    def method(self):
+        return method_label(self.run)
+
+
+def method_label(run):
+    """A method's name in tables and legends: the algorithm, then what differs from the default
+    (no LSTM predictor, the joint actor, jamming off)."""
+    label = ALGO_LABELS.get(run.algo, run.algo)
+    if not run.predictor:
+        label += " (no LSTM)"
+    if run.actor != "per-agent":
+        label += f" ({run.actor} actor)"
+    if not run.jamming:
+        label += ", non-jamming"
+    return label
+
+
+def mean_ci95(values):
+    """(mean, half-width of the 95% t interval); the half-width is NaN for fewer than 2 values."""
+    values = np.asarray(values, dtype=float)
+    mean = float(values.mean())
+    if len(values) < 2:
+        return mean, math.nan
+    half = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
+    return mean, float(half)
+
+
+def load_results(results_dir):
+    """Every finished run under `results_dir` (folders holding ``run.json``), sorted by name."""
+    from .experiments import run_scenario
+
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        raise ReportError(f"{results_dir}: no such results folder")
+    results, scenarios = [], {}
+    for marker in sorted(results_dir.glob(f"*/{RUN_MARKER}")):
+        saved = json.loads(marker.read_text())
+        run = Run(**{**saved["run"], "weights": None if saved["run"]["weights"] is None
+                     else tuple(saved["run"]["weights"])})
+        key = (run.scenario, run.weights)
+        if key not in scenarios:
+            scenario = run_scenario(run)
+            scenarios[key] = (scenario.reward.w_secrecy, scenario.reward.w_energy, scenario.n_eves)
+        folder = marker.parent
+        curve_file = folder / "metrics.jsonl"
+        curve = [json.loads(line) for line in curve_file.read_text().splitlines() if line] if curve_file.is_file() else []
+        bound_file = folder / "upper_bound.json"
+        bound = json.loads(bound_file.read_text()) if bound_file.is_file() else None
+        results.append(RunResult(run, folder, saved["eval"], float(saved.get("train_s", 0.0)), *scenarios[key],
+                                 curve, bound))
+    results.sort(key=_order)
+    if not results:
+        raise ReportError(f"{results_dir}: no finished runs (folders with {RUN_MARKER}); "
+                          "run `marjam experiment FILE --out DIR` first")
+    return results
+
+
+def _order(result):
+    """Tables and legends list the algorithms as ALGO_LABELS does (the paper's method first),
+    each's variants after it."""
+    r = result.run
+    algo = list(ALGO_LABELS).index(r.algo) if r.algo in ALGO_LABELS else len(ALGO_LABELS)
+    return (scenario_name(r), not r.jamming, algo, not r.predictor, r.actor != "per-agent", result.w_secrecy, r.steps,
+            r.seed)
+
+
+def scenario_name(run):
+    return Path(run.scenario).stem if run.scenario.endswith((".yaml", ".yml")) else run.scenario
+
+
+def group_key(result):
+    """What a summary row stands for: every grid axis but the seed."""
+    r = result.run
+    return (scenario_name(r), result.method, result.w_secrecy, result.w_energy, r.steps)
+
+
+def groups(results):
+    """{group key: [RunResult, one per seed]}, in the order first met."""
+    out = {}
+    for result in results:
+        out.setdefault(group_key(result), []).append(result)
+    return out
+
+
+def summary_rows(results):
+    """One dict per group: scenario, method, w_secrecy, w_energy, steps, seeds, and for every
+    TABLE_METRICS name ``<name>_mean`` and ``<name>_ci95``."""
+    rows = []
+    for (scenario, method, w1, w2, steps), members in groups(results).items():
+        row = {"scenario": scenario, "method": method, "w_secrecy": w1, "w_energy": w2, "steps": steps,
+               "seeds": len(members), "train_s_mean": float(np.mean([m.train_s for m in members]))}
+        for metric in TABLE_METRICS:
+            row[f"{metric}_mean"], row[f"{metric}_ci95"] = mean_ci95([m.value(metric) for m in members])
+        rows.append(row)
+    return rows
+
+
+def _cell(mean, half, digits):
+    if math.isnan(half):
+        return f"{mean:,.{digits}f}"
+    return f"{mean:,.{digits}f} ± {half:,.{digits}f}"
+
+
+def write_csv(rows, path):
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+    return path
+
+
+def markdown_table(header, lines):
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in line) + " |" for line in lines]
+    return "\n".join(out) + "\n"
+
+
+def summary_markdown(rows):
+    digits = {"total_energy_j": 0, "rate_violations": 1, "interference_violations": 1}
+    header = ["scenario", "method", "w1 / w2", "budget (env steps)", "seeds"]
+    for metric in TABLE_METRICS:
+        label, unit = METRICS[metric]
+        header.append(f"{label} ({unit})" if unit else label)
+    lines = []
+    for row in rows:
+        line = [row["scenario"], row["method"], f"{row['w_secrecy']:g} / {row['w_energy']:g}",
+                f"{row['steps']:,}" if row["steps"] else "not trained", row["seeds"]]
+        line += [_cell(row[f"{m}_mean"], row[f"{m}_ci95"], digits.get(m, 1)) for m in TABLE_METRICS]
+        lines.append(line)
+    return ("Mean over seeds ± the 95% confidence interval (Student's t); each seed's value is its mean over "
+            "the evaluation episodes.\n\n" + markdown_table(header, lines))
+
+
+def pareto_rows(results):
+    """Per scenario and trained-with-jamming method run at two or more weightings: its Pareto
+    front (secrecy up, energy down) over the weightings' seed means, and the hypervolume
+    against a reference point shared by every method of the scenario."""
+    from .pareto import hypervolume, pareto_front, reference_point
+
+    points = {}
+    for (scenario, method, w1, w2, steps), members in groups(results).items():
+        secrecy = float(np.mean([m.value("total_secrecy_rate") for m in members]))
+        energy = float(np.mean([m.value("total_energy_j") for m in members]))
+        points.setdefault(scenario, {}).setdefault(method, {})[(w1, w2)] = (secrecy, energy)
+    rows = []
+    for scenario, methods in points.items():
+        swept = {m: p for m, p in methods.items() if len(p) >= 2}
+        if not swept:
+            continue
+        everything = np.array([xy for p in swept.values() for xy in p.values()])
+        reference = reference_point(everything)
+        for method, by_weight in swept.items():
+            xy = np.array(list(by_weight.values()))
+            front = pareto_front(xy)
+            rows.append({"scenario": scenario, "method": method, "weightings": len(xy),
+                         "front": [{"w_secrecy": w[0], "total_secrecy_rate": float(s), "total_energy_j": float(e)}
+                                   for w, (s, e) in by_weight.items() if any(np.all(f == (s, e)) for f in front)],
+                         "hypervolume": hypervolume(xy, reference),
+                         "reference_secrecy": float(reference[0]), "reference_energy_j": float(reference[1])})
+    return rows
+
+
+def upper_bound_rows(results):
+    """Per group whose runs carry an upper bound: the policy's deterministic total reward, the
+    bound's, and the gap, means with 95% intervals over seeds."""
+    rows = []
+    for (scenario, method, w1, w2, steps), members in groups(results).items():
+        bounded = [m for m in members if m.upper_bound is not None]
+        if not bounded:
+            continue
+        row = {"scenario": scenario, "method": method, "w_secrecy": w1, "steps": steps, "seeds": len(bounded)}
+        for key, values in (("policy_reward", [m.upper_bound["start"]["total_reward"] for m in bounded]),
+                            ("bound_reward", [m.upper_bound["total_reward"] for m in bounded]),
+                            ("gap", [m.upper_bound["gap"] for m in bounded])):
+            row[f"{key}_mean"], row[f"{key}_ci95"] = mean_ci95(values)
+        rows.append(row)
+    return rows
+
+
+def write_report(results_dir, progress=True):
+    """Write the tables and figures into ``results_dir/report/``; returns {what: path} of every
+    file written and {figure: why not} of every figure the runs had no data for."""
+    from . import report_figures
+
+    results = load_results(results_dir)
+    out = Path(results_dir) / REPORT_DIR
+    out.mkdir(exist_ok=True)
+    written = {}
+    rows = summary_rows(results)
+    written["summary.csv"] = write_csv(rows, out / "summary.csv")
+    (out / "summary.md").write_text(summary_markdown(rows))
+    written["summary.md"] = out / "summary.md"
+
+    pareto = pareto_rows(results)
+    if pareto:
+        flat = [{k: v for k, v in row.items() if k != "front"} | {"front_points": len(row["front"])} for row in pareto]
+        written["pareto.csv"] = write_csv(flat, out / "pareto.csv")
+        (out / "pareto.md").write_text(pareto_markdown(pareto))
+        written["pareto.md"] = out / "pareto.md"
+    bounds = upper_bound_rows(results)
+    if bounds:
+        written["upper_bound.csv"] = write_csv(bounds, out / "upper_bound.csv")
+        (out / "upper_bound.md").write_text(upper_bound_markdown(bounds))
+        written["upper_bound.md"] = out / "upper_bound.md"
+    figures, skipped = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
+    written.update(figures)
+    return written, skipped
+
+
+def pareto_markdown(rows):
+    lines = [[r["scenario"], r["method"], r["weightings"],
+              ", ".join(f"w1 {p['w_secrecy']:g}: {p['total_secrecy_rate']:.1f} bit/s/Hz at {p['total_energy_j']:,.0f} J"
+                        for p in r["front"]),
+              f"{r['hypervolume']:,.1f}"] for r in rows]
+    reference = {r["scenario"]: (r["reference_secrecy"], r["reference_energy_j"]) for r in rows}
+    note = "; ".join(f"{s}: ({x:.1f} bit/s/Hz, {y:,.0f} J)" for s, (x, y) in reference.items())
+    return (f"Hypervolume in (bit/s/Hz) x J, dominated by the front and bounded by the reference point ({note}).\n\n"
+            + markdown_table(["scenario", "method", "weightings", "Pareto front", "hypervolume"], lines))
+
+
+def upper_bound_markdown(rows):
+    lines = [[r["scenario"], r["method"], f"{r['w_secrecy']:g}", f"{r['steps']:,}" if r["steps"] else "not trained",
+              r["seeds"], _cell(r["policy_reward_mean"], r["policy_reward_ci95"], 1),
+              _cell(r["bound_reward_mean"], r["bound_reward_ci95"], 1), _cell(r["gap_mean"], r["gap_ci95"], 1)]
+             for r in rows]
+    return ("Total reward of the first evaluation episode with fading off and the Eve and vessel tracks known "
+            "(`marjam.upper_bound`): the policy's own trajectory, the optimum warm-started from it, and the gap.\n\n"
+            + markdown_table(["scenario", "method", "w1", "budget (env steps)", "seeds", "policy",
+                              "upper bound", "gap"], lines))
