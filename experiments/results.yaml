@@ -1,0 +1,17 @@
+# The run docs/RESULTS.md was generated from: experiments/paper.yaml's grids cut down to what
+# fits a 2-core machine in about an hour: 10,000 env steps per run (2.5% of the paper's
+# budget), 3 seeds, the weight study at w1 = 0.4, 0.6 and 0.8 for SAC-CVAE and SAC.
+#   marjam experiment experiments/results.yaml && marjam report results/results
+name: results
+scenarios: [approach, retreat]
+algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]
+budgets: [10000]
+seeds: [0, 1, 2]
+train: {envs: 8, eval_every: 1000, eval_episodes: 10}
+grids:
+  - {}
+  - {algorithms: [sac-cvae], jamming: [false]}
+  - {scenarios: [extended], algorithms: [sac-cvae], jamming: [true, false]}
+  - {scenarios: [approach], algorithms: [sac-cvae, sac], weights: [[0.4, 0.6], [0.8, 0.2]]}
+  - {scenarios: [approach], algorithms: [sac-cvae, sac], predictor: [false]}
+  - {scenarios: [approach], algorithms: [sac-cvae], actors: [joint]}
