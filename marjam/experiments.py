@@ -224,7 +224,7 @@ def train_run(run, folder, train, algo_config):
     from .episodes import EpisodeRecorder, save_episode
     from .evaluation import evaluate
     from .learning.algorithms import algorithm
-    from .learning.trainer import Trainer, TrainConfig
+    from .learning.trainer import TrainConfig, Trainer
     from .policies import make_policy
 
     folder = Path(folder)

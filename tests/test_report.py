@@ -14,7 +14,13 @@ from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
 from marjam.pareto import hypervolume, pareto_front, reference_point
-from marjam.report import load_results, mean_ci95, pareto_rows, summary_rows, write_report
+from marjam.report import (
+    load_results,
+    mean_ci95,
+    pareto_rows,
+    summary_rows,
+    write_report,
+)
 
 
 def _write_run(root, run, values):
