@@ -239,7 +239,7 @@ def _add_run(subparsers):
 
 
 def _train(args):
-    from .learning.trainer import Trainer, TrainConfig, evaluate_beside_baselines
+    from .learning.trainer import TrainConfig, Trainer, evaluate_beside_baselines
 
     if args.resume:
         if args.out is None:
@@ -447,7 +447,8 @@ def _report(args):
     from .report import ReportError, write_report
 
     try:
-        written, skipped = write_report(args.results)
+        written, skipped = write_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
+                                        page=args.page)
     except ReportError as exc:
         raise _InvalidInput(str(exc)) from None
     print((Path(args.results) / "report" / "summary.md").read_text())
@@ -467,6 +468,13 @@ def _add_report(subparsers):
                     "Pareto fronts and hypervolumes, the gap to the offline upper bound, and one PNG per figure "
                     "(the paper's Figs. 3-11, the ablation, the predictor's error, layouts).")
     p.add_argument("results", metavar="RESULTS_DIR", help="a folder `marjam experiment` wrote")
+    p.add_argument("--no-upper-bound", action="store_true",
+                   help="skip computing the offline upper bounds the runs lack (those already computed are kept)")
+    p.add_argument("--workers", type=_int_at_least(1), metavar="W",
+                   help="upper bounds computed at once (default: one per CPU)")
+    p.add_argument("--page", metavar="FILE.md",
+                   help="also write the results page there, its figures copied into a folder beside it "
+                        "(docs/RESULTS.md: docs/results/)")
     p.set_defaults(func=_report)
 
 

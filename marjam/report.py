@@ -17,6 +17,7 @@ single seed).  ``RESULTS/report/`` receives:
 import csv
 import json
 import math
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,8 @@ from .evaluation import METRICS
 from .experiments import RUN_MARKER, Run
 
 REPORT_DIR = "report"
+UPPER_BOUND_FILE = "upper_bound.json"
+"""A run's cached offline upper bound (`bound_run`)."""
 TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate_unclipped",
                  "total_energy_j", "total_reward", "rate_violations", "interference_violations")
 """The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
@@ -107,7 +110,7 @@ def load_results(results_dir):
         folder = marker.parent
         curve_file = folder / "metrics.jsonl"
         curve = [json.loads(line) for line in curve_file.read_text().splitlines() if line] if curve_file.is_file() else []
-        bound_file = folder / "upper_bound.json"
+        bound_file = folder / UPPER_BOUND_FILE
         bound = json.loads(bound_file.read_text()) if bound_file.is_file() else None
         results.append(RunResult(run, folder, saved["eval"], float(saved.get("train_s", 0.0)), *scenarios[key],
                                  curve, bound))
@@ -143,6 +146,30 @@ def groups(results):
     for result in results:
         out.setdefault(group_key(result), []).append(result)
     return out
+
+
+def scenarios_of(results):
+    return list(dict.fromkeys(scenario_name(r.run) for r in results))
+
+
+def _default_weights(results, scenario):
+    """The weights of the scenario's runs whose grid point left them null (the file's own);
+    else the most common."""
+    own = [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario and r.run.weights is None]
+    pool = own or [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario]
+    return max(set(pool), key=pool.count)
+
+
+def default_point(results, scenario, jamming=True, predictor=True, actor="per-agent"):
+    """The scenario's runs at its default point: the scenario's own reward weights, the
+    predictor and actor layout asked (default: LSTM on, per-agent actors) and the largest
+    training budget run, planners beside them; jamming as asked."""
+    weights = _default_weights(results, scenario)
+    pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
+            and r.run.jamming == jamming]
+    trained = [r for r in pick if r.run.trained and r.run.predictor == predictor and r.run.actor == actor]
+    budget = max((r.run.steps for r in trained), default=None)
+    return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
 
 
 def summary_rows(results):
@@ -241,34 +268,128 @@ def upper_bound_rows(results):
     return rows
 
 
-def write_report(results_dir, progress=True):
-    """Write the tables and figures into ``results_dir/report/``; returns {what: path} of every
+def bound_run(folder, run):
+    """Compute and write ``folder/upper_bound.json``: the offline upper bound of the run's first
+    evaluation episode (`marjam.upper_bound`); returns its dict."""
+    import os
+
+    import torch
+
+    from .episodes import load_episodes
+    from .experiments import run_scenario
+    from .upper_bound import upper_bound
+
+    torch.set_num_threads(1)
+    episode = load_episodes(Path(folder) / "episodes")[0]
+    bound = upper_bound(run_scenario(run), episode).to_dict()
+    bound["episode_seed"] = episode.seed
+    path = Path(folder) / UPPER_BOUND_FILE
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(bound))
+    os.replace(tmp, path)
+    return bound
+
+
+def runs_to_bound(results):
+    """The runs the report bounds: each scenario's default point with jamming on (the methods
+    compared in Figs. 4-5), those with stored episodes."""
+    chosen = []
+    for scenario in scenarios_of(results):
+        chosen += [r for r in default_point(results, scenario, True) if (r.folder / "episodes").is_dir()]
+    return chosen
+
+
+def compute_upper_bounds(results, workers=None, progress=True):
+    """Bound every run of `runs_to_bound` that has no ``upper_bound.json`` yet, `workers` at a time
+    on a process pool (default one per CPU); the results gain their `upper_bound`."""
+    import os
+    import sys
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    from tqdm import tqdm
+
+    todo = [r for r in runs_to_bound(results) if r.upper_bound is None]
+    if not todo:
+        return
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(bound_run, r.folder, r.run): r for r in todo}
+        for future in tqdm(as_completed(futures), total=len(todo), desc="upper bounds", unit="run",
+                           disable=not progress, file=sys.stderr):
+            futures[future].upper_bound = future.result()
+
+
+def _write_table(out, name, rows, markdown, written):
+    written[f"{name}.csv"] = write_csv(rows, out / f"{name}.csv")
+    (out / f"{name}.md").write_text(markdown)
+    written[f"{name}.md"] = out / f"{name}.md"
+
+
+def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None):
+    """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``,
+    first computing the offline upper bounds the runs lack (unless not `upper_bounds`); with
+    `page` a path, the page is also written there, its figures copied into a folder beside it
+    named after it (``docs/RESULTS.md``: ``docs/results/``).  Returns {what: path} of every
     file written and {figure: why not} of every figure the runs had no data for."""
     from . import report_figures
+    from .claims import check_claims, claims_markdown
 
     results = load_results(results_dir)
+    if upper_bounds:
+        compute_upper_bounds(results, workers, progress)
     out = Path(results_dir) / REPORT_DIR
     out.mkdir(exist_ok=True)
-    written = {}
+    written, sections = {}, {}
     rows = summary_rows(results)
-    written["summary.csv"] = write_csv(rows, out / "summary.csv")
-    (out / "summary.md").write_text(summary_markdown(rows))
-    written["summary.md"] = out / "summary.md"
-
+    sections["Summary"] = summary_markdown(rows)
+    _write_table(out, "summary", rows, sections["Summary"], written)
+    claims = check_claims(results)
+    if claims:
+        sections["The paper's claims"] = claims_markdown(claims)
+        _write_table(out, "claims", claims, sections["The paper's claims"], written)
     pareto = pareto_rows(results)
     if pareto:
         flat = [{k: v for k, v in row.items() if k != "front"} | {"front_points": len(row["front"])} for row in pareto]
-        written["pareto.csv"] = write_csv(flat, out / "pareto.csv")
-        (out / "pareto.md").write_text(pareto_markdown(pareto))
-        written["pareto.md"] = out / "pareto.md"
+        sections["Pareto fronts"] = pareto_markdown(pareto)
+        _write_table(out, "pareto", flat, sections["Pareto fronts"], written)
     bounds = upper_bound_rows(results)
     if bounds:
-        written["upper_bound.csv"] = write_csv(bounds, out / "upper_bound.csv")
-        (out / "upper_bound.md").write_text(upper_bound_markdown(bounds))
-        written["upper_bound.md"] = out / "upper_bound.md"
+        sections["Gap to the offline upper bound"] = upper_bound_markdown(bounds)
+        _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
     figures, skipped = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
     written.update(figures)
+    written["RESULTS.md"] = out / "RESULTS.md"
+    written["RESULTS.md"].write_text(results_page(results, sections, figures, ""))
+    if page is not None:
+        page = Path(page)
+        figure_dir = page.parent / page.stem.lower()
+        figure_dir.mkdir(parents=True, exist_ok=True)
+        for name, path in figures.items():
+            shutil.copyfile(path, figure_dir / name)
+        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/"))
+        written[str(page)] = page
     return written, skipped
+
+
+def results_page(results, sections, figures, figure_prefix):
+    """The report as one Markdown page: what was run, the tables, then every figure."""
+    from .report_figures import CAPTIONS
+
+    budgets = sorted({r.run.steps for r in results if r.run.trained})
+    seeds = sorted({r.run.seed for r in results})
+    episodes = sorted({r.eval["episodes"] for r in results})
+    hours = sum(r.train_s for r in results) / 3600
+    head = (f"# Results\n\n*Generated by `marjam report` from {len(results)} finished runs: "
+            f"{', '.join(scenarios_of(results))}; training budgets {', '.join(f'{b:,}' for b in budgets)} env steps; "
+            f"seeds {', '.join(map(str, seeds))}; {', '.join(map(str, episodes))} evaluation episodes per run "
+            f"(seeds 1000 on); {hours:.1f} hours of training and evaluation in all.*\n")
+    body = [f"## {title}\n\n{text}" for title, text in sections.items()]
+    body.append("## Figures\n")
+    for name in figures:
+        caption = next((c for prefix, c in CAPTIONS.items() if name.startswith(prefix)), name)
+        body.append(f"### {caption}\n\n![{caption}]({figure_prefix}{name})\n")
+    return "\n".join([head, *body])
 
 
 def pareto_markdown(rows):

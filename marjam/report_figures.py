@@ -37,11 +37,34 @@ from tqdm import tqdm  # noqa: E402
 
 from .episodes import HELD, PREDICTED, load_episodes  # noqa: E402
 from .evaluation import METRICS  # noqa: E402
-from .report import ALGO_LABELS, groups, mean_ci95, scenario_name  # noqa: E402
+from .report import (  # noqa: E402
+    ALGO_LABELS,
+    default_point,
+    groups,
+    mean_ci95,
+    scenario_name,
+    scenarios_of,
+)
 
 DPI = 110
 ABLATION = {("sac", False): "SAC", ("sac", True): "SAC + LSTM", ("sac-cvae", False): "SAC + CVAE",
             ("sac-cvae", True): "SAC-CVAE"}
+
+
+CAPTIONS = {
+    "fig03": "Fig. 3: total secrecy rate, jamming against non-jamming (unclipped)",
+    "fig04_05": "Figs. 4-5: objectives by method",
+    "fig06_07": "Figs. 6-7: convergence",
+    "fig08_09": "Figs. 8-9: SAC-CVAE's trajectories",
+    "fig10": "Fig. 10: weight sensitivity",
+    "fig11": "Fig. 11: minimum total secrecy rate with several Eves, jamming against non-jamming (unclipped)",
+    "ablation": "Ablation: SAC, SAC + LSTM, SAC + CVAE, SAC-CVAE",
+    "predictor_error": "The predictor's error where the Eve is unseen",
+    "pareto": "Pareto fronts of secrecy against energy",
+    "upper_bound": "Gap to the offline upper bound",
+    "layouts": "Decentralised (per-agent) against centralised (joint) execution",
+}
+"""A caption per figure, by file-name prefix."""
 
 
 class NoData(Exception):
@@ -55,28 +78,6 @@ def _label(metric):
 
 def _ci(half):
     return 0.0 if math.isnan(half) else half
-
-
-def _scenarios(results):
-    return list(dict.fromkeys(scenario_name(r.run) for r in results))
-
-
-def _default_weights(results, scenario):
-    """The weights of the scenario's runs whose grid point left them null (the file's own);
-    else the most common."""
-    own = [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario and r.run.weights is None]
-    pool = own or [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario]
-    return max(set(pool), key=pool.count)
-
-
-def default_point(results, scenario, jamming=True, predictor=True, actor="per-agent"):
-    """The scenario's runs at its default point (module docstring), jamming as asked."""
-    weights = _default_weights(results, scenario)
-    pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
-            and r.run.jamming == jamming]
-    trained = [r for r in pick if r.run.trained and r.run.predictor == predictor and r.run.actor == actor]
-    budget = max((r.run.steps for r in trained), default=None)
-    return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
 
 
 def _by_method(results):
@@ -111,7 +112,7 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
     """Fig. 3 (single-Eve scenarios: jamming's total secrecy, non-jamming's unclipped) or
     Fig. 11 (several Eves: the minimum over Eves of the unclipped total secrecy, both)."""
     panels = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         runs = [r for r in results if scenario_name(r.run) == scenario]
         if (runs[0].n_eves > 1) != multi_eve:
             continue
@@ -146,7 +147,7 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
 def objectives(results, out):
     """Figs. 4-5: total secrecy and total energy of every method at each scenario's default point."""
     paths = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         methods = _by_method(default_point(results, scenario, True))
         if not methods:
             continue
@@ -164,7 +165,7 @@ def objectives(results, out):
 def convergence(results, out):
     """Figs. 6-7: the periodic evaluations' total reward against env steps, mean and 95% band."""
     paths = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         methods = [(m, rs) for m, rs in _by_method(default_point(results, scenario, True)) if rs[0].curve]
         if not methods:
             continue
@@ -195,7 +196,7 @@ def trajectories(results, out):
     from .figures import episode_figure
 
     paths = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         runs = [r for r in default_point(results, scenario, True) if r.run.trained]
         runs.sort(key=lambda r: (r.run.algo != "sac-cvae", r.run.seed))
         folder = runs[0].folder / "episodes" if runs else None
@@ -241,7 +242,7 @@ def weights(results, out):
 def ablation(results, out):
     """The appendix ablation: SAC and SAC-CVAE with and without the LSTM predictor."""
     panels = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         variants = []
         for (algo, predictor), label in ABLATION.items():
             runs = [r for r in default_point(results, scenario, True, predictor=predictor)
@@ -317,7 +318,7 @@ def upper_bound(results, out):
     bounded = [r for r in results if r.upper_bound is not None]
     if not bounded:
         raise NoData("needs runs with an upper_bound.json (marjam.upper_bound)")
-    scenarios = _scenarios(bounded)
+    scenarios = scenarios_of(bounded)
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4.5), squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         methods = _by_method([r for r in bounded if scenario_name(r.run) == scenario])
@@ -341,7 +342,7 @@ def layouts(results, out):
     """Decentralised execution (per-agent actors, each UAV from its own observation) against
     centralised (one joint actor on the global state), same algorithm and budget."""
     panels = []
-    for scenario in _scenarios(results):
+    for scenario in scenarios_of(results):
         pairs = []
         for algo in dict.fromkeys(r.run.algo for r in results if r.run.trained):
             sides = [[r for r in default_point(results, scenario, True, actor=a) if r.run.algo == algo and r.run.trained]
@@ -380,4 +381,4 @@ def draw_all(results, out, pareto_rows=(), progress=True):
     return written, skipped
 
 
-__all__ = ["NoData", "default_point", "draw_all", "predictor_errors"]
+__all__ = ["NoData", "draw_all", "predictor_errors"]

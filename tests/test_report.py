@@ -105,3 +105,23 @@ def test_the_report_command_refuses_a_folder_without_runs(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no finished runs" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_the_papers_claims_are_checked_by_the_spec_rule(tmp_path):
+    from marjam.claims import check_claims
+
+    for seed, (ours, sac, ddpg) in enumerate([(100.0, 50.0, 98.0), (110.0, 55.0, 112.0), (105.0, 52.0, 104.0)]):
+        _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed),
+                   {"total_secrecy_rate": ours, "total_energy_j": 1050.0})
+        _write_run(tmp_path, Run("approach", "sac", True, None, 100, seed),
+                   {"total_secrecy_rate": sac, "total_energy_j": 1000.0})
+        _write_run(tmp_path, Run("approach", "ddpg", True, None, 100, seed),
+                   {"total_secrecy_rate": ddpg, "total_energy_j": 2000.0})
+        _write_run(tmp_path, Run("approach", "sac-cvae", False, None, 100, seed),
+                   {"total_secrecy_rate_unclipped": -2.0 + seed})
+    claims = {c["claim"]: c["holds"] for c in check_claims(load_results(tmp_path))}
+    assert claims == {"SAC-CVAE above SAC in total secrecy": True,
+                      "SAC-CVAE above DDPG in total secrecy": False,  # within 10%: not above
+                      "SAC-CVAE's total energy near the best (within 10%)": True,  # 1050 J <= 1.1 x 1000 J
+                      "non-jamming total secrecy (unclipped) about 0": True,  # |-1| <= 10% of 105
+                      "jamming above non-jamming (SAC-CVAE)": True}
