@@ -7,11 +7,13 @@ Student's t (``t(0.975, n - 1) * s / sqrt(n)``, s the sample standard deviation;
 single seed).  ``RESULTS/report/`` receives:
 
 - ``summary.csv`` and ``summary.md``: one row per scenario, method, reward weights and budget;
+- ``claims.csv`` and ``claims.md``: the source paper's claims checked (`marjam.claims`);
 - ``pareto.csv`` and ``pareto.md``: each algorithm's Pareto front of total secrecy rate against
   total energy over the weights it was run with, and its hypervolume (`marjam.pareto`);
 - ``upper_bound.csv`` and ``upper_bound.md`` when runs carry an offline upper bound
   (`marjam.upper_bound`): each method's gap to it;
-- one PNG per figure of `marjam.report_figures` that the runs have data for.
+- one PNG per figure of `marjam.report_figures` that the runs have data for;
+- ``RESULTS.md``: all of the above as one page.
 """
 
 import csv
