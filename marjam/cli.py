@@ -448,7 +448,7 @@ def _report(args):
 
     try:
         written, skipped = write_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
-                                        page=args.page)
+                                        page=args.page, bound_iterations=args.upper_bound_iterations)
     except ReportError as exc:
         raise _InvalidInput(str(exc)) from None
     print((Path(args.results) / "report" / "summary.md").read_text())
@@ -472,6 +472,8 @@ def _add_report(subparsers):
                    help="skip computing the offline upper bounds the runs lack (those already computed are kept)")
     p.add_argument("--workers", type=_int_at_least(1), metavar="W",
                    help="upper bounds computed at once (default: one per CPU)")
+    p.add_argument("--upper-bound-iterations", type=_int_at_least(1), metavar="N",
+                   help="optimiser iterations per upper bound (default 5000: about 10-20 s a run)")
     p.add_argument("--page", metavar="FILE.md",
                    help="also write the results page there, its figures copied into a folder beside it "
                         "(docs/RESULTS.md: docs/results/)")

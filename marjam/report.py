@@ -270,20 +270,21 @@ def upper_bound_rows(results):
     return rows
 
 
-def bound_run(folder, run):
+def bound_run(folder, run, max_iterations=None):
     """Compute and write ``folder/upper_bound.json``: the offline upper bound of the run's first
-    evaluation episode (`marjam.upper_bound`); returns its dict."""
+    evaluation episode (`marjam.upper_bound`, at most `max_iterations` optimiser iterations,
+    default its own); returns its dict."""
     import os
 
     import torch
 
     from .episodes import load_episodes
     from .experiments import run_scenario
-    from .upper_bound import upper_bound
+    from .upper_bound import DEFAULT_MAX_ITERATIONS, upper_bound
 
     torch.set_num_threads(1)
     episode = load_episodes(Path(folder) / "episodes")[0]
-    bound = upper_bound(run_scenario(run), episode).to_dict()
+    bound = upper_bound(run_scenario(run), episode, max_iterations or DEFAULT_MAX_ITERATIONS).to_dict()
     bound["episode_seed"] = episode.seed
     path = Path(folder) / UPPER_BOUND_FILE
     tmp = path.with_suffix(".tmp")
@@ -301,7 +302,7 @@ def runs_to_bound(results):
     return chosen
 
 
-def compute_upper_bounds(results, workers=None, progress=True):
+def compute_upper_bounds(results, workers=None, progress=True, max_iterations=None):
     """Bound every run of `runs_to_bound` that has no ``upper_bound.json`` yet, `workers` at a time
     on a process pool (default one per CPU); the results gain their `upper_bound`."""
     import os
@@ -316,7 +317,7 @@ def compute_upper_bounds(results, workers=None, progress=True):
         return
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(bound_run, r.folder, r.run): r for r in todo}
+        futures = {pool.submit(bound_run, r.folder, r.run, max_iterations): r for r in todo}
         for future in tqdm(as_completed(futures), total=len(todo), desc="upper bounds", unit="run",
                            disable=not progress, file=sys.stderr):
             futures[future].upper_bound = future.result()
@@ -328,7 +329,7 @@ def _write_table(out, name, rows, markdown, written):
     written[f"{name}.md"] = out / f"{name}.md"
 
 
-def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None):
+def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None):
     """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``,
     first computing the offline upper bounds the runs lack (unless not `upper_bounds`); with
     `page` a path, the page is also written there, its figures copied into a folder beside it
@@ -339,7 +340,7 @@ def write_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
 
     results = load_results(results_dir)
     if upper_bounds:
-        compute_upper_bounds(results, workers, progress)
+        compute_upper_bounds(results, workers, progress, bound_iterations)
     out = Path(results_dir) / REPORT_DIR
     out.mkdir(exist_ok=True)
     written, sections = {}, {}
