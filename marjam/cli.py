@@ -448,7 +448,8 @@ def _report(args):
 
     try:
         written, skipped = write_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
-                                        page=args.page, bound_iterations=args.upper_bound_iterations)
+                                        page=args.page, bound_iterations=args.upper_bound_iterations,
+                                        notes=args.notes)
     except ReportError as exc:
         raise _InvalidInput(str(exc)) from None
     print((Path(args.results) / "report" / "summary.md").read_text())
@@ -477,6 +478,8 @@ def _add_report(subparsers):
     p.add_argument("--page", metavar="FILE.md",
                    help="also write the results page there, its figures copied into a folder beside it "
                         "(docs/RESULTS.md: docs/results/)")
+    p.add_argument("--notes", metavar="FILE.md", help="a Markdown file of your own reading of the results, "
+                                                       "appended to the results page")
     p.set_defaults(func=_report)
 
 

@@ -329,11 +329,12 @@ def _write_table(out, name, rows, markdown, written):
     written[f"{name}.md"] = out / f"{name}.md"
 
 
-def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None):
+def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None,
+                 notes=None):
     """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``,
     first computing the offline upper bounds the runs lack (unless not `upper_bounds`); with
     `page` a path, the page is also written there, its figures copied into a folder beside it
-    named after it (``docs/RESULTS.md``: ``docs/results/``).  Returns {what: path} of every
+    named after it (``docs/RESULTS.md``: ``docs/results/``); `notes`, a Markdown file, ends the page.  Returns {what: path} of every
     file written and {figure: why not} of every figure the runs had no data for."""
     from . import report_figures
     from .claims import check_claims, claims_markdown
@@ -362,22 +363,24 @@ def write_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
         _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
     figures, skipped = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
     written.update(figures)
+    notes = Path(notes).read_text() if notes is not None else ""
     written["RESULTS.md"] = out / "RESULTS.md"
-    written["RESULTS.md"].write_text(results_page(results, sections, figures, ""))
+    written["RESULTS.md"].write_text(results_page(results, sections, figures, "", notes))
     if page is not None:
         page = Path(page)
         figure_dir = page.parent / page.stem.lower()
         figure_dir.mkdir(parents=True, exist_ok=True)
         for name, path in figures.items():
             shutil.copyfile(path, figure_dir / name)
-        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/"))
+        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/", notes))
         written[str(page)] = page
     return written, skipped
 
 
-def results_page(results, sections, figures, figure_prefix):
-    """The report as one Markdown page: what was run, the tables, then every figure."""
-    from .report_figures import CAPTIONS
+def results_page(results, sections, figures, figure_prefix, notes=""):
+    """The report as one Markdown page: what was run, the tables, every figure, then `notes`
+    (Markdown a person wrote about these results, kept across regenerations)."""
+    from .report_figures import CAPTIONS, PER_SCENARIO
 
     budgets = sorted({r.run.steps for r in results if r.run.trained})
     seeds = sorted({r.run.seed for r in results})
@@ -391,8 +394,10 @@ def results_page(results, sections, figures, figure_prefix):
     body.append("## Figures\n")
     for name in figures:
         caption = next((c for prefix, c in CAPTIONS.items() if name.startswith(prefix)), name)
+        if name.startswith(PER_SCENARIO):
+            caption += f", {name[:-len('.png')].rsplit('_', 1)[1]}"
         body.append(f"### {caption}\n\n![{caption}]({figure_prefix}{name})\n")
-    return "\n".join([head, *body])
+    return "\n".join([head, *body, notes])
 
 
 def pareto_markdown(rows):

@@ -65,6 +65,8 @@ CAPTIONS = {
     "layouts": "Decentralised (per-agent) against centralised (joint) execution",
 }
 """A caption per figure, by file-name prefix."""
+PER_SCENARIO = ("fig04_05", "fig06_07", "fig08_09")
+"""The figures drawn once per scenario (``<prefix>_<what>_<scenario>.png``)."""
 
 
 class NoData(Exception):
