@@ -195,7 +195,8 @@ def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
                                  capture_output=True, text=True, timeout=120)
         assert connect.returncode == 0, connect.stderr
         process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=30) == 0
+        # bounded, but generous: on a loaded 2-core CI machine rerun's server took over 30 s to shut down
+        assert process.wait(timeout=120) == 0
         time.sleep(0.2)  # the reader thread drains the last lines
         assert "stopped serving" in "".join(rest.queue)
     finally:
