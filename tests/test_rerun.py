@@ -181,9 +181,12 @@ def _run_until(process, text, timeout_s):
 
 def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
     environment = dict(os.environ, PYTHONUNBUFFERED="1")
+    # A shell's background job ignores SIGINT, and an ignored signal stays ignored across exec, where
+    # Python then installs no KeyboardInterrupt handler: give the server the default, as a terminal would.
     process = subprocess.Popen([sys.executable, "-m", "marjam.cli", "run", "approach", "--policy", "hover",
                                 "--episodes", "1", "--rerun", "serve"], stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                               text=True, env=environment)
+                               text=True, env=environment,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         lines, rest = _run_until(process, "serving until Ctrl-C", timeout_s=120)
         assert any("rerun+http://127.0.0.1:9876/proxy" in line for line in lines)
@@ -195,8 +198,11 @@ def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
                                  capture_output=True, text=True, timeout=120)
         assert connect.returncode == 0, connect.stderr
         process.send_signal(signal.SIGINT)
-        # bounded, but generous: on a loaded 2-core CI machine rerun's server took over 30 s to shut down
-        assert process.wait(timeout=120) == 0
+        try:
+            assert process.wait(timeout=60) == 0
+        except subprocess.TimeoutExpired:
+            process.kill()
+            raise AssertionError(f"still running 60 s after Ctrl-C; stderr: {''.join(list(rest.queue))[-3000:]}") from None
         time.sleep(0.2)  # the reader thread drains the last lines
         assert "stopped serving" in "".join(rest.queue)
     finally:
