@@ -103,6 +103,17 @@ def _bars(ax, labels, members, metric, colour=None, value=None):
     return stats
 
 
+def _reward_and_secrecy(panels, title, path):
+    """One row per (scenario, [(label, runs)]): total reward bars beside total secrecy bars."""
+    fig, axes = plt.subplots(len(panels), 2, figsize=(10, 4.0 * len(panels)), squeeze=False)
+    for row, (scenario, bars) in zip(axes, panels):
+        labels, members = zip(*bars)
+        _bars(row[0], labels, members, "total_reward", "tab:green")
+        _bars(row[1], labels, members, "total_secrecy_rate", "tab:blue")
+        row[0].set_title(f"{scenario}: {title}")
+    return _save(fig, path)
+
+
 def _save(fig, path):
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
@@ -255,13 +266,7 @@ def ablation(results, out):
             panels.append((scenario, variants))
     if not panels:
         raise NoData("needs two or more of SAC / SAC-CVAE with and without the predictor (grid key predictor)")
-    fig, axes = plt.subplots(len(panels), 2, figsize=(10, 4.0 * len(panels)), squeeze=False)
-    for row, (scenario, variants) in zip(axes, panels):
-        labels, members = zip(*variants)
-        _bars(row[0], labels, members, "total_reward", "tab:green")
-        _bars(row[1], labels, members, "total_secrecy_rate", "tab:blue")
-        row[0].set_title(f"{scenario}: ablation")
-    return [_save(fig, out / "ablation.png")]
+    return [_reward_and_secrecy(panels, "ablation", out / "ablation.png")]
 
 
 def predictor_errors(results):
@@ -355,13 +360,8 @@ def layouts(results, out):
             panels.append((scenario, pairs))
     if not panels:
         raise NoData("needs an algorithm run with both actor layouts (grid key actors)")
-    fig, axes = plt.subplots(len(panels), 2, figsize=(10, 4.0 * len(panels)), squeeze=False)
-    for row, (scenario, pairs) in zip(axes, panels):
-        labels, members = zip(*pairs)
-        _bars(row[0], labels, members, "total_reward", "tab:green")
-        _bars(row[1], labels, members, "total_secrecy_rate", "tab:blue")
-        row[0].set_title(f"{scenario}: decentralised (per-agent) vs centralised (joint) execution")
-    return [_save(fig, out / "layouts.png")]
+    return [_reward_and_secrecy(panels, "decentralised (per-agent) vs centralised (joint) execution",
+                                out / "layouts.png")]
 
 
 def draw_all(results, out, pareto_rows=(), progress=True):
