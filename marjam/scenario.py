@@ -161,8 +161,9 @@ class ConstraintConfig:
 
     p_min_mw: float = _field(0.0, ge=0)
     """Lowest transmit power an action maps to, mW."""
-    p_max_mw: float = _field(20.0, ge=0)
-    """Highest transmit power an action maps to, mW."""
+    p_max_mw: float = _field(4.0, ge=0)
+    """Highest transmit power an action maps to, mW.  At the defaults N * P_max = P_total, so the
+    per-slot range alone keeps the episode's budget (paper V-A); above that the budget binds."""
     p_total_mw: float = _field(400.0, ge=0)
     """Power budget per UAV over the episode (sum of slot powers), mW (C6, C7)."""
     r_min: float = _field(0.0014, ge=0)
@@ -364,6 +365,18 @@ class Scenario:
     def n_eves(self) -> int:
         """Number of Eves `M`."""
         return len(self.eves)
+
+    @property
+    def full_power_slots(self) -> float:
+        """Slots of full power (`P_max`) the episode budget `P_total` pays for (inf when P_max is 0)."""
+        c = self.constraints
+        return c.p_total_mw / c.p_max_mw if c.p_max_mw > 0 else math.inf
+
+    @property
+    def budget_binds(self) -> bool:
+        """True when N * P_max > P_total: full power every slot would run out of budget, so power
+        must be paced over the episode (the shipped `budget` scenario); False at the paper's defaults."""
+        return self.full_power_slots < self.time.slots
 
     def with_weights(self, w_secrecy: float, w_energy: float) -> Scenario:
         """This scenario with the reward weights `w1`, `w2` replaced (the CLI's `--weights`)."""
@@ -701,6 +714,13 @@ def _start(start: str | tuple[float, ...]) -> str:
     return "random" if start == "random" else _m(start)
 
 
+def budget_note(s: Scenario) -> str:
+    """Whether the episode's power budget can bind, in words (`marjam check`, `marjam scenarios`)."""
+    if s.budget_binds:
+        return f"the budget binds: it runs out after {math.floor(s.full_power_slots):d} full-power slots"
+    return "the budget cannot bind: full power in every slot stays within it"
+
+
 def describe(s: Scenario) -> str:
     """A multi-line human summary of a scenario, every number with its unit."""
     t, c, r = s.time, s.constraints, s.reward
@@ -715,6 +735,7 @@ def describe(s: Scenario) -> str:
     lines.append(
         f"  power per UAV: {c.p_min_mw:g}-{c.p_max_mw:g} mW per slot, budget {c.p_total_mw:g} mW per episode"
     )
+    lines.append(f"  {budget_note(s)}")
     lines.append(
         f"  constraints: R_min {c.r_min:g} bit/s/Hz, interference at MU <= {c.interference_max_dbm:g} dBm, "
         f"Eve >= {c.eve_min_distance_to_alice_m:g} m from alice"

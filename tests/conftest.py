@@ -26,12 +26,14 @@ def spec3_geometry(jamming=True):
     """SPEC 3's hand-checkable geometry: LOS, no fading or shadowing, everything still.
 
     Alice (150, 200, 60), Bob (250, 450, 60), a static Eve at (240, 440, 60), the
-    MU held at (150, 300, 0) by a calm sea and zero surge speed.
+    MU held at (150, 300, 0) by a calm sea and zero surge speed.  P_max is 20 mW (the `budget`
+    scenario's), so that the power action 0 is SPEC 3's 10 dBm.
     """
     s = load_scenario("approach")
     s = replace_in(s, **{"channel.u2v.shadowing_std_db": 0.0, "channel.u2v.small_scale_fading": False,
                          "vessel.surge_speed_mps": 0.0, "vessel.sea_state": SeaState(0.0, 0.0, 0.0, 6.0),
-                         "vessel.bank_size": 1, "jamming": jamming})
+                         "vessel.bank_size": 1, "jamming": jamming,
+                         "constraints.p_max_mw": 20.0})
     return dc.replace(s, alice=dc.replace(s.alice, start=(150.0, 200.0, 60.0)),
                       bobs=(dc.replace(s.bobs[0], start=(250.0, 450.0, 60.0)),),
                       eves=(dc.replace(s.eves[0], pattern="static"),))

@@ -20,7 +20,7 @@ from marjam.scenario import (
     shipped_scenarios,
 )
 
-SHIPPED = ["approach", "extended", "random_walk", "retreat"]
+SHIPPED = ["approach", "budget", "extended", "random_walk", "retreat"]
 
 
 def write(tmp_path: Path, text: str, name: str = "bad.yaml") -> Path:
@@ -41,7 +41,7 @@ def test_defaults_are_the_spec_values():
     assert (u2v.ref_distance_m, u2v.exponent_index, u2v.offset_db) == (2600.0, 1.5, 116.7)
     assert (u2v.shadowing_std_db, u2v.rician_k, u2v.small_scale_fading) == (2.0, 31.3, True)
     c = s.constraints
-    assert (c.p_min_mw, c.p_max_mw, c.p_total_mw) == (0.0, 20.0, 400.0)
+    assert (c.p_min_mw, c.p_max_mw, c.p_total_mw) == (0.0, 4.0, 400.0)
     assert (c.r_min, c.interference_max_dbm, c.eve_min_distance_to_alice_m) == (0.0014, -74.0, 30.0)
     r = s.reward
     assert (r.w_secrecy, r.w_energy, r.mu_secrecy, r.mu_energy) == (0.6, 0.4, 1.0, 1.0e-3)
@@ -291,7 +291,7 @@ def test_an_unknown_shipped_name_lists_the_shipped_ones():
         load_scenario("no_such_scenario")
     message = str(info.value)
     assert message.startswith("no_such_scenario: ")
-    assert "approach, extended, random_walk, retreat" in message
+    assert "approach, budget, extended, random_walk, retreat" in message
 
 
 def test_an_unreadable_path_is_refused(tmp_path):
@@ -304,7 +304,7 @@ def test_an_unreadable_path_is_refused(tmp_path):
 
 def test_describe_gives_the_main_facts_with_units():
     text = describe(load_scenario("extended"))
-    for fact in ["extended", "100 slots x 1 s", "J = 3", "M = 3", "jamming on", "20 mW", "400 mW",
+    for fact in ["extended", "100 slots x 1 s", "J = 3", "M = 3", "jamming on", "0-4 mW per slot", "400 mW",
                  "x 100-200 m", "approach", "retreat", "random_walk", "w_secrecy 0.6", "w_energy 0.4", "seed 0"]:
         assert fact in text
     assert "jamming off" in describe(scenario_from_dict({"jamming": False}))

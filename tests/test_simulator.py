@@ -67,7 +67,7 @@ def test_a_uav_asked_to_leave_its_box_stays_on_its_boundary():
 
 
 def test_power_never_exceeds_the_remaining_budget_over_an_episode():
-    s = replace_in(load_scenario("approach"), **{"constraints.p_total_mw": 410.0})
+    s = replace_in(load_scenario("budget"), **{"constraints.p_total_mw": 410.0})  # P_max 20 mW: it binds
     env = marjam.parallel_env(s, seed=0)
     env.reset()
     powers = []

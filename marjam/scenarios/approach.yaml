@@ -12,7 +12,7 @@ channel:
         shadowing_std_db: 2.0, rician_k: 31.3, small_scale_fading: true}
 constraints:
   p_min_mw: 0
-  p_max_mw: 20
+  p_max_mw: 4
   p_total_mw: 400
   r_min: 0.0014
   interference_max_dbm: -74
