@@ -28,7 +28,7 @@ from pathlib import Path
 
 from .evaluation import evaluate, format_comparison, format_results
 from .policies import POLICIES, make_policy
-from .scenario import ScenarioError, describe, load_scenario, shipped_scenarios
+from .scenario import ScenarioError, budget_note, describe, load_scenario, shipped_scenarios
 
 EXIT_OK, EXIT_FAILURE, EXIT_INVALID = 0, 1, 2
 
@@ -49,6 +49,16 @@ def _int_at_least(lowest):
 
     parse.__name__ = f"integer >= {lowest}"
     return parse
+
+
+def _discount(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"a discount must lie in (0, 1), got {value:g}")
+    return value
 
 
 def _weights(text):
@@ -170,7 +180,8 @@ def _summary_line(scenario):
     patterns = ", ".join(e.pattern for e in scenario.eves)
     return (f"J = {len(scenario.bobs)} jammer(s), M = {scenario.n_eves} Eve(s) ({patterns}), "
             f"jamming {'on' if scenario.jamming else 'off'}, "
-            f"{scenario.time.slots} slots x {scenario.time.slot_s:g} s")
+            f"{scenario.time.slots} slots x {scenario.time.slot_s:g} s"
+            + (f"; {budget_note(scenario)}" if scenario.budget_binds else ""))
 
 
 def _scenarios(args):
@@ -239,6 +250,7 @@ def _add_run(subparsers):
 
 
 def _train(args):
+    from .learning.defaults import algo_config_for
     from .learning.trainer import TrainConfig, Trainer, evaluate_beside_baselines
 
     if args.resume:
@@ -256,13 +268,17 @@ def _train(args):
         out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}{condition}-seed{args.seed}")
         config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,
                              actor=args.actor, device=args.device, threads=args.threads,
-                             eval_every=args.eval_every, predictor=not args.no_predictor)
-        print(f"training {args.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
-              f"{config.steps:,} env steps; run folder {out}", file=sys.stderr)
+                             eval_every=args.eval_every, predictor=args.predictor, budget_share=args.budget_share)
         try:
-            trainer = Trainer(scenario, config, out=out)
+            trainer = Trainer(scenario, config, out=out,
+                              algo_config=algo_config_for(args.algo, scenario, gamma=args.gamma))
         except ValueError as exc:  # a setting this machine or scenario cannot honour (e.g. --device cuda)
             raise _InvalidInput(str(exc)) from None
+        c = trainer.config
+        print(f"training {args.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
+              f"{c.steps:,} env steps (LSTM predictor {'on' if c.predictor else 'off'}, gamma "
+              f"{trainer.algo_config.gamma:g}{', fair-share input on' if c.budget_share else ''}); "
+              f"run folder {out}", file=sys.stderr)
     result = trainer.train()
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'}", file=sys.stderr)
     if args.no_compare:
@@ -300,8 +316,16 @@ def _add_train(subparsers):
     p.add_argument("--eval-every", type=_int_at_least(1), default=TrainConfig.eval_every, metavar="N",
                    help=f"evaluate and checkpoint every N env steps (default {TrainConfig.eval_every:,}; "
                         "the paper: 80)")
-    p.add_argument("--no-predictor", action="store_true",
-                   help="keep each Eve's full history in the inputs instead of the LSTM's estimate")
+    p.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=None,
+                   help="replace each Eve's history in the inputs by the LSTM predictor's estimate (paper V-C). "
+                        "Default: on for sac-cvae, whose contribution it is; off for the baselines, as the paper "
+                        "compares them (--predictor on a baseline is the 'SAC + LSTM' ablation)")
+    p.add_argument("--gamma", type=_discount, default=None, metavar="G",
+                   help="discount factor, overriding the algorithm's (default: the paper's 0.9; 0.99 on a "
+                        "scenario whose power budget binds, N * P_max > P_total)")
+    p.add_argument("--budget-share", action=argparse.BooleanOptionalAction, default=None,
+                   help="give each UAV its fair share of its power budget (budget left per slot left, over "
+                        "P_max) as an input. Default: on where the scenario's budget binds, off elsewhere")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")

@@ -30,13 +30,22 @@ def assert_spec12_shape(results, policy, episodes, seed):
     assert all(SPEC12_METRICS <= set(row) for row in results["per_episode"])
 
 
-def test_scenarios_lists_the_four_shipped_scenarios_with_a_summary(capsys):
+def test_scenarios_lists_the_shipped_scenarios_with_a_summary(capsys):
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in lines] == ["approach", "extended", "random_walk", "retreat"]
-    extended = lines[1]
+    assert [line.split()[0] for line in lines] == ["approach", "budget", "extended", "random_walk", "retreat"]
+    extended = lines[2]
     assert "J = 3 jammer(s)" in extended and "M = 3 Eve(s) (approach, retreat, random_walk)" in extended
-    assert "jamming on" in extended
+    assert "jamming on" in extended and "budget" not in extended  # 100 x 4 mW = 400 mW: it cannot bind
+    assert lines[1].endswith("the budget binds: it runs out after 20 full-power slots")
+
+
+def test_check_says_when_the_budget_binds(tmp_path, capsys):
+    assert main(["check", "approach"]) == 0
+    assert "the budget cannot bind" in capsys.readouterr().out
+    path = write(tmp_path, "name: tight\nconstraints: {p_max_mw: 8, p_total_mw: 300}\n")
+    assert main(["check", str(path)]) == 0
+    assert "the budget binds: it runs out after 37 full-power slots" in capsys.readouterr().out  # 300 / 8 = 37.5
 
 
 def test_check_prints_the_summary_of_a_valid_file(tmp_path, capsys):
