@@ -1,11 +1,11 @@
-# Smoke test of the whole results pipeline: every algorithm and the non-jamming baseline on both
-# Eve patterns, the extended scenario, two reward weightings, the LSTM ablation and both actor
-# layouts, each at a tiny budget (two seeds, so every table has an interval).  CI runs
+# Smoke test of the whole results pipeline: every algorithm, the floors (hover, random) and the
+# non-jamming baseline on both Eve patterns, the extended scenario, two reward weightings, the
+# LSTM ablations and both actor layouts, each at a tiny budget (two seeds, so every table has an interval).  CI runs
 #   marjam experiment experiments/smoke.yaml --out results/smoke && marjam report results/smoke
 # and checks that every figure is drawn.  The numbers mean nothing at this budget.
 name: smoke
 scenarios: [approach, retreat]
-algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]
+algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, hover, random]
 budgets: [256]
 seeds: [0, 1]
 train: {envs: 4, learning_starts: 128, eval_every: 128, eval_episodes: 2,
@@ -17,5 +17,6 @@ grids:
   - {algorithms: [sac-cvae], jamming: [false]}                # non-jamming (Fig. 3)
   - {scenarios: [extended], algorithms: [sac-cvae], jamming: [true, false]}   # Fig. 11
   - {scenarios: [approach], algorithms: [sac-cvae, sac], weights: [[0.4, 0.6], [0.8, 0.2]]}  # Fig. 10, Pareto
-  - {scenarios: [approach], algorithms: [sac-cvae, sac], predictor: [false]}   # ablation
+  - {scenarios: [approach], algorithms: [sac-cvae], predictor: [false]}        # ablation: SAC-CVAE without the LSTM
+  - {scenarios: [approach], algorithms: [sac], predictor: [true]}              # ablation: SAC + LSTM
   - {scenarios: [approach], algorithms: [sac-cvae], actors: [joint]}           # layouts

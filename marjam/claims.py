@@ -6,7 +6,15 @@ values (A's mean exceeds B's by more than 10% of |B's mean| and by more than two
 errors of the difference).  The paper's claims (Section VI):
 
 - with one Eve, SAC-CVAE's total secrecy rate is above that of SAC, DDPG, TD3, PPO and greedy;
-- its total energy is near the best: here, within 10% of the lowest method's;
+- its total energy is near the best: here, within 10% of the lowest of the paper's methods
+  (SAC-CVAE and `BASELINES`; the floors hover and random are not among them);
+- as the paper words the energies: on approach "DDPG has a minimum total energy consumption"
+  (Fig. 4), on retreat SAC-CVAE "outperforms other algorithms both in secrecy rate and energy
+  consumption" (Fig. 5): the named method's mean total energy is the lowest of the paper's methods;
+- "upon convergence, the SAC-CVAE algorithm achieves greater cumulative rewards compared to other
+  comparison algorithms" (Figs. 6-7): each run's converged reward is the mean total reward of the
+  last evaluation of its training curve (validation seeds), and SAC-CVAE's is above each learned
+  baseline's by the rule above;
 - the non-jamming approach's total secrecy (unclipped, as the paper plots it) is about 0: here,
   within 10% of the jamming SAC-CVAE's in magnitude; and jamming is above it;
 - with several Eves, the non-jamming minimum total secrecy (unclipped) is negative, and
@@ -21,11 +29,21 @@ from .report import default_point, scenarios_of
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
 BASELINES = ("sac", "ddpg", "td3", "ppo", "greedy")
+LEARNED_BASELINES = ("sac", "ddpg", "td3", "ppo")
+"""The baselines with a convergence curve (Figs. 6-7)."""
+LOWEST_ENERGY = {"approach": "ddpg", "retreat": "sac-cvae"}
+"""The method the paper finds lowest in total energy, per Eve pattern (Figs. 4-5)."""
 
 
-def _seed_summary(runs, metric):
-    """The `evaluate`-shaped dict `is_above` reads, over seeds instead of episodes."""
-    values = np.array([r.value(metric) for r in runs])
+def _converged_reward(run):
+    """The mean total reward of the last periodic evaluation of the run's training curve."""
+    return float(run.curve[-1]["eval"]["total_reward"]["mean"])
+
+
+def _seed_summary(runs, metric, value=None):
+    """The `evaluate`-shaped dict `is_above` reads, over seeds instead of episodes; `value` maps
+    a run to its value (default: its evaluation's mean of `metric`)."""
+    values = np.array([value(r) if value else r.value(metric) for r in runs])
     return {"episodes": len(values),
             "metrics": {metric: {"mean": float(values.mean()),
                                  "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0}}}
@@ -56,13 +74,22 @@ def check_claims(results):
                                              f"{_mean(theirs, 'total_secrecy_rate'):.1f} bit/s/Hz"})
             energies = {}
             for r in jam:
-                energies.setdefault(r.method, []).append(r)
+                if r.run.algo in ("sac-cvae", *BASELINES):
+                    energies.setdefault(r.method, []).append(r)
             best_method = min(energies, key=lambda m: _mean(energies[m], "total_energy_j"))
             best = _mean(energies[best_method], "total_energy_j")
             own = _mean(ours, "total_energy_j")
             rows.append({"scenario": scenario, "claim": "SAC-CVAE's total energy near the best (within 10%)",
                          "holds": own <= (1 + NEAR) * best,
                          "evidence": f"{own:,.0f} J vs {best:,.0f} J ({best_method})"})
+            lowest = _pattern_lowest_energy(jam, energies)
+            if lowest is not None:
+                label = lowest[0].method
+                rows.append({"scenario": scenario, "claim": f"{label} lowest in total energy (the paper's Figs. 4-5)",
+                             "holds": label == best_method,
+                             "evidence": f"{label}: {_mean(lowest, 'total_energy_j'):,.0f} J; lowest: "
+                                         f"{best_method}, {best:,.0f} J"})
+            rows += _convergence_claims(scenario, jam, ours)
         if ours and ours_off:
             metric_on = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate"
             metric_off = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate_unclipped"
@@ -80,6 +107,36 @@ def check_claims(results):
             rows.append({"scenario": scenario, "claim": "jamming above non-jamming (SAC-CVAE)",
                          "holds": is_above(on_summary, off_summary, metric_on),
                          "evidence": f"{on:.1f} vs {off:.1f} bit/s/Hz"})
+    return rows
+
+
+def _pattern_lowest_energy(jam, energies):
+    """The runs of the method the paper finds lowest in energy for this scenario's one Eve's
+    pattern (`LOWEST_ENERGY`), or None."""
+    from .experiments import run_scenario
+
+    algo = LOWEST_ENERGY.get(run_scenario(jam[0].run).eves[0].pattern)
+    matches = [runs for runs in energies.values() if runs[0].run.algo == algo]
+    return matches[0] if matches else None
+
+
+def _convergence_claims(scenario, jam, ours):
+    """SAC-CVAE's converged reward above each learned baseline's (Figs. 6-7)."""
+    rows = []
+    ours = [r for r in ours if r.curve]
+    if not ours:
+        return rows
+    mine = _seed_summary(ours, "total_reward", _converged_reward)
+    for algo in LEARNED_BASELINES:
+        theirs = [r for r in jam if r.run.algo == algo and r.curve]
+        if theirs:
+            rows.append({"scenario": scenario,
+                         "claim": f"SAC-CVAE's converged reward above {theirs[0].method}'s (Figs. 6-7)",
+                         "holds": is_above(mine, _seed_summary(theirs, "total_reward", _converged_reward),
+                                           "total_reward"),
+                         "evidence": f"{mine['metrics']['total_reward']['mean']:.1f} vs "
+                                     f"{np.mean([_converged_reward(r) for r in theirs]):.1f} "
+                                     f"(last evaluation, validation seeds)"})
     return rows
 
 

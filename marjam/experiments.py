@@ -12,7 +12,10 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     weights: [null, [0.4, 0.6]]          # null: the scenario's own; else [w_secrecy, w_energy]
     budgets: [2000]                      # env steps per run (planners are not trained: no budget)
     seeds: [0, 1]
-    predictor: [true]                    # false: no LSTM, the full Eve history in the state (ablation)
+    predictor: [null]                    # null: the algorithm's default (on for SAC-CVAE only); true or
+                                         # false: an ablation (SAC + LSTM, SAC-CVAE without it)
+    gammas: [null]                       # null: the default discount (0.9; 0.99 where the budget binds)
+    budget_share: [null]                 # null: the fair-share input where the budget binds; true, false
     actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor
     train: {envs: 8, eval_every: 1000, eval_episodes: 5}     # TrainConfig fields for every run
     algo_config: {ppo: {rollout_steps: 256}}                  # per-algorithm config fields
@@ -48,7 +51,8 @@ RUN_MARKER = "run.json"
 PLANNERS = ("greedy", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
 ACTOR_LAYOUTS = ("per-agent", "joint")
-_GRID_KEYS = {"scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors"}
+_GRID_KEYS = {"scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
+              "budget_share"}
 _KEYS = _GRID_KEYS | {"name", "train", "algo_config", "grids"}
 
 
@@ -66,18 +70,39 @@ class Run:
     weights: tuple | None
     steps: int
     seed: int
-    predictor: bool = True
+    predictor: bool | None = None
+    """The LSTM predictor on or off; None (resolved at construction) is the algorithm's default."""
     actor: str = "per-agent"
+    gamma: float | None = None
+    """The discount, or None for the default (`marjam.learning.defaults`)."""
+    budget_share: bool | None = None
+    """The fair-share input on or off, or None for the default (`marjam.learning.defaults`)."""
+
+    def __post_init__(self):
+        if self.predictor is None:
+            from .learning.defaults import predictor_default
+
+            object.__setattr__(self, "predictor", predictor_default(self.algo) and self.trained)
 
     @property
     def trained(self):
         return self.algo not in PLANNERS
 
     @property
+    def predictor_ablated(self):
+        """True when the predictor differs from the algorithm's default (an ablation)."""
+        from .learning.defaults import predictor_default
+
+        return self.trained and self.predictor != predictor_default(self.algo)
+
+    @property
     def name(self):
         stem = Path(self.scenario).stem if self.scenario.endswith((".yaml", ".yml")) else self.scenario
         weights = "" if self.weights is None else f"-w{self.weights[0]:g}_{self.weights[1]:g}"
-        variant = ("" if self.predictor else "-nolstm") + ("" if self.actor == "per-agent" else f"-{self.actor}")
+        lstm = ("-lstm" if self.predictor else "-nolstm") if self.predictor_ablated else ""
+        gamma = "" if self.gamma is None else f"-g{self.gamma:g}"
+        share = "" if self.budget_share is None else ("-share" if self.budget_share else "-noshare")
+        variant = lstm + ("" if self.actor == "per-agent" else f"-{self.actor}") + gamma + share
         budget = f"-n{self.steps}" if self.trained else ""
         return f"{stem}-{self.algo}{variant}{'' if self.jamming else '-nojam'}{weights}{budget}-seed{self.seed}"
 
@@ -128,17 +153,22 @@ def _grid_runs(data, source):
     budgets = _list(data, "budgets", [TrainConfig.steps], source, _positive_int)
     seeds = _list(data, "seeds", [0], source,
                   lambda s: None if isinstance(s, int) and not isinstance(s, bool) and s >= 0 else "not a seed >= 0")
-    predictor = _list(data, "predictor", [True], source,
-                      lambda p: None if isinstance(p, bool) else "not true or false")
+    predictor = _list(data, "predictor", [None], source,
+                      lambda p: None if p is None or isinstance(p, bool) else "not null, true or false")
+    gammas = _list(data, "gammas", [None], source,
+                   lambda g: None if g is None or (isinstance(g, (int, float)) and not isinstance(g, bool)
+                                                   and 0 < g < 1) else "not null or a discount in (0, 1)")
+    shares = _list(data, "budget_share", [None], source,
+                   lambda b: None if b is None or isinstance(b, bool) else "not null, true or false")
     actors = _list(data, "actors", ["per-agent"], source,
                    lambda a: None if a in ACTOR_LAYOUTS else f"not one of {', '.join(ACTOR_LAYOUTS)}")
     runs = []
-    for s, a, j, w, n, seed, p, layout in product(scenarios, algorithms, jamming, weights, budgets, seeds,
-                                                  predictor, actors):
+    for s, a, j, w, n, seed, p, layout, g, b in product(scenarios, algorithms, jamming, weights, budgets, seeds,
+                                                        predictor, actors, gammas, shares):
         w = None if w is None else (float(w[0]), float(w[1]))
-        if a in PLANNERS:  # not trained: one run per point, whatever the budget, predictor or layout
-            n, p, layout = 0, True, "per-agent"
-        runs.append(Run(s, a, j, w, int(n), int(seed), p, layout))
+        if a in PLANNERS:  # not trained: one run per point, whatever the budget and learner settings
+            n, p, layout, g, b = 0, False, "per-agent", None, None
+        runs.append(Run(s, a, j, w, int(n), int(seed), p, layout, None if g is None else float(g), b))
     return runs
 
 
@@ -156,10 +186,10 @@ def experiment_from_dict(data, source="<experiment>"):
     if not isinstance(name, str) or not name:
         raise ExperimentError(f"{source}: name: expected a non-empty string, got {name!r}")
     train = data.get("train", {}) or {}
-    allowed = {f.name for f in fields(TrainConfig)} - {"algo", "steps", "seed", "predictor", "actor"}
+    allowed = {f.name for f in fields(TrainConfig)} - {"algo", "steps", "seed", "predictor", "actor", "budget_share"}
     if not isinstance(train, dict) or set(train) - allowed:
         raise ExperimentError(f"{source}: train: keys must be TrainConfig fields ({', '.join(sorted(allowed))}), "
-                              f"got {train!r} (predictor and actor layout are grid keys: predictor, actors)")
+                              f"got {train!r} (the predictor, actor layout and fair-share input are grid keys: predictor, actors, budget_share)")
     algo_config = data.get("algo_config", {}) or {}
     for algo, changes in algo_config.items():
         if algo not in ALGORITHMS or not isinstance(changes, dict):
@@ -223,7 +253,7 @@ def train_run(run, folder, train, algo_config):
 
     from .episodes import EpisodeRecorder, save_episode
     from .evaluation import evaluate
-    from .learning.algorithms import algorithm
+    from .learning.defaults import algo_config_for
     from .learning.trainer import TrainConfig, Trainer
     from .policies import make_policy
 
@@ -233,11 +263,12 @@ def train_run(run, folder, train, algo_config):
     folder.mkdir(parents=True)
     scenario = run_scenario(run)
     config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
-                            "predictor": run.predictor, "actor": run.actor})
+                            "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     if run.trained:
-        trainer = Trainer(scenario, config, algo_config=algorithm(run.algo).config(**algo_config.get(run.algo, {})),
+        trainer = Trainer(scenario, config, algo_config=algo_config_for(run.algo, scenario, algo_config.get(run.algo),
+                                                                        gamma=run.gamma),
                           out=folder, progress=False)
         trainer.train()
         policy = trainer.policy()
@@ -245,7 +276,7 @@ def train_run(run, folder, train, algo_config):
         policy, scenario = make_policy(run.algo, scenario, seed=run.seed)
     train_s = time.perf_counter() - started
     recorder = EpisodeRecorder()
-    result = evaluate(scenario, policy, config.eval_episodes, config.eval_seed, progress=False, recorder=recorder)
+    result = evaluate(scenario, policy, config.eval_episodes, config.test_seed, progress=False, recorder=recorder)
     for episode in recorder.episodes:
         save_episode(episode, folder / "episodes")
     (folder / "eval.json").write_text(json.dumps(result, indent=2))

@@ -32,8 +32,8 @@ from .experiments import RUN_MARKER, Run
 REPORT_DIR = "report"
 UPPER_BOUND_FILE = "upper_bound.json"
 """A run's cached offline upper bound (`bound_run`)."""
-TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate_unclipped",
-                 "total_energy_j", "total_reward", "rate_violations", "interference_violations")
+TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate",
+                 "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
 """The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
 
 ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
@@ -71,11 +71,16 @@ class RunResult:
 
 
 def method_label(run):
-    """A method's name in tables and legends: the algorithm, then what differs from the default
-    (no LSTM predictor, the joint actor, jamming off)."""
+    """A method's name in tables and legends: the algorithm, then what differs from its default
+    (the LSTM predictor: "SAC + LSTM" for a baseline with it, "SAC-CVAE (no LSTM)" without it;
+    the joint actor; a discount set; jamming off)."""
     label = ALGO_LABELS.get(run.algo, run.algo)
-    if not run.predictor:
-        label += " (no LSTM)"
+    if run.predictor_ablated:
+        label += " + LSTM" if run.predictor else " (no LSTM)"
+    if run.gamma is not None:
+        label += f" (gamma {run.gamma:g})"
+    if run.budget_share is not None:
+        label += f" (fair share {'on' if run.budget_share else 'off'})"
     if run.actor != "per-agent":
         label += f" ({run.actor} actor)"
     if not run.jamming:
@@ -128,8 +133,9 @@ def _order(result):
     each's variants after it."""
     r = result.run
     algo = list(ALGO_LABELS).index(r.algo) if r.algo in ALGO_LABELS else len(ALGO_LABELS)
-    return (scenario_name(r), not r.jamming, algo, not r.predictor, r.actor != "per-agent", result.w_secrecy, r.steps,
-            r.seed)
+    return (scenario_name(r), not r.jamming, algo, r.predictor_ablated, r.actor != "per-agent", r.gamma or 0.0,
+            -1 if r.budget_share is None else int(r.budget_share),
+            result.w_secrecy, r.steps, r.seed)
 
 
 def scenario_name(run):
@@ -162,14 +168,17 @@ def _default_weights(results, scenario):
     return max(set(pool), key=pool.count)
 
 
-def default_point(results, scenario, jamming=True, predictor=True, actor="per-agent"):
+def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent"):
     """The scenario's runs at its default point: the scenario's own reward weights, the
-    predictor and actor layout asked (default: LSTM on, per-agent actors) and the largest
-    training budget run, planners beside them; jamming as asked."""
+    predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
+    the actor layout asked (default per-agent), the default discount, and the largest training
+    budget run, planners beside them; jamming as asked."""
     weights = _default_weights(results, scenario)
     pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
             and r.run.jamming == jamming]
-    trained = [r for r in pick if r.run.trained and r.run.predictor == predictor and r.run.actor == actor]
+    trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
+               and r.run.budget_share is None
+               and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
     budget = max((r.run.steps for r in trained), default=None)
     return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
 

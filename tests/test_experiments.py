@@ -39,8 +39,8 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
                                        "train": TINY_TRAIN, "algo_config": {"ppo": {"rollout_steps": 32,
                                                                                    "batch_size": 16}}})
     status = run_experiment(experiment, tmp_path, workers=2, progress=False)
-    assert status == {"approach-sac-nolstm-n64-seed0": "done", "approach-ppo-nolstm-n64-seed0": "done"}
-    sac, ppo = tmp_path / "approach-sac-nolstm-n64-seed0", tmp_path / "approach-ppo-nolstm-n64-seed0"
+    assert status == {"approach-sac-n64-seed0": "done", "approach-ppo-n64-seed0": "done"}
+    sac, ppo = tmp_path / "approach-sac-n64-seed0", tmp_path / "approach-ppo-n64-seed0"
     for folder in (sac, ppo):
         marker = json.loads((folder / "run.json").read_text())
         assert marker["eval"]["episodes"] == 1 and (folder / "checkpoint.pt").is_file()
@@ -48,7 +48,7 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
     (ppo / "run.json").unlink()  # as if the run had been killed before its end
     (ppo / "half-written").write_text("left by the killed run")
     status = run_experiment(experiment, tmp_path, workers=1, progress=False)
-    assert status == {"approach-sac-nolstm-n64-seed0": "skipped", "approach-ppo-nolstm-n64-seed0": "done"}
+    assert status == {"approach-sac-n64-seed0": "skipped", "approach-ppo-n64-seed0": "done"}
     assert (sac / "run.json").stat().st_mtime_ns == finished
     assert (ppo / "run.json").is_file() and not (ppo / "half-written").exists()
 
@@ -59,7 +59,7 @@ def test_the_experiment_command_reads_a_file_and_reports_every_run(tmp_path, cap
                     "predictor: [false]\ntrain: {envs: 4, learning_starts: 32, eval_every: 64, eval_episodes: 1}\n")
     assert main(["experiment", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
     out = capsys.readouterr().out
-    assert "approach-td3-nolstm-n64-seed0" in out and "approach-td3-nolstm-nojam-n64-seed0" in out and "bit/s/Hz" in out
+    assert "approach-td3-n64-seed0" in out and "approach-td3-nojam-n64-seed0" in out and "bit/s/Hz" in out
     assert main(["experiment", str(tmp_path / "missing.yaml")]) == 2
 
 
@@ -73,8 +73,8 @@ def test_grids_extend_the_top_level_and_a_shared_point_runs_once():
     assert names == [
         "approach-sac-cvae-n100-seed0", "approach-sac-cvae-n200-seed0", "approach-greedy-seed0",  # planner: once
         "approach-sac-cvae-w0.4_0.6-n100-seed0",  # the unweighted n100 point is the first grid's
-        "approach-sac-n100-seed0", "approach-sac-joint-n100-seed0",
-        "approach-sac-nolstm-n100-seed0", "approach-sac-nolstm-joint-n100-seed0"]
+        "approach-sac-lstm-n100-seed0", "approach-sac-lstm-joint-n100-seed0",  # a baseline with the LSTM: ablation
+        "approach-sac-n100-seed0", "approach-sac-joint-n100-seed0"]
     greedy = experiment.runs[2]
     assert not greedy.trained and greedy.steps == 0
     with pytest.raises(ExperimentError, match=r"grids\[0\].*budget"):
@@ -87,8 +87,8 @@ def test_the_grid_runs_on_a_local_ray_and_planners_are_only_evaluated(tmp_path):
                                        "train": TINY_TRAIN,
                                        "algo_config": {"ppo": {"rollout_steps": 32, "batch_size": 16}}})
     status = run_experiment(experiment, tmp_path, workers=2, progress=False, use_ray=True)
-    assert status == {"approach-ppo-nolstm-n64-seed0": "done", "approach-hover-seed0": "done"}
+    assert status == {"approach-ppo-n64-seed0": "done", "approach-hover-seed0": "done"}
     hover = tmp_path / "approach-hover-seed0"
     assert not (hover / "checkpoint.pt").exists() and (hover / "episodes" / "episode_1000.npz").is_file()
-    marker = json.loads((tmp_path / "approach-ppo-nolstm-n64-seed0" / "run.json").read_text())
+    marker = json.loads((tmp_path / "approach-ppo-n64-seed0" / "run.json").read_text())
     assert marker["run"]["algo"] == "ppo" and marker["eval"]["episodes"] == 1

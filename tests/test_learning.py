@@ -316,3 +316,58 @@ def test_a_joint_actor_cannot_act_decentralised(tmp_path):
     trained_run(tmp_path, actor="joint")
     with pytest.raises(ValueError, match="joint actor"):
         DecentralisedPolicy.load(tmp_path)
+
+
+# --- defaults that follow from the algorithm and the scenario ------------------------------------
+
+
+def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_binds():
+    from marjam.learning.defaults import algo_config_for, resolve_train_config
+
+    approach, budget = marjam.load_scenario("approach"), marjam.load_scenario("budget")
+    for algo, lstm in (("sac-cvae", True), ("sac", False), ("ddpg", False), ("td3", False), ("ppo", False)):
+        config = resolve_train_config(TrainConfig(algo=algo), approach)
+        assert (config.predictor, config.budget_share) == (lstm, False)
+        assert algo_config_for(algo, approach).gamma == 0.9  # the paper's, where the budget cannot bind
+        assert resolve_train_config(TrainConfig(algo=algo), budget).budget_share
+        assert algo_config_for(algo, budget).gamma == 0.99
+    # what a user sets wins: a flag, an experiment's algo_config, --gamma last
+    assert not resolve_train_config(TrainConfig(algo="sac-cvae", predictor=False, budget_share=False), budget).budget_share
+    assert algo_config_for("sac", budget, {"gamma": 0.95}).gamma == 0.95
+    assert algo_config_for("sac", budget, {"gamma": 0.95}, gamma=0.8).gamma == 0.8
+
+
+def test_the_fair_share_input_is_the_budget_left_per_slot_left_over_p_max():
+    from marjam.learning.inputs import NetworkInputs
+
+    scenario = marjam.load_scenario("budget")  # 400 mW over 100 slots, P_max 20 mW
+    inputs, plain = NetworkInputs(scenario, budget_share=True), NetworkInputs(scenario)
+    assert inputs.dims == {k: d + (2 if k == "state" else 1) for k, d in plain.dims.items()}
+    assert inputs.names["alice"][-1] == "self.budget_share" and inputs.names["state"][-2:] == (
+        "alice.budget_share", "bob_0.budget_share")
+    sim = marjam.BatchedSimulator(scenario, num_envs=2, seed=0)
+    batch = inputs.batch(*sim.reset())
+    np.testing.assert_allclose(batch["state"][:, -2:], 400 / (100 * 20))  # 0.2 at the start
+    full = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (2, 2, 1))  # every UAV at 20 mW
+    for _ in range(10):
+        sim.step(full)
+    batch = inputs.batch(sim.obs_alice, sim.obs_bobs, sim.state)
+    expected = (400 - 10 * 20) / (90 * 20)  # 200 mW left for 90 slots
+    np.testing.assert_allclose(batch["alice"][:, -1], expected, rtol=1e-5)
+    np.testing.assert_allclose(batch["bob_0"][:, -1], expected, rtol=1e-5)
+    # decentralised execution reads the same value from the agent's own observation
+    assert inputs.agent("bob_0", sim.obs_bobs[0, 0])[-1] == pytest.approx(expected, rel=1e-5)
+    assert inputs.fair_share(0.5, 1.0) == pytest.approx(0.4)  # 400 mW for 50 slots: 8 of 20 mW a slot
+    assert inputs.fair_share(0.99, 1.0) == 1.0  # clipped: 400 mW for the last slot is more than full power
+
+
+def test_periodic_evaluations_use_validation_seeds_and_the_final_one_the_test_seeds(tmp_path):
+    trainer = Trainer("budget", TrainConfig(algo="sac", **TINY), out=tmp_path, progress=False)
+    assert trainer.config.budget_share and trainer.algo_config.gamma == 0.99
+    assert trainer.evaluate()["seed"] == 2000
+    result = trainer.train()
+    assert result["seed"] == 1000 and json.loads((tmp_path / "eval.json").read_text())["seed"] == 1000
+    saved = json.loads((tmp_path / "config.json").read_text())
+    assert saved["train"]["budget_share"] is True and saved["algorithm"]["gamma"] == 0.99
+    policy = DecentralisedPolicy.load(tmp_path)  # the fair share is rebuilt from the checkpoint
+    assert policy.inputs.budget_share

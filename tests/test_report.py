@@ -23,13 +23,17 @@ from marjam.report import (
 )
 
 
-def _write_run(root, run, values):
-    """A finished run folder whose evaluation has `values` as metric means (the rest 0)."""
+def _write_run(root, run, values, curve=()):
+    """A finished run folder whose evaluation has `values` as metric means (the rest 0), and whose
+    training curve (metrics.jsonl) has one evaluation line per total reward in `curve`."""
     folder = root / run.name
     folder.mkdir(parents=True)
     metrics = {m: {"mean": float(values.get(m, 0.0)), "std": 0.0, "min": 0.0, "max": 0.0} for m in METRICS}
     (folder / RUN_MARKER).write_text(json.dumps({"run": asdict(run), "name": run.name, "train_s": 1.0,
                                                  "eval": {"episodes": 2, "seed": 1000, "metrics": metrics}}))
+    lines = [json.dumps({"env_steps": 10 * (i + 1), "eval": {"total_reward": {"mean": reward}}})
+             for i, reward in enumerate(curve)]
+    (folder / "metrics.jsonl").write_text("".join(line + "\n" for line in lines))
     return folder
 
 
@@ -112,16 +116,38 @@ def test_the_papers_claims_are_checked_by_the_spec_rule(tmp_path):
 
     for seed, (ours, sac, ddpg) in enumerate([(100.0, 50.0, 98.0), (110.0, 55.0, 112.0), (105.0, 52.0, 104.0)]):
         _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed),
-                   {"total_secrecy_rate": ours, "total_energy_j": 1050.0})
-        _write_run(tmp_path, Run("approach", "sac", True, None, 100, seed),
-                   {"total_secrecy_rate": sac, "total_energy_j": 1000.0})
-        _write_run(tmp_path, Run("approach", "ddpg", True, None, 100, seed),
-                   {"total_secrecy_rate": ddpg, "total_energy_j": 2000.0})
+                   {"total_secrecy_rate": ours, "total_energy_j": 1050.0}, curve=[-50.0, 100.0 + seed])
+        _write_run(tmp_path, Run("approach", "sac", True, None, 100, seed, predictor=False),
+                   {"total_secrecy_rate": sac, "total_energy_j": 1000.0}, curve=[-40.0, 20.0 + seed])
+        _write_run(tmp_path, Run("approach", "ddpg", True, None, 100, seed, predictor=False),
+                   {"total_secrecy_rate": ddpg, "total_energy_j": 2000.0}, curve=[300.0, 98.0 + seed])
         _write_run(tmp_path, Run("approach", "sac-cvae", False, None, 100, seed),
                    {"total_secrecy_rate_unclipped": -2.0 + seed})
+        _write_run(tmp_path, Run("approach", "hover", True, None, 0, seed, predictor=False),
+                   {"total_energy_j": 10.0})  # a floor, not one of the paper's methods: no energy claim
     claims = {c["claim"]: c["holds"] for c in check_claims(load_results(tmp_path))}
     assert claims == {"SAC-CVAE above SAC in total secrecy": True,
                       "SAC-CVAE above DDPG in total secrecy": False,  # within 10%: not above
                       "SAC-CVAE's total energy near the best (within 10%)": True,  # 1050 J <= 1.1 x 1000 J
+                      "DDPG lowest in total energy (the paper's Figs. 4-5)": False,  # SAC's 1000 J is lower
+                      "SAC-CVAE's converged reward above SAC's (Figs. 6-7)": True,  # the last evaluation: 101 vs 21
+                      "SAC-CVAE's converged reward above DDPG's (Figs. 6-7)": False,  # 101 vs 99: within 10%
                       "non-jamming total secrecy (unclipped) about 0": True,  # |-1| <= 10% of 105
                       "jamming above non-jamming (SAC-CVAE)": True}
+
+
+def test_the_methods_are_labelled_by_what_differs_from_their_defaults(tmp_path):
+    from marjam.report import default_point, method_label
+
+    assert method_label(Run("approach", "sac", True, None, 100, 0, predictor=False)) == "SAC"
+    assert method_label(Run("approach", "sac", True, None, 100, 0, predictor=True)) == "SAC + LSTM"
+    assert method_label(Run("approach", "sac-cvae", True, None, 100, 0, predictor=True)) == "SAC-CVAE"
+    assert method_label(Run("approach", "sac-cvae", True, None, 100, 0, predictor=False)) == "SAC-CVAE (no LSTM)"
+    assert method_label(Run("budget", "sac-cvae", True, None, 100, 0, gamma=0.97, budget_share=False)) == \
+        "SAC-CVAE (gamma 0.97) (fair share off)"
+    for run in (Run("approach", "sac", True, None, 100, 0, predictor=False),
+                Run("approach", "sac", True, None, 100, 0, predictor=True),
+                Run("approach", "sac-cvae", True, None, 100, 0, gamma=0.99)):
+        _write_run(tmp_path, run, {})
+    # the default point holds each algorithm at its own default: SAC without the LSTM, no discount set
+    assert [r.method for r in default_point(load_results(tmp_path), "approach")] == ["SAC"]

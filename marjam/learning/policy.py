@@ -36,7 +36,7 @@ class Trained:
                              f"it cannot drive {scenario.name} with jamming {'on' if scenario.jamming else 'off'} "
                              "(its actors are those of the UAVs it was trained with; train with the same "
                              "--no-jamming setting)")
-        inputs = build_inputs(scenario, self.predictor)
+        inputs = build_inputs(scenario, self.predictor, self.saved["train_config"].get("budget_share", False))
         if inputs.dims != {k: n.mean.shape[0] for k, n in self.normalisers.items()}:
             raise ValueError(f"{scenario.name}: its agents, Eves or history length differ "
                              f"from those the checkpoint was trained on ({self.scenario.name})")
@@ -54,7 +54,7 @@ def load_trained(path, device="cpu"):
         from .predictor import EvePredictor
 
         predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
-    inputs = build_inputs(scenario, predictor)
+    inputs = build_inputs(scenario, predictor, saved["train_config"].get("budget_share", False))
     algo = algorithm(saved["train_config"]["algo"])
     specs = [ActorSpec(**spec) for spec in saved["agent"]["actor_specs"]]
     config = config_from_dict(algo.agent_class.config_class, saved["agent"]["config"])

@@ -26,6 +26,7 @@ from ..scenario import load_scenario, scenario_from_dict
 from ..simulator import BatchedSimulator
 from .actors import ACTOR_LAYOUTS, actor_specs
 from .algorithms import ALGORITHMS, algorithm, config_from_dict
+from .defaults import algo_config_for, resolve_train_config
 from .checkpoint import CHECKPOINT_NAME, FORMAT, load_training_checkpoint, save_checkpoint
 from .inputs import NetworkInputs
 from .learners import make_learner, normalise
@@ -56,16 +57,22 @@ class TrainConfig:
     """Evaluate (SPEC 12's protocol) and checkpoint every this many env steps (the paper: 80)."""
     eval_episodes: int = 10
     """Episodes per evaluation, seeds eval_seed ... eval_seed + eval_episodes - 1."""
-    eval_seed: int = 1000
-    """First evaluation seed (SPEC 12)."""
+    eval_seed: int = 2000
+    """First seed of the periodic evaluations: validation seeds, never the test seeds."""
+    test_seed: int = 1000
+    """First seed of the final evaluation (the test seeds 1000-1009 of the evaluation protocol)."""
     learning_starts: int = 2_000
     """Off-policy: env steps of uniform random actions before the first update."""
     updates_per_step: float = 1.0
     """Off-policy: gradient updates per env step."""
     buffer_size: int = 200_000
     """Off-policy: replay capacity in transitions."""
-    predictor: bool = True
-    """Replace each Eve's history by the LSTM's estimate (paper V-C); False keeps the full history."""
+    predictor: bool | None = None
+    """Replace each Eve's history by the LSTM's estimate (paper V-C); False keeps the full history.
+    None: the algorithm's default, on for SAC-CVAE only (`marjam.learning.defaults`)."""
+    budget_share: bool | None = None
+    """Give each UAV its fair share of its power budget as an input (`marjam.learning.inputs`).
+    None: on where the scenario's budget binds (N P_max > P_total), off elsewhere."""
     predictor_episodes: int = 200
     """Episodes of the scenario's own Eve patterns the predictor first trains on."""
     predictor_epochs: int = 30
@@ -107,12 +114,12 @@ def build_agent(inputs, config, algo_config, device):
     return algorithm(config.algo).build(inputs.dims["state"], specs, algo_config, device)
 
 
-def build_inputs(scenario, predictor):
+def build_inputs(scenario, predictor, budget_share=False):
     if predictor is None:
-        return NetworkInputs(scenario)
+        return NetworkInputs(scenario, budget_share=budget_share)
     from .predictor import EveEstimateTransform
 
-    return NetworkInputs(scenario, EveEstimateTransform(scenario, predictor))
+    return NetworkInputs(scenario, EveEstimateTransform(scenario, predictor), budget_share=budget_share)
 
 
 class Trainer:
@@ -120,13 +127,13 @@ class Trainer:
     for the run folder.  `algo_config` defaults to the algorithm's own defaults."""
 
     def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True):
-        self.config = config = config or TrainConfig()
-        self.algo_config = algo_config or algorithm(config.algo).config()
+        self.scenario = load_scenario(scenario)
+        self.config = config = resolve_train_config(config or TrainConfig(), self.scenario)
+        self.algo_config = algo_config or algo_config_for(config.algo, self.scenario)
         if config.actor not in ACTOR_LAYOUTS:
             raise ValueError(f"actor must be one of {ACTOR_LAYOUTS}, got {config.actor!r}")
         if config.steps < 1 or config.envs < 1 or config.eval_every < 1:
             raise ValueError("steps, envs and eval_every must be at least 1")
-        self.scenario = load_scenario(scenario)
         self.device = resolve_device(config.device)
         self.out = Path(out) if out is not None else None
         self.progress = progress
@@ -144,7 +151,7 @@ class Trainer:
         self._setup()
 
     def _setup(self):
-        self.inputs = build_inputs(self.scenario, self.predictor)
+        self.inputs = build_inputs(self.scenario, self.predictor, self.config.budget_share)
         self.agent = build_agent(self.inputs, self.config, self.algo_config, self.device)
         self.normalisers = {k: RunningNormaliser(d) for k, d in self.inputs.dims.items()}
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
@@ -170,7 +177,7 @@ class Trainer:
     def resume(cls, run_dir, steps=None, progress=True):
         """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all)."""
         saved = load_training_checkpoint(run_dir)
-        config = TrainConfig(**saved["train_config"])
+        config = TrainConfig(**{"budget_share": False, **saved["train_config"]})  # older checkpoints lack it
         if steps is not None:
             config.steps = steps
         trainer = cls.__new__(cls)
@@ -208,7 +215,9 @@ class Trainer:
                         c.eval_seed if seed is None else seed, progress=False)
 
     def train(self):
-        """Run to `config.steps` env steps; returns the final evaluation (SPEC 12's shape)."""
+        """Run to `config.steps` env steps; returns the final evaluation on the test seeds
+        (`test_seed` on, SPEC 12's shape).  The periodic evaluations in `metrics.jsonl` use the
+        validation seeds (`eval_seed` on)."""
         c = self.config
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -263,11 +272,10 @@ class Trainer:
                 next_eval += c.eval_every
             bar.set_postfix(self._postfix(last_eval), refresh=False)
         bar.close()
-        if last_eval is None:
-            last_eval = self.evaluate()
+        final = self.evaluate(seed=c.test_seed)
         if self.out is not None:
-            (self.out / "eval.json").write_text(json.dumps(last_eval, indent=2))
-        return last_eval
+            (self.out / "eval.json").write_text(json.dumps(final, indent=2))
+        return final
 
     def _finish_episode(self, reward, secrecy):
         self.episodes += 1
