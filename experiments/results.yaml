@@ -2,11 +2,12 @@
 # fits a 2-core machine in about an hour and a half: 10,000 env steps per run (2.5% of the
 # paper's budget), 3 seeds, the weight study at w1 = 0.4, 0.6 and 0.8 for SAC-CVAE and SAC.
 # The baselines run without the LSTM predictor, as the paper compares them; SAC + LSTM and
-# SAC-CVAE without it are the ablation.  Hover and random are the floors in every table.
+# SAC-CVAE without it are the ablation.  Hover, random and the heuristic (examples/quickstart.py's
+# controller, `--policy heuristic`) are the floors in every table.
 #   marjam experiment experiments/results.yaml && marjam report results/results
 name: results
 scenarios: [approach, retreat]
-algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, hover, random]
+algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, heuristic, hover, random]
 budgets: [10000]
 seeds: [0, 1, 2]
 train: {envs: 8, eval_every: 1000, eval_episodes: 10}
@@ -14,7 +15,7 @@ grids:
   - {}
   - {algorithms: [sac-cvae], jamming: [false]}
   - {scenarios: [extended], algorithms: [sac-cvae], jamming: [true, false]}
-  - {scenarios: [extended], algorithms: [greedy, hover, random]}
+  - {scenarios: [extended], algorithms: [greedy, heuristic, hover, random]}
   - {scenarios: [approach], algorithms: [sac-cvae, sac], weights: [[0.4, 0.6], [0.8, 0.2]]}
   - {scenarios: [approach], algorithms: [sac-cvae], predictor: [false]}
   - {scenarios: [approach], algorithms: [sac], predictor: [true]}

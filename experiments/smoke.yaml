@@ -5,7 +5,7 @@
 # and checks that every figure is drawn.  The numbers mean nothing at this budget.
 name: smoke
 scenarios: [approach, retreat]
-algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, hover, random]
+algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, heuristic, hover, random]
 budgets: [256]
 seeds: [0, 1]
 train: {envs: 4, learning_starts: 128, eval_every: 128, eval_episodes: 2,

@@ -48,7 +48,7 @@ from ruamel.yaml import YAML
 from tqdm import tqdm
 
 RUN_MARKER = "run.json"
-PLANNERS = ("greedy", "hover", "random")
+PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
 ACTOR_LAYOUTS = ("per-agent", "joint")
 _GRID_KEYS = {"scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",

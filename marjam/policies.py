@@ -16,12 +16,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .layout import observation_layout, uav_names
 from .uav import power_action
-
-from .layout import uav_names
 from .scenario import Scenario, load_scenario
 
-__all__ = ["POLICIES", "GreedyPolicy", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
+__all__ = ["POLICIES", "GreedyPolicy", "HeuristicPolicy", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
            "register_policy"]
 
 
@@ -83,6 +82,55 @@ class HoverPolicy(Policy):
     def act(self, obs_alice, obs_bobs, state):
         actions = np.zeros((len(obs_alice), self.n_uavs, 4))
         actions[:, :, 3] = self.power_action
+        return actions
+
+
+class HeuristicPolicy(Policy):
+    """A hand-written controller: Alice flies straight towards the MU (as far as her box allows) and
+    spreads her budget evenly over the slots; jammer j flies towards the last place it saw Eve
+    j mod M (holding still before the first sighting) and whispers at `jammer_power_mw`: close above
+    its Eve that drowns the Eve, while hardly reaching the MU.  No learning, no planning; a floor
+    every learned method must clear (`examples/quickstart.py` drives it in a PettingZoo loop)."""
+
+    name = "heuristic"
+    JAMMER_POWER_MW = 0.2
+    """The jammers' power: low enough to stay under the interference limit at the MU (mW)."""
+
+    def __init__(self, scenario, jammer_power_mw=JAMMER_POWER_MW):
+        scenario = load_scenario(scenario)
+        self.agents = uav_names(scenario)
+        self.step_m = scenario.uav.max_speed_h_mps * scenario.time.slot_s  # the farthest a UAV flies in a slot
+        self.alice_power = even_spread_power_action(scenario)
+        self.jammer_power = power_action(scenario.constraints, jammer_power_mw)
+        alice = observation_layout(scenario, "alice")
+        self._alice_xy = [alice.index("self.x_m"), alice.index("self.y_m")]
+        self._mu_xy = [alice.index("mu.x_m"), alice.index("mu.y_m")]
+        self._bob_xy, self._eve_hist = [], []
+        for j, agent in enumerate(self.agents[1:]):
+            bob = observation_layout(scenario, agent)
+            m = j % scenario.n_eves
+            self._bob_xy.append([bob.index("self.x_m"), bob.index("self.y_m")])
+            self._eve_hist.append([[bob.index(f"eve_{m}.hist[{k}].{field}") for field in ("x_m", "y_m", "mask")]
+                                   for k in range(scenario.observation.history)])
+
+    def _towards(self, here, target):
+        """[B, 2] displacement actions from `here` to `target`, at most one slot's flight."""
+        delta = (target - here) / self.step_m
+        norm = np.linalg.norm(delta, axis=1, keepdims=True)
+        return delta / np.maximum(norm, 1.0)
+
+    def act(self, obs_alice, obs_bobs, state):
+        actions = np.zeros((len(obs_alice), len(self.agents), 4))
+        actions[:, 0, :2] = self._towards(obs_alice[:, self._alice_xy], obs_alice[:, self._mu_xy])
+        actions[:, 0, 3] = self.alice_power
+        for j, (xy, hist) in enumerate(zip(self._bob_xy, self._eve_hist)):
+            obs = obs_bobs[:, j]
+            here, target = obs[:, xy], obs[:, xy].copy()  # unseen so far: hold still
+            for x, y, mask in hist:  # oldest first: the latest sighting wins
+                seen = obs[:, mask] > 0.5
+                target[seen] = obs[seen][:, [x, y]]
+            actions[:, 1 + j, :2] = self._towards(here, target)
+            actions[:, 1 + j, 3] = self.jammer_power
         return actions
 
 
@@ -152,6 +200,11 @@ def _greedy(scenario, seed, candidates=64):
 @register_policy("random")
 def _random(scenario, seed):
     return RandomPolicy(len(uav_names(scenario)), seed), scenario
+
+
+@register_policy("heuristic")
+def _heuristic(scenario, seed):
+    return HeuristicPolicy(scenario), scenario
 
 
 @register_policy("hover")

@@ -37,7 +37,8 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
 """The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
 
 ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
-               "greedy": "Greedy", "hover": "Hover", "random": "Random"}
+               "greedy": "Greedy", "heuristic": "Heuristic", "hover": "Hover",
+               "random": "Random"}
 
 
 class ReportError(ValueError):

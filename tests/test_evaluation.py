@@ -42,8 +42,9 @@ class Circling(Policy):
 
 
 def test_hover_power_action_spends_the_budget_evenly():
-    s = load_scenario("approach")  # 400 mW over 100 slots = 4 mW; 0 + (p + 1) / 2 * 20 mW = 4 mW
+    s = load_scenario("budget")  # 400 mW over 100 slots = 4 mW; 0 + (p + 1) / 2 * 20 mW = 4 mW
     assert HoverPolicy(s).power_action == pytest.approx(-0.6)
+    assert HoverPolicy(load_scenario("approach")).power_action == 1.0  # 4 mW is approach's P_max
     flat = dataclasses.replace(s, constraints=dataclasses.replace(s.constraints, p_min_mw=5.0, p_max_mw=5.0))
     assert HoverPolicy(flat).power_action == -1.0
     rich = dataclasses.replace(s, constraints=dataclasses.replace(s.constraints, p_total_mw=5000.0))
@@ -210,13 +211,40 @@ def test_greedy_takes_the_best_candidate_and_the_slot_then_gives_exactly_its_rew
         obs = sim.obs_alice, sim.obs_bobs, sim.state
 
 
-def test_greedy_secures_more_than_random_though_it_spends_its_budget_early():
+def test_greedy_is_above_random_and_spends_a_binding_budget_early():
     from marjam.evaluation import evaluate, is_above
     from marjam.policies import make_policy
 
-    greedy = evaluate(*reversed(make_policy("greedy", "approach", seed=1000, candidates=16)), episodes=3,
-                      progress=False)
-    random = evaluate(*reversed(make_policy("random", "approach", seed=1000)), episodes=3, progress=False)
-    assert is_above(greedy, random, "total_secrecy_rate")
-    # myopic by design: full power early, then silence and the rate penalty
-    assert greedy["metrics"]["rate_violations"]["mean"] > 50
+    def run(policy, scenario):
+        return evaluate(*reversed(make_policy(policy, scenario, seed=1000, **(
+            {"candidates": 16} if policy == "greedy" else {}))), episodes=3, progress=False)
+
+    greedy, random = run("greedy", "approach"), run("random", "approach")
+    assert is_above(greedy, random, "total_secrecy_rate") and is_above(greedy, random, "total_reward")
+    assert greedy["metrics"]["rate_violations"]["mean"] == 0  # at 4 mW the budget cannot run out
+    # myopic by design: where the budget binds, full power early, then silence and the rate penalty
+    assert run("greedy", "budget")["metrics"]["rate_violations"]["mean"] > 50
+
+
+def test_the_heuristic_chases_the_last_seen_eve_and_flies_alice_to_the_vessel():
+    from marjam.policies import HeuristicPolicy
+
+    env = marjam.parallel_env("approach", seed=0)
+    policy = HeuristicPolicy(env.scenario)
+    observations, infos = env.reset(seed=0)
+    start = infos["alice"]["positions"]
+    total = 0.0
+    while env.agents:
+        state = env.state()
+        action = policy.act(observations["alice"][None], observations["bob_0"][None, None], state[None])[0]
+        observations, rewards, _, _, infos = env.step({"alice": action[0], "bob_0": action[1]})
+        total += rewards["alice"]
+        assert infos["alice"]["power_w"]["bob_0"] == pytest.approx(0.2e-3)  # whispers at 0.2 mW
+        assert infos["alice"]["power_w"]["alice"] == pytest.approx(4e-3)  # 400 mW over 100 slots
+    end = infos["alice"]["positions"]
+    gap = lambda p, a, b: np.linalg.norm(np.subtract(p[a], p[b])[:2])  # noqa: E731
+    # the Eve heads for the vessel and leaves the jammer's box (y >= 400 m): the jammer waits at the
+    # box's edge nearest to it
+    assert end["bob_0"][1] == 400.0 and abs(end["bob_0"][0] - end["eve_0"][0]) < 10.0
+    assert gap(end, "alice", "mu") < gap(start, "alice", "mu")
+    assert total == pytest.approx(182.873, abs=1e-3)  # examples/quickstart.py's episode, the same controller

@@ -30,8 +30,8 @@ def test_the_smoke_experiment_runs_and_its_report_draws_every_figure(tmp_path, c
     for png in report.glob("*.png"):
         assert png.stat().st_size > 10_000, png  # a drawn figure, not an empty canvas
     summary = (report / "summary.md").read_text()
-    for method in ("SAC-CVAE", "SAC", "DDPG", "TD3", "PPO", "Greedy", "Hover", "Random", "SAC-CVAE, non-jamming",
-                   "SAC-CVAE (no LSTM)", "SAC + LSTM", "SAC-CVAE (joint actor)"):
+    for method in ("SAC-CVAE", "SAC", "DDPG", "TD3", "PPO", "Greedy", "Heuristic", "Hover", "Random",
+                   "SAC-CVAE, non-jamming", "SAC-CVAE (no LSTM)", "SAC + LSTM", "SAC-CVAE (joint actor)"):
         assert f"| {method} |" in summary
     bound = json.loads(next(out.glob("approach-sac-cvae-n256-seed0")).joinpath("upper_bound.json").read_text())
     assert bound["total_reward"] >= bound["start"]["total_reward"]
