@@ -64,11 +64,11 @@ def loss_db_to_gain(loss_db):
 
 @njit(cache=True)
 def rate_bps_hz(signal_w, interference_w, noise_w):
-    """Achievable rate log2(1 + S / (I + sigma^2)) (paper Eqs. 6 and 8)."""
+    """Achievable rate log2(1 + S / (I + sigma^2)) (paper Eqs. 6 and 7)."""
     return np.log2(1.0 + signal_w / (interference_w + noise_w))
 
 
 @njit(cache=True)
 def clipped_secrecy_bps_hz(rate_mu_bps_hz, rate_eve_bps_hz):
-    """[R_M - R_E]^+ (paper Eq. 9), one Eve."""
+    """[R_M - R_E]^+ (paper Eq. 8), one Eve."""
     return np.maximum(0.0, rate_mu_bps_hz - rate_eve_bps_hz)

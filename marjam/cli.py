@@ -230,7 +230,7 @@ def _run(args):
 def _add_run(subparsers):
     p = subparsers.add_parser(
         "run", help="evaluate an untrained policy on a scenario",
-        description="Run K episodes of a policy (episode k seeded SEED + k) and report the SPEC 12 metrics.")
+        description="Run K episodes of a policy (episode k seeded SEED + k) and report the metrics of docs/MODEL.md, 'Evaluation protocol'.")
     p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario name or a scenario YAML file")
     p.add_argument("--policy", required=True, choices=sorted(POLICIES),
                    help="random: uniform actions; hover: no movement, budget spread evenly; "
@@ -294,8 +294,9 @@ def _add_train(subparsers):
     p = subparsers.add_parser(
         "train", help="train a controller (sac-cvae, sac, ddpg, td3, ppo) on a scenario",
         description="Train centrally on many simulated episodes at once; evaluate every --eval-every env steps "
-                    "(SPEC 12's protocol), write metrics.jsonl and checkpoint.pt to the run folder, and end with "
-                    "the trained policy beside the random and hover policies.")
+                    "on the validation seeds (2000 on), write metrics.jsonl and checkpoint.pt to the run folder, "
+                    "and end with the trained policy beside the random and hover policies on the test seeds "
+                    "(1000-1009; docs/MODEL.md, 'Evaluation protocol').")
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
                    help="a shipped scenario name or a scenario YAML file (not needed with --resume)")
     p.add_argument("--algo", choices=list(ALGORITHMS), default="sac-cvae",
@@ -364,9 +365,9 @@ def _eval(args):
 
 def _add_eval(subparsers):
     p = subparsers.add_parser(
-        "eval", help="evaluate a trained checkpoint or a named policy (SPEC 12's protocol)",
+        "eval", help="evaluate a trained checkpoint or a named policy (the evaluation protocol of docs/MODEL.md)",
         description="Evaluate K episodes (seeds SEED ... SEED+K-1, the deterministic action of a learned policy) "
-                    "and print the SPEC 12 metrics, mean and spread over episodes.")
+                    "and print the metrics of docs/MODEL.md, 'Evaluation protocol', mean and spread over episodes.")
     p.add_argument("checkpoint", metavar="CHECKPOINT", nargs="?", default=None,
                    help="a checkpoint file, or a run folder (its latest checkpoint)")
     p.add_argument("--policy", choices=sorted(POLICIES), help="a policy that needs no training, instead")

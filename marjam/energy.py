@@ -13,7 +13,7 @@ GRAVITY_MPS2 = 9.81
 def propulsion_power_w(speed_mps, blade_profile_w, induced_w, tip_speed_mps,
                        induced_velocity_mps, fuselage_drag_ratio, air_density_kgpm3,
                        rotor_solidity, rotor_area_m2):
-    """Propulsion power at horizontal speed v (Zeng, Xu & Zhang 2019; paper Eq. 10).
+    """Propulsion power at horizontal speed v (Zeng, Xu & Zhang 2019; paper Eq. 9).
 
     P0 (1 + 3 v^2 / U_tip^2)                                  blade profile
     + Pi (sqrt(1 + v^4 / (4 v0^4)) - v^2 / (2 v0^2))^(1/2)    induced

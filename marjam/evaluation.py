@@ -175,5 +175,5 @@ def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "m
     for other in results[1:]:
         verdicts = [f"{METRICS[m][0]}: {'above' if is_above(first, other, m) else 'not above'}"
                     for m in ("total_reward", "total_secrecy_rate")]
-        lines.append(f"  {first['policy']} vs {other['policy']} (SPEC 12): " + "; ".join(verdicts))
+        lines.append(f"  {first['policy']} vs {other['policy']} (the evaluation protocol's rule): " + "; ".join(verdicts))
     return "\n".join(lines)
