@@ -100,9 +100,12 @@ def marjam_batched(scenario, batch):
 
 
 def mpe_simple_spread():
-    from mpe2 import simple_spread_v3
+    try:  # mpe2 1.2 renamed the environment simple_spread_v4; earlier releases ship simple_spread_v3
+        from mpe2 import simple_spread_v4 as simple_spread
+    except ImportError:
+        from mpe2 import simple_spread_v3 as simple_spread
 
-    env = simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=MPE_CYCLES)
+    env = simple_spread.parallel_env(N=3, continuous_actions=True, max_cycles=MPE_CYCLES)
     return single_env_stepper(env, MPE_CYCLES)
 
 

@@ -347,5 +347,6 @@ def run_experiment(experiment, out, workers=None, progress=True, ray_address=Non
                 future.result()  # a failed run fails the experiment, its folder left without run.json
                 status[run.name] = "done"
                 bar.update(1)
+    bar.set_postfix(running=0, left=0, refresh=True)  # end on the final state, not the last one waited on
     bar.close()
     return {run.name: status[run.name] for run in experiment.runs}
