@@ -170,7 +170,13 @@ def save_episode(episode, directory):
 
 def load_episode(path):
     """An `Episode` read back from a file `save_episode` wrote."""
-    with np.load(path, allow_pickle=False) as data:
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (ValueError, OSError):  # numpy's own words ("pickled (object) data") do not say what is wrong
+        raise ValueError(f"{path}: not a NumPy .npz archive, as `save_episode` writes") from None
+    if not hasattr(data, "files"):  # a single .npy array, not an archive
+        raise ValueError(f"{path}: a single NumPy array, not an episode's .npz archive")
+    with data:
         if "meta" not in data:
             raise ValueError(f"{path}: not a marjam episode file (no 'meta' entry)")
         meta = json.loads(str(data["meta"]))

@@ -6,18 +6,14 @@ matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .rerun_log import COLOURS, agent_colour  # noqa: E402
+from .palette import TOTAL, VESSEL, agent_colour, rgb01  # noqa: E402  (the rerun viewer's colours)
 
 FIGURE_SIZE_IN = (12.0, 5.0)
 DPI = 100
 
 
-def _rgb(name):
-    return np.array(COLOURS[name][:3]) / 255.0
-
-
 def _colour(name):
-    return np.array(agent_colour(name)) / 255.0
+    return rgb01(agent_colour(name))
 
 
 def episode_figure(episode, path, title=None):
@@ -35,8 +31,8 @@ def episode_figure(episode, path, title=None):
         ax.scatter(*xyz[0], color=colour, marker="o", s=25)
         ax.scatter(*xyz[-1], color=colour, marker="x", s=35)
     mu = e["mu_pos"]
-    ax.plot(*mu.T, color=_rgb("vessel"), label="MU (vessel)", linewidth=2.2)
-    ax.scatter(*mu[-1], color=_rgb("vessel"), marker="s", s=30)
+    ax.plot(*mu.T, color=rgb01(VESSEL), label="MU (vessel)", linewidth=2.2)
+    ax.scatter(*mu[-1], color=rgb01(VESSEL), marker="s", s=30)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -45,7 +41,7 @@ def episode_figure(episode, path, title=None):
 
     ax2 = fig.add_subplot(1, 2, 2)
     slots = np.arange(1, episode.slots + 1)
-    ax2.plot(slots, e["secrecy"], color="black", linewidth=2.0, label="secrecy rate (min over Eves)")
+    ax2.plot(slots, e["secrecy"], color=rgb01(TOTAL), linewidth=2.0, label="secrecy rate (min over Eves)", zorder=3)
     if len(episode.eves) > 1:
         for m, eve in enumerate(episode.eves):
             ax2.plot(slots, e["secrecy_per_eve"][:, m], color=_colour(eve), linewidth=1.0, linestyle="--",
@@ -57,7 +53,7 @@ def episode_figure(episode, path, title=None):
     ax2.legend(fontsize=8)
     total = float(np.sum(e["secrecy"]))
     ax2.set_title(f"total secrecy {total:.1f} bit/s/Hz, energy {float(np.sum(e['energy_j'])):,.0f} J, "
-                  f"reward {float(np.sum(e['reward'])):.1f}", fontsize=10)
+                  f"reward {float(np.sum(e['reward'])):.1f} (no unit)", fontsize=10)
     fig.suptitle(title or f"{episode.scenario.get('name', 'scenario')}, policy {episode.policy}, "
                  f"episode seed {episode.seed}")
     fig.tight_layout()

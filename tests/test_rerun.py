@@ -22,21 +22,45 @@ from marjam.rerun_log import EpisodeLogger, open_recording
 
 
 def read_recording(path):
-    """{entity path: {(episode, slot): {column: value}}} of every time-indexed row of an .rrd file."""
+    """{entity path: {slot: {column: value}}} of every time-indexed row of an .rrd file, after
+    checking that no entity holds two rows at one slot (two episodes on one entity would)."""
     rows = {}
     for chunk in RrdReader(path).store().stream():
+        if str(chunk.entity_path).startswith("/__"):  # rerun's own, e.g. the recording's properties
+            continue
+        entity = rows.setdefault(str(chunk.entity_path), {})
         if chunk.is_static:
-            rows.setdefault(str(chunk.entity_path), {})
             continue
         batch = chunk.to_record_batch()
         names = [n for n in batch.schema.names if ":" in n]
-        slots = batch.column("slot").to_pylist()
-        episodes = batch.column("episode").to_pylist()
         columns = {n: batch.column(n).to_pylist() for n in names}
-        entity = rows.setdefault(str(chunk.entity_path), {})
-        for i, key in enumerate(zip(episodes, slots)):
-            entity.setdefault(key, {}).update({n: columns[n][i] for n in names if columns[n][i] is not None})
+        for i, slot in enumerate(batch.column("slot").to_pylist()):
+            assert slot not in entity, f"{chunk.entity_path} has two rows at slot {slot}"
+            entity[slot] = {n: columns[n][i] for n in names if columns[n][i] is not None}
     return rows
+
+
+def read_static(path):
+    """{entity path: {column: value}} of the static rows of an .rrd file (styles, boxes, the sea)."""
+    rows = {}
+    for chunk in RrdReader(path).store().stream():
+        if chunk.is_static:
+            batch = chunk.to_record_batch()
+            rows.setdefault(str(chunk.entity_path), {}).update(
+                {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n})
+    return rows
+
+
+def view_origins(path):
+    """The origin of every view the blueprints in an .rrd file lay out."""
+    reader = RrdReader(path)
+    origins = set()
+    for store in reader.blueprints():
+        for chunk in reader.store(store=store).stream():
+            batch = chunk.to_record_batch()
+            if "ViewBlueprint:space_origin" in batch.schema.names:
+                origins.update(o[0] for o in batch.column("ViewBlueprint:space_origin").to_pylist() if o)
+    return origins
 
 
 def record_live(tmp_path, scenario="approach", policy="random", episodes=1, seed=1000):
@@ -52,13 +76,14 @@ def record_live(tmp_path, scenario="approach", policy="random", episodes=1, seed
 def test_a_saved_recording_holds_every_slot_and_the_positions_the_environment_reports(tmp_path):
     episode, = record_live(tmp_path)
     rows = read_recording(tmp_path / "live.rrd")
-    for path in ("/world/alice", "/world/bob_0", "/world/eve_0", "/world/eve_0/estimate", "/world/vessel",
-                 "/world/sea", "/world/boxes/alice", "/world/links/data", "/world/links/bob_0",
-                 "/plots/secrecy/total", "/plots/secrecy/eve_0", "/plots/rate/mu", "/plots/power/bob_0",
-                 "/plots/budget/alice", "/plots/energy/total", "/plots/reward/reward"):
-        assert path in rows, path
-    assert sorted(slot for _, slot in rows["/world/alice"]) == list(range(101))  # the reset and 100 slots
-    assert len(rows["/plots/secrecy/total"]) == 100
+    root = "/episode_1000"  # the episode's subtree, named by its seed
+    for path in ("world/alice", "world/bob_0", "world/eve_0", "world/eve_0/estimate", "world/vessel",
+                 "world/vessel/track", "world/sea", "world/boxes/alice", "world/links/data", "world/links/bob_0",
+                 "plots/secrecy/total", "plots/rate/mu", "plots/rate/eve_0", "plots/power/bob_0",
+                 "plots/budget/alice", "plots/energy/total", "plots/reward/reward"):
+        assert f"{root}/{path}" in rows, path
+    assert sorted(rows[f"{root}/world/alice"]) == list(range(101))  # the reset and 100 slots
+    assert len(rows[f"{root}/plots/secrecy/total"]) == 100
     # the same episode in a plain PettingZoo loop, acting as the recording's policy did
     env = marjam.parallel_env("approach")
     env.reset(seed=1000)
@@ -66,27 +91,64 @@ def test_a_saved_recording_holds_every_slot_and_the_positions_the_environment_re
     for slot in range(1, 38):
         actions = policy.act(env.simulator.obs_alice, env.simulator.obs_bobs, env.simulator.state)[0]
         infos = env.step(dict(zip(env.possible_agents, actions)))[4]
-    logged = rows["/world/bob_0"][(0, 37)]["Points3D:positions"][0]
+    logged = rows[f"{root}/world/bob_0"][37]["Points3D:positions"][0]
     np.testing.assert_allclose(logged, infos["alice"]["positions"]["bob_0"], rtol=1e-6)
-    assert rows["/plots/secrecy/total"][(0, 37)]["Scalars:scalars"][0] == pytest.approx(
+    assert rows[f"{root}/plots/secrecy/total"][37]["Scalars:scalars"][0] == pytest.approx(
         infos["alice"]["secrecy_rate"], rel=1e-9)
     np.testing.assert_allclose(episode.uav_pos[37, 1], infos["alice"]["positions"]["bob_0"])
 
 
-def test_a_replayed_episode_gives_the_recording_that_logging_it_live_gave(tmp_path):
+def test_several_episodes_each_have_their_own_entities_views_and_tab(tmp_path):
+    record_live(tmp_path, episodes=3)
+    rows = read_recording(tmp_path / "live.rrd")  # also: no entity has two rows at one slot
+    roots = {path.split("/")[1] for path in rows}
+    assert roots == {"episode_1000", "episode_1001", "episode_1002"}
+    for seed in (1000, 1001, 1002):
+        assert sorted(rows[f"/episode_{seed}/world/alice"]) == list(range(101))
+        assert sorted(rows[f"/episode_{seed}/plots/secrecy/total"]) == list(range(1, 101))
+    positions = {seed: rows[f"/episode_{seed}/world/alice"][50]["Points3D:positions"][0] for seed in (1000, 1001)}
+    assert positions[1000] != positions[1001]  # each subtree holds its own episode, not a mixture
+    # every view shows one episode's subtree: its scene, or one of its plots
+    origins = view_origins(tmp_path / "live.rrd")
+    for seed in (1000, 1001, 1002):
+        assert f"episode_{seed}/world" in origins
+        assert {f"episode_{seed}/plots/{plot}" for plot in ("secrecy", "rate", "power", "budget", "energy",
+                                                            "reward")} <= origins
+    assert all(origin.startswith("episode_") for origin in origins)
+
+
+def test_two_episodes_of_one_seed_in_one_recording_get_two_subtrees(tmp_path):
+    recording, _ = open_recording("save", str(tmp_path / "twice.rrd"))
+    logger = EpisodeLogger(recording)
+    first, = record_live(tmp_path)
+    again = EpisodeRecorder()
+    chosen, run_on = make_policy("hover", "approach", seed=0)
+    evaluate(run_on, chosen, episodes=1, seed=1000, progress=False, recorder=again)
+    logger.log_episode(first, 0)
+    logger.log_episode(again.episodes[0], 1)
+    recording.disconnect()
+    roots = {path.split("/")[1] for path in read_recording(tmp_path / "twice.rrd")}
+    assert roots == {"episode_1000", "episode_1000_2"}
+
+
+def test_a_replayed_episode_gives_the_recording_that_logging_it_live_gave(tmp_path, capsys):
     episodes = record_live(tmp_path, episodes=2)
     for episode in episodes:
         save_episode(episode, tmp_path / "episodes")
     assert main(["replay", str(tmp_path / "episodes"), "--rerun", "save", str(tmp_path / "replay.rrd")]) == 0
+    assert f"wrote the rerun recording of 2 episodes (seeds 1000, 1001), a tab each to {tmp_path / 'replay.rrd'}" \
+        in capsys.readouterr().err
     live, replay = read_recording(tmp_path / "live.rrd"), read_recording(tmp_path / "replay.rrd")
     assert live.keys() == replay.keys()
-    for path in ("/world/alice", "/world/eve_0", "/world/eve_0/estimate", "/world/vessel"):
-        assert live[path].keys() == replay[path].keys()
-        for key, row in live[path].items():
-            for column in ("Points3D:positions", "Boxes3D:centers", "Boxes3D:quaternions"):
-                if column in row:
-                    assert row[column] == replay[path][key][column], (path, key, column)
-    assert {episode for episode, _ in replay["/world/alice"]} == {0, 1}
+    for seed in (1000, 1001):
+        for name in ("world/alice", "world/eve_0", "world/eve_0/estimate", "world/vessel"):
+            path = f"/episode_{seed}/{name}"
+            assert live[path].keys() == replay[path].keys()
+            for slot, row in live[path].items():
+                for column in ("Points3D:positions", "Boxes3D:centers", "Boxes3D:quaternions"):
+                    if column in row:
+                        assert row[column] == replay[path][slot][column], (path, slot, column)
+    assert view_origins(tmp_path / "live.rrd") == view_origins(tmp_path / "replay.rrd")
 
 
 def test_stored_episodes_round_trip_and_say_how_each_eve_estimate_was_made(tmp_path):
@@ -125,49 +187,134 @@ def test_the_extended_scenario_replays_with_every_entity_distinct(tmp_path):
     assert main(["replay", str(tmp_path / "episodes"), "--rerun", "save", str(tmp_path / "ext.rrd")]) == 0
     rows = read_recording(tmp_path / "ext.rrd")
     agents = ["alice", "bob_0", "bob_1", "bob_2", "eve_0", "eve_1", "eve_2"]
-    first = {a: rows[f"/world/{a}"][(0, 0)] for a in agents}
+    first = {a: rows[f"/episode_1000/world/{a}"][0] for a in agents}
     assert [first[a]["Points3D:labels"] for a in agents] == [[a] for a in agents]
     colours = [first[a]["Points3D:colors"][0] for a in agents]
     assert len(set(colours)) == len(agents)
     assert len({tuple(first[a]["Points3D:positions"][0]) for a in agents}) == len(agents)
-    assert all(f"/world/links/bob_{j}" in rows for j in range(3))
+    assert all(f"/episode_1000/world/links/bob_{j}" in rows for j in range(3))
+    assert all(f"/episode_1000/plots/secrecy/eve_{m}" in rows for m in range(3))  # per Eve where there are several
 
 
-def test_the_png_is_drawn_at_its_size_and_is_not_blank(tmp_path):
+def _rgba(colour):
+    """A palette colour as rerun stores it: 0xRRGGBBAA."""
+    r, g, b, *a = colour
+    return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 255)
+
+
+def test_the_plots_and_the_scene_share_one_palette_and_only_agents_carry_drawn_labels(tmp_path):
+    from marjam import palette
+
+    episode, = record_live(tmp_path, scenario="extended")
+    rows, styles = read_recording(tmp_path / "live.rrd"), read_static(tmp_path / "live.rrd")
+    root = "/episode_1000"
+    for name in episode.agents + episode.eves:
+        assert rows[f"{root}/world/{name}"][10]["Points3D:colors"] == [_rgba(palette.agent_colour(name))]
+    for name in episode.agents:
+        for plot in ("power", "budget"):
+            assert styles[f"{root}/plots/{plot}/{name}"]["SeriesLines:colors"] == [_rgba(palette.agent_colour(name))]
+    shades = [palette.agent_colour(name) for name in episode.agents]
+    assert min(sum(abs(a - b) for a, b in zip(p, q)) for i, p in enumerate(shades) for q in shades[i + 1:]) >= 60
+    assert styles[f"{root}/plots/rate/mu"]["SeriesLines:colors"] == [_rgba(palette.VESSEL)]
+    assert rows[f"{root}/world/vessel"][10]["Boxes3D:colors"] == [_rgba(palette.VESSEL)]
+    # the estimates' and links' labels are for hovering: drawn, they would sit on the agents' own
+    for path in ("world/eve_0/estimate", "world/links/data", "world/links/bob_0"):
+        row = next(row for row in rows[f"{root}/{path}"].values() if any(k.endswith(":labels") for k in row))
+        assert [v for k, v in row.items() if k.endswith(":show_labels")] == [[False]], path
+
+
+def test_the_figures_take_their_colours_from_the_palette_not_from_the_rerun_module():
+    code = "import sys, marjam.figures; print('marjam.rerun_log' in sys.modules, 'rerun' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["False", "False"], done.stderr
+
+
+def test_the_png_is_drawn_at_its_size_and_is_not_blank(tmp_path, capsys):
     import matplotlib.image
 
     episode, = record_live(tmp_path)
     save_episode(episode, tmp_path / "episodes")
     png = tmp_path / "episode.png"
     assert main(["replay", str(tmp_path / "episodes"), "--png", str(png)]) == 0
+    assert f"wrote the figure of episode seed 1000 to {png} (1200 x 500 pixels)" in capsys.readouterr().err
     image = matplotlib.image.imread(png)
     assert image.shape[:2] == (500, 1200)
     assert image[..., :3].std() > 0.05  # lines and text on white, not one flat colour
 
 
-def test_eval_stores_episodes_that_replay_reads(tmp_path, capsys):
-    out = tmp_path / "eps"
+def test_eval_stores_episodes_that_replay_reads_and_says_where_everything_went(tmp_path, capsys):
+    out, rrd = tmp_path / "eps", tmp_path / "out.rrd"
     assert main(["eval", "--policy", "hover", "--scenario", "approach", "--episodes", "2", "--seed", "7",
-                 "--save-episodes", str(out)]) == 0
+                 "--save-episodes", str(out), "--rerun", "save", str(rrd)]) == 0
+    err = capsys.readouterr().err
+    assert f"saved 2 episode(s) to {out}/episode_<seed>.npz" in err
+    assert f"wrote the rerun recording of 2 episodes (seeds 7, 8), a tab each to {rrd} (open it with `rerun {rrd}`)" \
+        in err
+    assert {path.split("/")[1] for path in read_recording(rrd)} == {"episode_7", "episode_8"}
     assert sorted(p.name for p in out.iterdir()) == ["episode_7.npz", "episode_8.npz"]
     assert main(["replay", str(out), "--seed", "8", "--png", str(tmp_path / "e8.png")]) == 0
     assert (tmp_path / "e8.png").is_file()
 
 
+def test_replay_of_a_recording_or_another_file_says_what_replay_reads(tmp_path, capsys):
+    rrd = tmp_path / "out.rrd"
+    rrd.write_bytes(b"RRF2 not an episode")
+    assert main(["replay", str(rrd), "--png", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "replay reads the .npz episodes that --save-episodes writes (a file or a folder of them)" in err
+    assert f"{rrd} is a rerun recording: open it with `rerun {rrd}`" in err
+    for name, content in (("notes.txt", b"hello"), ("episode_1.npz", b"not a zip archive")):
+        (tmp_path / name).write_bytes(content)
+        assert main(["replay", str(tmp_path / name), "--png", str(tmp_path / "x.png")]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and "pickled" not in err and str(tmp_path / name) in err
+    assert not (tmp_path / "x.png").exists()
+
+
 @pytest.mark.parametrize("argv", [["replay", "/no/such/dir", "--png", "x.png"], ["replay", "."],
                                   ["run", "approach", "--policy", "hover", "--rerun", "nowhere"],
                                   ["run", "approach", "--policy", "hover", "--rerun", "save"],
-                                  ["run", "approach", "--policy", "hover", "--rerun", "spawn", "extra"]])
+                                  ["run", "approach", "--policy", "hover", "--rerun", "spawn", "extra"],
+                                  ["run", "approach", "--policy", "hover", "--rerun", "serve", "port"],
+                                  ["run", "approach", "--policy", "hover", "--rerun", "serve", "1", "2", "3"]])
 def test_bad_rerun_and_replay_input_exits_2(argv, capsys):
     assert main(argv) == 2
     assert "Traceback" not in capsys.readouterr().err
 
 
+def _free_ports(count):
+    """`count` distinct TCP ports nothing listens on now (each bound to port 0 while the others are
+    held, so that the system hands out different ones)."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for probe in sockets:
+            probe.bind(("", 0))
+        return [probe.getsockname()[1] for probe in sockets]
+    finally:
+        for probe in sockets:
+            probe.close()
+
+
+def _wait_until_accepting(port, timeout_s):
+    """Return once a server accepts connections on loopback `port`; fail after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                return
+        except OSError as exc:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"nothing accepts on port {port} after {timeout_s} s: {exc}") from None
+            time.sleep(0.1)
+
+
 def _run_until(process, text, timeout_s):
-    """The process's stderr lines up to one containing `text`, read on a thread so that a silent
-    process fails the test after `timeout_s` instead of hanging it."""
+    """The process's stderr lines up to one containing `text`, the queue the rest arrive on and the
+    thread that reads them (it ends when the process closes stderr), read on a thread so that a
+    silent process fails the test after `timeout_s` instead of hanging it."""
     lines = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(line) for line in process.stderr], daemon=True).start()
+    reader = threading.Thread(target=lambda: [lines.put(line) for line in process.stderr], daemon=True)
+    reader.start()
     seen, deadline = [], time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         try:
@@ -175,35 +322,39 @@ def _run_until(process, text, timeout_s):
         except queue.Empty:
             break
         if text in seen[-1]:
-            return seen, lines
+            return seen, lines, reader
     raise AssertionError(f"no {text!r} within {timeout_s} s; stderr: {''.join(seen)}")
 
 
 def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
     environment = dict(os.environ, PYTHONUNBUFFERED="1")
+    grpc_port, web_port = _free_ports(2)  # not rerun's 9876 and 9090, which another process may hold
+    url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     # A shell's background job ignores SIGINT, and an ignored signal stays ignored across exec, where
     # Python then installs no KeyboardInterrupt handler: give the server the default, as a terminal would.
     process = subprocess.Popen([sys.executable, "-m", "marjam.cli", "run", "approach", "--policy", "hover",
-                                "--episodes", "1", "--rerun", "serve"], stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                               text=True, env=environment,
+                                "--episodes", "1", "--rerun", "serve", str(grpc_port), str(web_port)],
+                               stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=environment,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        lines, rest = _run_until(process, "serving until Ctrl-C", timeout_s=120)
-        assert any("rerun+http://127.0.0.1:9876/proxy" in line for line in lines)
-        with socket.create_connection(("127.0.0.1", 9876), timeout=5):  # the gRPC server answers on loopback
-            pass
+        lines, rest, reader = _run_until(process, "serving until Ctrl-C", timeout_s=120)
+        assert any(url in line and f"http://localhost:{web_port}/" in line for line in lines)
+        _wait_until_accepting(grpc_port, timeout_s=30)  # the gRPC server answers on loopback
+        _wait_until_accepting(web_port, timeout_s=30)  # and so does the web viewer
         # a second run streams into the served one, as into any running viewer
         connect = subprocess.run([sys.executable, "-m", "marjam.cli", "run", "approach", "--policy", "random",
-                                  "--episodes", "1", "--rerun", "connect", "rerun+http://127.0.0.1:9876/proxy"],
+                                  "--episodes", "1", "--rerun", "connect", url],
                                  capture_output=True, text=True, timeout=120)
         assert connect.returncode == 0, connect.stderr
+        assert f"streamed 1 episode (seed 1000) to the rerun viewer at {url}" in connect.stderr
         process.send_signal(signal.SIGINT)
         try:
             assert process.wait(timeout=60) == 0
         except subprocess.TimeoutExpired:
             process.kill()
             raise AssertionError(f"still running 60 s after Ctrl-C; stderr: {''.join(list(rest.queue))[-3000:]}") from None
-        time.sleep(0.2)  # the reader thread drains the last lines
+        reader.join(timeout=30)  # the process has closed stderr: the reader has every last line
+        assert not reader.is_alive()
         assert "stopped serving" in "".join(rest.queue)
     finally:
         if process.poll() is None:
