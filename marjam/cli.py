@@ -104,18 +104,26 @@ def _add_episode_output(p):
 
 
 def _rerun_sink(args):
-    """(sink, target) of --rerun, checked; (None, None) without it."""
+    """(sink, target) of --rerun, checked; (None, None) without it.  The target of 'serve' is its
+    (gRPC port, web viewer port), either None where not given."""
     if not args.rerun:
         return None, None
     from .rerun_log import SINKS
 
+    forms = "spawn, save FILE.rrd, serve [GRPC_PORT [WEB_PORT]] or connect [URL]"
     sink, *rest = args.rerun
-    if sink not in SINKS or len(rest) > 1:
-        raise _InvalidInput(f"--rerun takes spawn, save FILE.rrd, serve or connect [URL], got {' '.join(args.rerun)}")
+    if sink not in SINKS or len(rest) > (2 if sink == "serve" else 1):
+        raise _InvalidInput(f"--rerun takes {forms}, got {' '.join(args.rerun)}")
     if sink == "save" and not rest:
         raise _InvalidInput("--rerun save needs a FILE.rrd to write")
-    if sink in ("spawn", "serve") and rest:
-        raise _InvalidInput(f"--rerun {sink} takes no argument, got {rest[0]!r}")
+    if sink == "spawn" and rest:
+        raise _InvalidInput(f"--rerun spawn takes no argument, got {rest[0]!r}")
+    if sink == "serve":
+        if not all(port.isdigit() and 0 < int(port) < 65536 for port in rest):
+            raise _InvalidInput(f"--rerun serve takes up to two TCP ports (1-65535), gRPC then web viewer, "
+                                f"got {' '.join(rest)}")
+        ports = [int(port) for port in rest] + [None] * (2 - len(rest))
+        return sink, (tuple(ports) if rest else None)
     return sink, (rest[0] if rest else None)
 
 
@@ -123,13 +131,13 @@ class _EpisodeOutput:
     """What --rerun and --save-episodes ask of an evaluation or a replay."""
 
     def __init__(self, args):
-        self.sink, target = _rerun_sink(args)
+        self.sink, self.target = _rerun_sink(args)
         self.directory = getattr(args, "save_episodes", None)
         self.recording = self.logger = None
         if self.sink is not None:
             from .rerun_log import EpisodeLogger, open_recording
 
-            self.recording, self.sink = open_recording(self.sink, target,
+            self.recording, self.sink = open_recording(self.sink, self.target,
                                                        announce=lambda line: print(line, file=sys.stderr))
             self.logger = EpisodeLogger(self.recording)
 
@@ -142,16 +150,29 @@ class _EpisodeOutput:
         return EpisodeRecorder([self.logger.log_row] if self.logger is not None else [])
 
     def finish(self, episodes):
+        """Store `episodes` where --save-episodes asks, end the rerun recording, and say where each went."""
         if self.directory is not None:
             from .episodes import save_episode
 
             for episode in episodes:
                 save_episode(episode, self.directory)
-            print(f"saved {len(episodes)} episode(s) to {self.directory}", file=sys.stderr)
+            print(f"marjam: saved {len(episodes)} episode(s) to {self.directory}/episode_<seed>.npz "
+                  f"(`marjam replay {self.directory}` replays them)", file=sys.stderr)
         if self.recording is not None:
             from .rerun_log import wait_while_served
 
             self.recording.flush()
+            seeds = ", ".join(str(episode.seed) for episode in episodes)
+            what = (f"{len(episodes)} episodes (seeds {seeds}), a tab each" if len(episodes) > 1 else
+                    f"1 episode (seed {seeds})")
+            if self.sink == "save":
+                print(f"marjam: wrote the rerun recording of {what} to {self.target} (open it with "
+                      f"`rerun {self.target}`)", file=sys.stderr)
+            elif self.sink == "spawn":
+                print(f"marjam: streamed {what} to the rerun viewer spawned here", file=sys.stderr)
+            elif self.sink == "connect":
+                print(f"marjam: streamed {what} to the rerun viewer at "
+                      f"{self.target or 'rerun+http://127.0.0.1:9876/proxy'}", file=sys.stderr)
             wait_while_served(self.sink)
             self.recording.disconnect()
 
@@ -230,12 +251,14 @@ def _run(args):
 def _add_run(subparsers):
     p = subparsers.add_parser(
         "run", help="evaluate an untrained policy on a scenario",
-        description="Run K episodes of a policy (episode k seeded SEED + k) and report the metrics of docs/MODEL.md, 'Evaluation protocol'.")
+        description="Run K episodes of a policy (episode k seeded SEED + k) and report the metrics of "
+                    "docs/MODEL.md, 'Evaluation protocol'.")
     p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario name or a scenario YAML file")
     p.add_argument("--policy", required=True, choices=sorted(POLICIES),
                    help="random: uniform actions; hover: no movement, budget spread evenly; "
                         "nojam: hover with the jammers absent; greedy: the best immediate reward among "
-                        "--candidates joint actions each slot")
+                        "--candidates joint actions each slot; heuristic: Alice flies to the vessel, each "
+                        "jammer to its last-seen Eve at 0.2 mW")
     _add_candidates(p)
     p.add_argument("--episodes", type=_int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
     p.add_argument("--seed", type=_int_at_least(0), default=1000, metavar="S",
@@ -387,9 +410,22 @@ def _add_eval(subparsers):
 # --- replay --------------------------------------------------------------------
 
 
+def _replay_input(path):
+    """Refuse, before numpy would, a file that is not an episode archive: a rerun recording (what
+    --rerun save writes, and easily mistaken for one) gets the command that opens it."""
+    path = Path(path)
+    if not path.is_file() or path.suffix == ".npz":
+        return
+    reads = "replay reads the .npz episodes that --save-episodes writes (a file or a folder of them)"
+    if path.suffix in (".rrd", ".rbl"):
+        raise _InvalidInput(f"{reads}; {path} is a rerun recording: open it with `rerun {path}`")
+    raise _InvalidInput(f"{reads}; {path} is not one (no .npz suffix)")
+
+
 def _replay(args):
     from .episodes import load_episodes
 
+    _replay_input(args.path)
     try:
         episodes = load_episodes(args.path)
     except (FileNotFoundError, ValueError) as exc:
@@ -401,16 +437,18 @@ def _replay(args):
     if not args.rerun and not args.png:
         raise _InvalidInput("replay needs --rerun SINK (a viewer or a file) and/or --png FILE")
     if args.png:
-        from .figures import episode_figure
+        from .figures import DPI, FIGURE_SIZE_IN, episode_figure
 
         episode_figure(episodes[0], args.png)
-        print(f"wrote {args.png} (episode seed {episodes[0].seed})", file=sys.stderr)
+        width, height = (round(DPI * inches) for inches in FIGURE_SIZE_IN)
+        others = f"; the first of {len(episodes)}, --seed S draws another" if len(episodes) > 1 else ""
+        print(f"marjam: wrote the figure of episode seed {episodes[0].seed} to {args.png} "
+              f"({width} x {height} pixels{others})", file=sys.stderr)
     if args.rerun:
         output = _EpisodeOutput(args)
         for index, episode in enumerate(episodes):
             output.logger.log_episode(episode, index)
-        print(f"logged {len(episodes)} episode(s) to rerun ({output.sink})", file=sys.stderr)
-        output.finish([])
+        output.finish(episodes)  # replay has no --save-episodes: this only ends the recording and says where
     return EXIT_OK
 
 
@@ -418,9 +456,10 @@ def _add_replay(subparsers):
     p = subparsers.add_parser(
         "replay", help="log stored episodes to rerun, or draw one as a PNG",
         description="Log episodes stored by `marjam eval --save-episodes DIR` (or `marjam run`) to rerun without "
-                    "recomputing them, and/or draw the first as a static figure: 3D trajectories beside the "
-                    "secrecy rate per slot.")
-    p.add_argument("path", metavar="FILE_OR_DIR", help="an episode_<seed>.npz file, or a folder of them")
+                    "recomputing them, each in its own tab (entities under episode_<seed>/), and/or draw the "
+                    "first as a static figure: 3D trajectories beside the secrecy rate per slot.")
+    p.add_argument("path", metavar="FILE_OR_DIR",
+                   help="an episode_<seed>.npz file, or a folder of them (not an .rrd: open that with `rerun FILE`)")
     p.add_argument("--seed", type=_int_at_least(0), metavar="S", help="only the episode of seed S")
     p.add_argument("--png", metavar="FILE", help="draw the (first) episode to FILE (1200 x 500 pixels)")
     _add_rerun(p)
@@ -469,19 +508,15 @@ def _add_experiment(subparsers):
 
 
 def _report(args):
-    from .report import ReportError, write_report
+    from .report import ReportError, build_report, summary_lines
 
     try:
-        written, skipped = write_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
-                                        page=args.page, bound_iterations=args.upper_bound_iterations,
-                                        notes=args.notes)
+        report = build_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
+                              page=args.page, bound_iterations=args.upper_bound_iterations, notes=args.notes)
     except ReportError as exc:
         raise _InvalidInput(str(exc)) from None
-    print((Path(args.results) / "report" / "summary.md").read_text())
-    print(f"wrote {len(written)} files into {Path(args.results) / 'report'}:", file=sys.stderr)
-    for name in written:
-        print(f"  {name}", file=sys.stderr)
-    for name, why in skipped.items():
+    print("\n".join(summary_lines(report)))
+    for name, why in report.skipped.items():
         print(f"  (no {name} figure: {why})", file=sys.stderr)
     return EXIT_OK
 
@@ -491,8 +526,11 @@ def _add_report(subparsers):
         "report", help="aggregate an experiment's runs into tables (CSV, Markdown) and figures (PNG)",
         description="Read every finished run under RESULTS_DIR and write RESULTS_DIR/report/: the summary table "
                     "(mean and 95%% confidence interval over seeds per scenario, method, weights and budget), "
-                    "Pareto fronts and hypervolumes, the gap to the offline upper bound, and one PNG per figure "
-                    "(the paper's Figs. 3-11, the ablation, the predictor's error, layouts).")
+                    "the paper's claims checked, Pareto fronts and hypervolumes, the gap to the offline upper "
+                    "bound, one PNG per figure (the paper's Figs. 3-11, the ablation, the predictor's error, "
+                    "layouts) and RESULTS.md, all of it on one page with a caption per figure.  Prints a short "
+                    "summary: the runs read, each scenario's best method and floors, the claims counted, and "
+                    "the files written.")
     p.add_argument("results", metavar="RESULTS_DIR", help="a folder `marjam experiment` wrote")
     p.add_argument("--no-upper-bound", action="store_true",
                    help="skip computing the offline upper bounds the runs lack (those already computed are kept)")

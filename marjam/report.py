@@ -13,13 +13,19 @@ single seed).  ``RESULTS/report/`` receives:
 - ``upper_bound.csv`` and ``upper_bound.md`` when runs carry an offline upper bound
   (`marjam.upper_bound`): each method's gap to it;
 - one PNG per figure of `marjam.report_figures` that the runs have data for;
-- ``RESULTS.md``: all of the above as one page.
+- ``RESULTS.md``: all of the above as one page, opening with the training budget, the seeds and
+  how many claims the runs decide, each figure with a caption saying what it shows and what is
+  missing from it, and the figures not drawn with why.
+
+`marjam report` prints `summary_lines`: the runs read, each scenario's best method at its
+default point and its floors, the claims counted, and the files written.
 """
 
 import csv
 import json
 import math
 import shutil
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +45,10 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
 ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
                "greedy": "Greedy", "heuristic": "Heuristic", "hover": "Hover",
                "random": "Random"}
+FLOORS = ("heuristic", "hover", "random")
+"""Planners that are floors (what any method should beat), not among the paper's methods."""
+SUMMARY_WIDTH = 118
+"""The widest line `summary_lines` prints."""
 
 
 class ReportError(ValueError):
@@ -339,6 +349,27 @@ def _write_table(out, name, rows, markdown, written):
     written[f"{name}.md"] = out / f"{name}.md"
 
 
+@dataclass
+class Report:
+    """What `build_report` read and wrote."""
+
+    results_dir: Path
+    out: Path
+    """The folder written into: ``results_dir/report``."""
+    results: list
+    rows: list
+    """`summary_rows`."""
+    claims: list
+    """`marjam.claims.check_claims`."""
+    written: dict
+    """{what: path} of every file written."""
+    skipped: dict
+    """{figure: why not drawn}."""
+    captions: dict = field(default_factory=dict)
+    """{figure file name: caption}."""
+    page: Path | None = None
+
+
 def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None,
                  notes=None):
     """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``,
@@ -346,6 +377,13 @@ def write_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     `page` a path, the page is also written there, its figures copied into a folder beside it
     named after it (``docs/RESULTS.md``: ``docs/results/``); `notes`, a Markdown file, ends the page.  Returns {what: path} of every
     file written and {figure: why not} of every figure the runs had no data for."""
+    report = build_report(results_dir, upper_bounds, workers, progress, page, bound_iterations, notes)
+    return report.written, report.skipped
+
+
+def build_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None,
+                 notes=None):
+    """`write_report`, returning the whole `Report`."""
     from . import report_figures
     from .claims import check_claims, claims_markdown
 
@@ -371,43 +409,149 @@ def write_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     if bounds:
         sections["Gap to the offline upper bound"] = upper_bound_markdown(bounds)
         _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
-    figures, skipped = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
+    figures, skipped, captions = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
     written.update(figures)
     notes = Path(notes).read_text() if notes is not None else ""
     written["RESULTS.md"] = out / "RESULTS.md"
-    written["RESULTS.md"].write_text(results_page(results, sections, figures, "", notes))
+    written["RESULTS.md"].write_text(results_page(results, sections, figures, "", notes, captions, skipped, claims))
     if page is not None:
         page = Path(page)
         figure_dir = page.parent / page.stem.lower()
         figure_dir.mkdir(parents=True, exist_ok=True)
         for name, path in figures.items():
             shutil.copyfile(path, figure_dir / name)
-        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/", notes))
+        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
+                                     claims))
         written[str(page)] = page
-    return written, skipped
+    return Report(Path(results_dir), out, results, rows, claims, written, skipped, captions, page)
 
 
-def results_page(results, sections, figures, figure_prefix, notes=""):
-    """The report as one Markdown page: what was run, the tables, every figure, then `notes`
-    (Markdown a person wrote about these results, kept across regenerations)."""
-    from .report_figures import CAPTIONS, PER_SCENARIO
+def _seed_list(seeds):
+    seeds = sorted(seeds)
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
 
-    budgets = sorted({r.run.steps for r in results if r.run.trained})
-    seeds = sorted({r.run.seed for r in results})
+
+def _budgets(results):
+    return sorted({r.run.steps for r in results if r.run.trained})
+
+
+def _budget_text(budgets):
+    if not budgets:
+        return "no trained runs"
+    if len(budgets) == 1:
+        return f"{budgets[0]:,} env steps per trained run"
+    return f"{', '.join(f'{b:,}' for b in budgets[:-1])} or {budgets[-1]:,} env steps per trained run"
+
+
+def page_head(results, claims=()):
+    """The results page's opening: what was run, then the training budget, the seeds per group and
+    the claims decided, with a warning where the budget or the seeds decide nothing."""
+    from .claims import MIN_DECIDING_BUDGET, MIN_SEEDS, claim_counts
+
+    budgets = _budgets(results)
     episodes = sorted({r.eval["episodes"] for r in results})
     hours = sum(r.train_s for r in results) / 3600
-    head = (f"# Results\n\n*Generated by `marjam report` from {len(results)} finished runs: "
-            f"{', '.join(scenarios_of(results))}; training budgets {', '.join(f'{b:,}' for b in budgets)} env steps; "
-            f"seeds {', '.join(map(str, seeds))}; {', '.join(map(str, episodes))} evaluation episodes per run "
-            f"(seeds 1000 on); {hours:.1f} hours of training and evaluation in all.*\n")
+    counts = {key: len({m.run.seed for m in members}) for key, members in groups(results).items()}
+    most = max(counts.values())
+    fewer = [f"{s} {m}" + ("" if (w1, w2) == _default_weights(results, s) else f" (w1 {w1:g})")
+             + (f" at {steps:,} env steps" if steps and len(budgets) > 1 else "") + f" ({n})"
+             for (s, m, w1, w2, steps), n in counts.items() if n < most]
+    lines = [f"# Results\n\n*Generated by `marjam report` from {len(results)} finished runs: "
+             f"{', '.join(scenarios_of(results))}; {', '.join(map(str, episodes))} evaluation episodes per run "
+             f"(test seeds 1000 on); {hours:.1f} hours of training and evaluation in all.*\n"]
+    lines.append(f"- **Training budget:** {_budget_text(budgets)} (the planners are not trained).")
+    seeds = f"{_seed_list({r.run.seed for r in results})}: {most} per group"
+    if fewer:
+        seeds += (f"; fewer in {len(fewer)}: " + ", ".join(fewer[:6])
+                  + (f" and {len(fewer) - 6} more" if len(fewer) > 6 else ""))
+    lines.append(f"- **Seeds:** {seeds}.")
+    if claims:
+        held, not_held, undecided = claim_counts(claims)
+        lines.append(f"- **The paper's claims:** {held} hold, {not_held} do not, {undecided} not decided. A claim is "
+                     f"decided only where every group it compares has at least {MIN_SEEDS} seeds "
+                     f"(`marjam.claims.MIN_SEEDS`) and at least {MIN_DECIDING_BUDGET:,} env steps of training "
+                     "(`MIN_DECIDING_BUDGET`).")
+    short = bool(budgets) and max(budgets) < MIN_DECIDING_BUDGET
+    if short or most < MIN_SEEDS:
+        why = ([f"every run trained for less than {MIN_DECIDING_BUDGET:,} env steps"] if short else []) + \
+              ([f"no group has {MIN_SEEDS} seeds"] if most < MIN_SEEDS else [])
+        lines.append(f"\n**These runs decide none of the paper's claims** ({'; '.join(why)}): they show that the "
+                     "pipeline runs, not how the methods compare.")
+    return "\n".join(lines) + "\n"
+
+
+def results_page(results, sections, figures, figure_prefix, notes="", captions=None, skipped=None, claims=()):
+    """The report as one Markdown page: what was run (`page_head`), the tables, every figure with its
+    caption (`captions`, {file name: text}) and the figures not drawn with why (`skipped`), then
+    `notes` (Markdown a person wrote about these results, kept across regenerations)."""
+    from .report_figures import CAPTIONS, PER_SCENARIO, caption
+
+    captions = captions or {}
     body = [f"## {title}\n\n{text}" for title, text in sections.items()]
     body.append("## Figures\n")
     for name in figures:
-        caption = next((c for prefix, c in CAPTIONS.items() if name.startswith(prefix)), name)
+        title = next((c for prefix, c in CAPTIONS.items() if name.startswith(prefix)), name)
         if name.startswith(PER_SCENARIO):
-            caption += f", {name[:-len('.png')].rsplit('_', 1)[1]}"
-        body.append(f"### {caption}\n\n![{caption}]({figure_prefix}{name})\n")
-    return "\n".join([head, *body, notes])
+            title += f", {name[:-len('.png')].rsplit('_', 1)[1]}"
+        text = captions.get(name) or caption(name)
+        body.append(f"### {title}\n\n![{title}]({figure_prefix}{name})\n\n*{text}*\n")
+    if skipped:
+        body.append("### Figures not drawn\n\n" + "".join(
+            f"- {CAPTIONS.get(name, name)}: {why}.\n" for name, why in skipped.items()))
+    return "\n".join([page_head(results, claims), *body, notes])
+
+
+def summary_lines(report):
+    """What `marjam report` prints: the runs read; per scenario its default point's best method by
+    mean total reward and its floors; the claims counted; the files written.  No line is wider
+    than SUMMARY_WIDTH (bar a path longer than that); every number has its unit."""
+    from .claims import MIN_DECIDING_BUDGET, MIN_SEEDS, claim_counts
+
+    results = report.results
+    scenarios = len(scenarios_of(results))
+    lines = [f"read {len(results)} finished run{'s' if len(results) > 1 else ''} under {report.results_dir}: "
+             f"{scenarios} scenario{'s' if scenarios > 1 else ''}, {_budget_text(_budgets(results))}, "
+             f"seeds {_seed_list({r.run.seed for r in results})}",
+             "best method at each scenario's default point by mean total reward (no unit, higher is better), "
+             "then its floors:"]
+    for scenario in scenarios_of(results):
+        point = groups(default_point(results, scenario, True))
+        if not point:
+            lines.append(f"  {scenario}: no runs with jamming on")
+            continue
+        mean = {key: float(np.mean([m.value("total_reward") for m in members])) for key, members in point.items()}
+        best = max(mean, key=mean.get)
+        members = point[best]
+        text = (f"  {scenario} (w1 {best[2]:g} / w2 {best[3]:g}): {best[1]} {mean[best]:,.1f} "
+                f"({np.mean([m.value('total_secrecy_rate') for m in members]):,.1f} bit/s/Hz, "
+                f"{np.mean([m.value('total_energy_j') for m in members]):,.0f} J, {len(members)} "
+                f"seed{'s' if len(members) > 1 else ''}); ")
+        floors = [f"{key[1]} {mean[key]:,.1f}" for key, runs in point.items() if runs[0].run.algo in FLOORS]
+        lines.append(text + ("floors " + ", ".join(floors) if floors else "no floors run"))
+    if report.claims:
+        held, not_held, undecided = claim_counts(report.claims)
+        lines.append(f"the paper's claims: {held} hold, {not_held} do not, {undecided} not decided "
+                     f"(under {MIN_SEEDS} seeds or {MIN_DECIDING_BUDGET:,} env steps of training)")
+    files = [name for name, path in report.written.items() if Path(path).parent == report.out]
+    tables = [n for n in files if n.endswith((".csv", ".md")) and n != "RESULTS.md"]
+    pngs = [n for n in files if n.endswith(".png")]
+    lines.append(f"wrote {len(files)} files into {report.out}:")
+    lines.append(f"  the results page: {report.out / 'RESULTS.md'}")
+    lines.append("  tables: " + ", ".join(tables))
+    lines.append(f"  {len(pngs)} figures (PNG, captioned in RESULTS.md): " + ", ".join(pngs))
+    if report.skipped:
+        lines.append("  not drawn for want of data (why: RESULTS.md, 'Figures not drawn'): "
+                     + ", ".join(report.skipped))
+    if report.page is not None:
+        lines.append(f"also the page {report.page}, its figures in {report.page.parent / report.page.stem.lower()}")
+    out = []
+    for line in lines:
+        indent = " " * (len(line) - len(line.lstrip()))
+        out += textwrap.wrap(line, SUMMARY_WIDTH, subsequent_indent=indent + "  ", break_on_hyphens=False,
+                             break_long_words=False) or [""]
+    return out
 
 
 def pareto_markdown(rows):

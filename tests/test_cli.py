@@ -195,7 +195,7 @@ def test_run_and_eval_take_no_jamming_for_any_named_policy(capsys):
 def test_train_ends_with_the_policy_beside_random_and_hover(tmp_path, capsys):
     assert main(["train", "approach", "--algo", "sac-cvae", *TINY_TRAIN, "--out", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
-    assert "sac-cvae" in out and "random" in out and "hover" in out and "SPEC 12" in out
+    assert "sac-cvae" in out and "random" in out and "hover" in out and "evaluation protocol" in out
 
 
 def test_eval_takes_a_named_policy_instead_of_a_checkpoint(capsys):

@@ -151,3 +151,180 @@ def test_the_methods_are_labelled_by_what_differs_from_their_defaults(tmp_path):
         _write_run(tmp_path, run, {})
     # the default point holds each algorithm at its own default: SAC without the LSTM, no discount set
     assert [r.method for r in default_point(load_results(tmp_path), "approach")] == ["SAC"]
+
+
+def _paper_grid(root, seeds=3, steps=10_000, scenario="approach"):
+    """SAC-CVAE, SAC, DDPG, TD3, PPO and the floors hover and random at a scenario's default point
+    with `seeds` seeds of `steps` env steps, and SAC-CVAE without jamming: values with known
+    answers (SAC-CVAE's secrecy clipped to 0 on two seeds of three, so its t interval reaches
+    below 0; energies 31.6-34 kJ)."""
+    values = {"sac-cvae": (100.0, 31_600.0, 50.0), "sac": (50.0, 32_000.0, 10.0), "ddpg": (60.0, 33_000.0, 5.0),
+              "td3": (40.0, 33_500.0, 0.0), "ppo": (20.0, 34_000.0, -20.0), "hover": (5.0, 32_500.0, -100.0),
+              "random": (0.0, 33_800.0, -150.0)}
+    for seed in range(seeds):
+        for algo, (secrecy, energy, reward) in values.items():
+            trained = algo not in ("hover", "random")
+            if algo == "sac-cvae":
+                secrecy = [0.0, 0.0, 3 * secrecy][seed % 3]
+            _write_run(root, Run(scenario, algo, True, None, steps if trained else 0, seed),
+                       {"total_secrecy_rate": secrecy, "total_energy_j": energy + 10.0 * seed,
+                        "total_reward": reward + seed, "rate_violations": [0.0, 0.0, 9.0][seed % 3]},
+                       curve=[reward - 100.0, reward + seed] if trained else ())
+        _write_run(root, Run(scenario, "sac-cvae", False, None, steps, seed),
+                   {"total_secrecy_rate_unclipped": -50.0 - seed, "total_energy_j": 15_000.0})
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The matplotlib figures the report draws, kept as they are saved: {file name: figure}."""
+    from marjam import report_figures
+
+    figures = {}
+    save = report_figures._save
+
+    def keep(fig, path, layout=True):
+        figures[path.name] = fig
+        return save(fig, path, layout)
+
+    monkeypatch.setattr(report_figures, "_save", keep)
+    return figures
+
+
+def test_a_clipped_quantitys_plotted_interval_stops_at_zero():
+    from marjam.report_figures import NON_NEGATIVE, plotted_interval
+
+    values = [0.0, 0.0, 69.3]  # clipped per slot: never below 0, yet its t interval reaches -76
+    mean, half = mean_ci95(values)
+    assert mean - half < -70  # the plain t interval is below what the quantity can be
+    for metric in ("total_secrecy_rate", "min_total_secrecy_rate", "total_energy_j", "rate_violations",
+                   "interference_violations"):
+        assert metric in NON_NEGATIVE
+        m, low, high = plotted_interval(values, metric)
+        assert (m, low) == (pytest.approx(23.1), 0.0) and high == pytest.approx(mean + half)
+    # an unclipped secrecy can be negative: its interval is the t interval itself
+    assert plotted_interval(values, "total_secrecy_rate_unclipped")[1] == pytest.approx(mean - half)
+    assert plotted_interval(values, "total_reward")[1] == pytest.approx(mean - half)
+    assert plotted_interval([5.0], "total_secrecy_rate") == (5.0, 5.0, 5.0)  # one seed: no interval
+
+
+def test_an_energy_axis_zooms_on_the_data_and_says_where_it_starts():
+    from marjam.report_figures import zoomed_limits
+
+    bottom, top = zoomed_limits(31_600 * 1e-3, 34_000 * 1e-3)
+    assert 29.0 <= bottom < 31.6 and 34.0 < top <= 36.0  # not from 0: the differences show
+    assert bottom == round(bottom)  # a round number to name in the label
+    assert zoomed_limits(0.5, 30.0)[0] == 0.0  # never below the quantity's bound
+    assert zoomed_limits(-40.0, -10.0, lower_bound=None)[0] < -40.0
+
+
+def test_the_objectives_figure_clips_whiskers_zooms_energy_and_explains_missing_bars(tmp_path, drawn):
+    from marjam.report_figures import objectives
+
+    _paper_grid(tmp_path)
+    _write_run(tmp_path, Run("approach", "greedy", True, None, 0, 0),
+               {"total_secrecy_rate": 30.0, "total_energy_j": 33_000.0})  # one seed: no whisker
+    [(path, notes)] = objectives(load_results(tmp_path), tmp_path)
+    secrecy, energy = drawn[path.name].axes
+    whiskers = [seg for c in secrecy.containers if hasattr(c, "lines") and c.lines[2]
+                for seg in c.lines[2][0].get_segments()]
+    assert whiskers and min(float(np.min(seg[:, 1])) for seg in whiskers) >= 0.0
+    assert any(float(np.min(seg[:, 1])) == 0.0 for seg in whiskers)  # SAC-CVAE's, cut at 0
+    bottom = energy.get_ylim()[0]
+    assert 29.0 <= bottom < 31.6 and f"axis starts at {bottom:g} kJ" in energy.get_ylabel()
+    text = " ".join(notes)
+    assert "Heuristic: not in this experiment" in text  # the missing bar, said
+    assert "SAC-CVAE (to -" in text and "cut at 0" in text
+    assert "Greedy (1)" in text and "one seed has no whisker" in text
+
+
+def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_legend_outside(tmp_path, drawn):
+    from marjam.report_figures import convergence
+
+    _paper_grid(tmp_path)
+    [(path, notes)] = convergence(load_results(tmp_path), tmp_path)
+    fig = drawn[path.name]
+    fig.canvas.draw()
+    assert [ax.get_title() for ax in fig.axes] == ["SAC-CVAE against SAC", "SAC-CVAE against DDPG and TD3",
+                                                   "SAC-CVAE against PPO"]
+    for ax in fig.axes:
+        curves = [line for line in ax.get_lines() if len(set(line.get_xdata())) > 1 and "planner" not in line.get_label()]
+        assert curves[0].get_label().startswith("SAC-CVAE") and len(curves) <= 3
+        planners = {line.get_label(): sorted(set(line.get_ydata())) for line in ax.get_lines()
+                    if "planner" in line.get_label()}
+        assert planners == {"Hover (planner, test seeds)": [pytest.approx(-99.0)],
+                            "Random (planner, test seeds)": [pytest.approx(-149.0)]}  # flat lines, no band
+        legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
+        assert legend.y1 <= box.y0  # below the plot area, not over the curves
+    assert any("No line for Greedy, Heuristic: not in this experiment" in n for n in notes)
+
+
+@pytest.mark.parametrize("seeds, steps, why", [(2, 10_000, "2 seeds, needs 3"),
+                                               (3, 256, "256 env steps of training, needs 5,000"),
+                                               (3, 10_000, "")])
+def test_claims_the_seeds_or_the_budget_cannot_decide_are_not_decided(tmp_path, seeds, steps, why):
+    from marjam.claims import MIN_DECIDING_BUDGET, MIN_SEEDS, check_claims, claims_markdown
+
+    assert (MIN_SEEDS, MIN_DECIDING_BUDGET) == (3, 5_000)
+    _paper_grid(tmp_path, seeds, steps)
+    claims = check_claims(load_results(tmp_path))
+    assert claims and all(c["decided"] == (not why) and c["not_decided_because"] == why for c in claims)
+    table = claims_markdown(claims)
+    rows = [line for line in table.splitlines() if line.startswith("| approach")]
+    if why:
+        assert all(f"| not decided ({why}; measured: " in line for line in rows)
+        assert "**no**" not in table and "| yes |" not in table
+    else:
+        assert "not decided" not in "".join(rows) and all(("| yes |" in r) != ("| **no** |" in r) for r in rows)
+    holds = {c["claim"]: c["holds"] for c in claims}  # what the runs measure, decided or not
+    assert holds["SAC-CVAE's converged reward above PPO's (Figs. 6-7)"]
+    assert not holds["non-jamming total secrecy (unclipped) about 0"]
+
+
+def test_the_page_states_budget_and_seeds_first_and_captions_every_figure(tmp_path):
+    _paper_grid(tmp_path, seeds=2, steps=256)
+    written, skipped = write_report(tmp_path, progress=False)
+    page = written["RESULTS.md"].read_text()
+    head = page[:page.index("## Summary")]
+    assert "- **Training budget:** 256 env steps per trained run" in head
+    assert "- **Seeds:** 0, 1: 2 per group." in head
+    assert "0 hold, 0 do not, 12 not decided" in head and "**These runs decide none of the paper's claims**" in head
+    with open(written["claims.csv"]) as f:
+        table = list(csv.DictReader(f))
+    assert list(table[0])[:4] == ["scenario", "claim", "holds", "evidence"]  # unchanged, a column added
+    assert {row["decided"] for row in table} == {"False"}
+    figures = page[page.index("## Figures"):]
+    pngs = [name for name in written if name.endswith(".png")]
+    assert pngs
+    for name in pngs:  # every figure is followed by its caption
+        after = figures[figures.index(f"]({name})"):].split("\n")
+        assert after[2].startswith("*") and len(after[2]) > 100, after[:3]
+    assert "No bar for Greedy, Heuristic: not in this experiment." in figures
+    assert "### Figures not drawn" in figures and f"Fig. 10: weight sensitivity: {skipped['fig10']}" in figures
+
+
+def test_the_trajectories_caption_explains_its_markers():
+    from marjam.report_figures import caption
+
+    text = caption("fig08_09_trajectories_approach.png")
+    assert "a dot marks where" in text and "a cross where it ends" in text and "the square where the vessel ends" in text
+
+
+def test_the_report_command_prints_a_short_summary_naming_the_files(tmp_path, capsys):
+    _paper_grid(tmp_path)
+    assert main(["report", str(tmp_path), "--no-upper-bound"]) == 0
+    printed = capsys.readouterr()
+    lines = printed.out.splitlines()
+    assert 6 <= len(lines) <= 20 and max(map(len, lines)) <= 120, lines
+    assert "| scenario |" not in printed.out  # not the summary table
+    words = " ".join(printed.out.split())  # a long folder name wraps the first line
+    assert words.startswith(f"read 24 finished runs under {tmp_path}: 1 scenario, 10,000 env steps per trained run, "
+                            "seeds 0-2")
+    # SAC-CVAE's mean total reward (51) is the best; the floors follow
+    assert "  approach (w1 0.6 / w2 0.4): SAC-CVAE 51.0 (100.0 bit/s/Hz, 31,610 J, 3 seeds); floors Hover -99.0, " \
+           "Random -149.0" in lines
+    assert any(line.startswith("the paper's claims: ") and "not decided" in line for line in lines)
+    report = tmp_path / "report"
+    assert f"  the results page: {report / 'RESULTS.md'}" in lines
+    for name in ("summary.csv", "summary.md", "claims.csv", "claims.md", "fig04_05_objectives_approach.png"):
+        assert name in printed.out and (report / name).is_file()
+    assert "(no fig10 figure: needs a method run at two or more reward weightings)" in printed.err
