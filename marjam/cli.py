@@ -294,7 +294,7 @@ def _train(args):
                              eval_every=args.eval_every, predictor=args.predictor, budget_share=args.budget_share)
         try:
             trainer = Trainer(scenario, config, out=out,
-                              algo_config=algo_config_for(args.algo, scenario, gamma=args.gamma))
+                              algo_config=algo_config_for(args.algo, gamma=args.gamma))
         except ValueError as exc:  # a setting this machine or scenario cannot honour (e.g. --device cuda)
             raise _InvalidInput(str(exc)) from None
         c = trainer.config
@@ -345,8 +345,8 @@ def _add_train(subparsers):
                         "Default: on for sac-cvae, whose contribution it is; off for the baselines, as the paper "
                         "compares them (--predictor on a baseline is the 'SAC + LSTM' ablation)")
     p.add_argument("--gamma", type=_discount, default=None, metavar="G",
-                   help="discount factor, overriding the algorithm's (default: the paper's 0.9; 0.99 on a "
-                        "scenario whose power budget binds, N * P_max > P_total)")
+                   help="discount factor, overriding the algorithm's (default: the paper's 0.9, on every "
+                        "scenario: a longer one was screened for budgets that bind and lost, see the README)")
     p.add_argument("--budget-share", action=argparse.BooleanOptionalAction, default=None,
                    help="give each UAV its fair share of its power budget (budget left per slot left, over "
                         "P_max) as an input. Default: on where the scenario's budget binds, off elsewhere")

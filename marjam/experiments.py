@@ -14,7 +14,7 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     seeds: [0, 1]
     predictor: [null]                    # null: the algorithm's default (on for SAC-CVAE only); true or
                                          # false: an ablation (SAC + LSTM, SAC-CVAE without it)
-    gammas: [null]                       # null: the default discount (0.9; 0.99 where the budget binds)
+    gammas: [null]                       # null: the algorithm's discount (the paper's 0.9); else in (0, 1)
     budget_share: [null]                 # null: the fair-share input where the budget binds; true, false
     actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor
     train: {envs: 8, eval_every: 1000, eval_episodes: 5}     # TrainConfig fields for every run
@@ -267,8 +267,7 @@ def train_run(run, folder, train, algo_config):
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     if run.trained:
-        trainer = Trainer(scenario, config, algo_config=algo_config_for(run.algo, scenario, algo_config.get(run.algo),
-                                                                        gamma=run.gamma),
+        trainer = Trainer(scenario, config, algo_config=algo_config_for(run.algo, algo_config.get(run.algo), gamma=run.gamma),
                           out=folder, progress=False)
         trainer.train()
         policy = trainer.policy()

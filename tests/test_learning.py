@@ -328,13 +328,12 @@ def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_b
     for algo, lstm in (("sac-cvae", True), ("sac", False), ("ddpg", False), ("td3", False), ("ppo", False)):
         config = resolve_train_config(TrainConfig(algo=algo), approach)
         assert (config.predictor, config.budget_share) == (lstm, False)
-        assert algo_config_for(algo, approach).gamma == 0.9  # the paper's, where the budget cannot bind
-        assert resolve_train_config(TrainConfig(algo=algo), budget).budget_share
-        assert algo_config_for(algo, budget).gamma == 0.99
+        assert resolve_train_config(TrainConfig(algo=algo), budget).budget_share  # only where it binds
+        assert algo_config_for(algo).gamma == 0.9  # the paper's everywhere: a longer one lost the screen
     # what a user sets wins: a flag, an experiment's algo_config, --gamma last
     assert not resolve_train_config(TrainConfig(algo="sac-cvae", predictor=False, budget_share=False), budget).budget_share
-    assert algo_config_for("sac", budget, {"gamma": 0.95}).gamma == 0.95
-    assert algo_config_for("sac", budget, {"gamma": 0.95}, gamma=0.8).gamma == 0.8
+    assert algo_config_for("sac", {"gamma": 0.95}).gamma == 0.95
+    assert algo_config_for("sac", {"gamma": 0.95}, gamma=0.8).gamma == 0.8
 
 
 def test_the_fair_share_input_is_the_budget_left_per_slot_left_over_p_max():
@@ -363,11 +362,11 @@ def test_the_fair_share_input_is_the_budget_left_per_slot_left_over_p_max():
 
 def test_periodic_evaluations_use_validation_seeds_and_the_final_one_the_test_seeds(tmp_path):
     trainer = Trainer("budget", TrainConfig(algo="sac", **TINY), out=tmp_path, progress=False)
-    assert trainer.config.budget_share and trainer.algo_config.gamma == 0.99
+    assert trainer.config.budget_share and trainer.algo_config.gamma == 0.9
     assert trainer.evaluate()["seed"] == 2000
     result = trainer.train()
     assert result["seed"] == 1000 and json.loads((tmp_path / "eval.json").read_text())["seed"] == 1000
     saved = json.loads((tmp_path / "config.json").read_text())
-    assert saved["train"]["budget_share"] is True and saved["algorithm"]["gamma"] == 0.99
+    assert saved["train"]["budget_share"] is True and saved["algorithm"]["gamma"] == 0.9
     policy = DecentralisedPolicy.load(tmp_path)  # the fair share is rebuilt from the checkpoint
     assert policy.inputs.budget_share

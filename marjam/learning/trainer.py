@@ -129,7 +129,7 @@ class Trainer:
     def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True):
         self.scenario = load_scenario(scenario)
         self.config = config = resolve_train_config(config or TrainConfig(), self.scenario)
-        self.algo_config = algo_config or algo_config_for(config.algo, self.scenario)
+        self.algo_config = algo_config or algo_config_for(config.algo)
         if config.actor not in ACTOR_LAYOUTS:
             raise ValueError(f"actor must be one of {ACTOR_LAYOUTS}, got {config.actor!r}")
         if config.steps < 1 or config.envs < 1 or config.eval_every < 1:
