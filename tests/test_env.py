@@ -73,6 +73,7 @@ def test_observation_entries_hold_what_their_names_say():
         obs, _, _, _, infos = env.step({a: rng.uniform(-1, 1, 4) for a in env.agents})
     info = infos["alice"]
     pos = info["positions"]
+    p_max_w = s.constraints.p_max_mw * 1e-3
     for agent in env.agents:
         lay = observation_layout(s, agent)
         o = obs[agent]
@@ -80,7 +81,7 @@ def test_observation_entries_hold_what_their_names_say():
         assert o[[lay.index(f"self.{k}_m") for k in "xyz"]] == pytest.approx(pos[agent], rel=1e-6)
         assert o[[lay.index(f"mu.{k}_m") for k in "xyz"]] == pytest.approx(pos["mu"], rel=1e-5, abs=1e-5)
         assert o[lay.index("self.budget_frac")] == pytest.approx(info["budget_left_w"][agent] / 0.4, rel=1e-5)
-        assert o[lay.index("self.power_frac")] == pytest.approx(info["power_w"][agent] / 0.02, rel=1e-5)
+        assert o[lay.index("self.power_frac")] == pytest.approx(info["power_w"][agent] / p_max_w, rel=1e-5)
         for other in env.agents:
             if other != agent:
                 assert o[[lay.index(f"{other}.{k}_m") for k in "xyz"]] == pytest.approx(pos[other], rel=1e-6)
@@ -93,7 +94,7 @@ def test_observation_entries_hold_what_their_names_say():
     alice = observation_layout(s, "alice")
     assert obs["alice"][alice.index("feedback.rate_mu")] == pytest.approx(info["rate_mu"], rel=1e-5)
     bob = observation_layout(s, "bob_0")
-    assert obs["bob_0"][bob.index("alice.power_frac")] == pytest.approx(info["power_w"]["alice"] / 0.02, rel=1e-5)
+    assert obs["bob_0"][bob.index("alice.power_frac")] == pytest.approx(info["power_w"]["alice"] / p_max_w, rel=1e-5)
     excess = 10 * np.log10(info["interference_w"] / 10 ** ((-74 - 30) / 10))
     assert obs["bob_0"][bob.index("feedback.interference_excess_db")] == pytest.approx(excess, rel=1e-4)
     state = env.state()

@@ -1,0 +1,55 @@
+"""Rerun every command whose output the README quotes, and print that output to paste.
+
+    python benchmarks/readme_numbers.py [--only NAME ...] [--out DIR]
+
+Each entry below names the README section that quotes it.  Run it (all of it, about 40 minutes
+on 2 cores with nothing else running) whenever a change can move a quoted number: the model or
+its defaults, a learner, the trainer, the evaluation, or the policies.  Run folders go under
+`--out` (default a fresh temporary folder), so the README's own `runs/` is left alone.  The
+timings printed are wall-clock of this machine; quote them with the machine's load.
+"""
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+QUOTED = {
+    "main-job": ("the set-up paragraph (the main job's table and training time)",
+                 "marjam train approach --steps 10000 --out {out}/main-job"),
+    "floors": ("The methods (heuristic, hover, random, greedy on the test seeds)",
+               "for p in heuristic hover random greedy; do marjam run approach --policy $p; done"),
+    "budget-floors": ("Pacing a budget that binds (the floors on the validation seeds)",
+                      "for p in hover random greedy heuristic; do marjam run budget --policy $p --seed 2000; done"),
+    "budget-screen": ("Pacing a budget that binds (the screen and its confirmation)",
+                      "marjam experiment experiments/budget.yaml --out {out}/budget && marjam report {out}/budget"),
+    "result-50k": ("Training, 'Result on approach' (and docs/replay.png)",
+                   "marjam train approach --algo sac-cvae --steps 50000 --seed 0 --out {out}/approach-50k"
+                   " && marjam eval {out}/approach-50k --save-episodes {out}/approach-50k/episodes"
+                   " && marjam replay {out}/approach-50k/episodes --seed 1000 --png {out}/replay.png"),
+}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=list(QUOTED), help="rerun only these (default: all)")
+    parser.add_argument("--out", help="folder for the run folders (default: a new temporary folder)")
+    args = parser.parse_args(argv)
+    out = Path(args.out or tempfile.mkdtemp(prefix="marjam-readme-"))
+    out.mkdir(parents=True, exist_ok=True)
+    for name in args.only or list(QUOTED):
+        section, command = QUOTED[name]
+        command = command.format(out=out)
+        print(f"\n=== {name}: README, {section}\n$ {command}", flush=True)
+        started = time.perf_counter()
+        done = subprocess.run(command, shell=True)
+        print(f"=== {name}: exit {done.returncode}, {time.perf_counter() - started:,.0f} s wall-clock", flush=True)
+        if done.returncode != 0:
+            return done.returncode
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
