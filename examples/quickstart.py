@@ -1,10 +1,13 @@
 """Quickstart: one episode of the `approach` scenario in a plain PettingZoo loop.
 
-Alice flies towards the vessel (the MU) as far as her box allows and spreads
-her power budget evenly over the slots; the jammer flies towards the last
-place it saw the Eve and whispers (0.2 mW): close above the Eve that drowns
-it, while hardly reaching the MU.  Run it with ``python examples/quickstart.py``;
-``--png FILE`` also draws the episode's 3D paths and secrecy rate.
+The controller is marjam's `heuristic` policy (`marjam.policies.HeuristicPolicy`), twenty lines
+of hand-written rules: Alice flies towards the vessel (the MU) as far as her box allows and
+spreads her power budget evenly over the slots; the jammer flies towards the last place it saw
+the Eve and whispers (0.2 mW): close above the Eve that drowns it, while hardly reaching the MU.
+Run it with ``python examples/quickstart.py``; ``--png FILE`` also draws the episode's 3D paths
+and secrecy rate.  What to expect: on this episode (seed 0) a total reward of 182.9 and a total
+secrecy rate of 327.0 bit/s/Hz, far above the hover policy's (38.1 and 86.0 on the test seeds);
+`marjam run approach --policy heuristic` runs it on the 10 test episodes.
 """
 
 import argparse
@@ -12,38 +15,12 @@ import argparse
 import numpy as np
 
 import marjam
-from marjam.uav import power_action
+from marjam.palette import TOTAL, agent_colour, rgb01
+from marjam.policies import HeuristicPolicy
 
 env = marjam.parallel_env("approach", seed=0)
 scenario = env.scenario
-step_m = scenario.uav.max_speed_h_mps * scenario.time.slot_s  # the farthest a UAV flies in one slot
-
-
-ALICE_POWER = power_action(scenario.constraints, scenario.constraints.p_total_mw / scenario.time.slots)
-JAMMER_POWER = power_action(scenario.constraints, 0.2)  # 0.2 mW
-
-
-def entry(agent, observation, name):
-    return observation[env.observation_layouts[agent].index(name)]
-
-
-def towards(agent, observation, target_xy, power):
-    """[dx, dy, 0, power] moving `agent` towards `target_xy`, at most one slot's flight."""
-    here = np.array([entry(agent, observation, "self.x_m"), entry(agent, observation, "self.y_m")])
-    delta = (np.asarray(target_xy) - here) / step_m
-    norm = np.linalg.norm(delta)
-    if norm > 1:
-        delta /= norm
-    return np.array([delta[0], delta[1], 0.0, power], dtype=np.float32)
-
-
-def last_seen_eve(agent, observation, eve=0):
-    """The most recent observed [x, y] of an Eve in the agent's history, or None."""
-    for k in reversed(range(scenario.observation.history)):
-        if entry(agent, observation, f"eve_{eve}.hist[{k}].mask") > 0.5:
-            return [entry(agent, observation, f"eve_{eve}.hist[{k}].{axis}_m") for axis in "xy"]
-    return None
-
+policy = HeuristicPolicy(scenario)
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--png", help="also save a figure of the episode to this PNG file")
@@ -55,13 +32,9 @@ secrecy = []
 totals = {"secrecy": 0.0, "reward": 0.0, "energy": {agent: 0.0 for agent in env.possible_agents}}
 print("slot  secrecy (bit/s/Hz)  R_M (bit/s/Hz)  energy per UAV (J)        reward")
 while env.agents:
-    mu_xy = [entry("alice", observations["alice"], "mu.x_m"), entry("alice", observations["alice"], "mu.y_m")]
-    actions = {"alice": towards("alice", observations["alice"], mu_xy, ALICE_POWER)}
-    eve_xy = last_seen_eve("bob_0", observations["bob_0"])
-    if eve_xy is None:  # not seen yet: hold position
-        actions["bob_0"] = np.array([0, 0, 0, JAMMER_POWER], dtype=np.float32)
-    else:
-        actions["bob_0"] = towards("bob_0", observations["bob_0"], eve_xy, JAMMER_POWER)
+    # marjam's policies act on batches of copies: here a batch of one, from each agent's own observation
+    batch = policy.act(observations["alice"][None], np.stack([observations["bob_0"]])[None], env.state()[None])
+    actions = {agent: batch[0, u].astype(np.float32) for u, agent in enumerate(env.agents)}
     observations, rewards, terminations, truncations, infos = env.step(actions)
     info = infos["alice"]
     for name, xyz in info["positions"].items():
@@ -89,15 +62,14 @@ if args.png:
 
     fig = plt.figure(figsize=(11, 4.5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
-    colours = {"alice": "tab:blue", "bob_0": "tab:green", "eve_0": "tab:red", "mu": "tab:gray"}
-    for name, path in paths.items():
+    for name, path in paths.items():  # the colours of the rerun viewer and marjam's figures
         path = np.array(path)
-        ax.plot(*path.T, color=colours.get(name), label=name)
-        ax.scatter(*path[-1], color=colours.get(name), s=20)
+        ax.plot(*path.T, color=rgb01(agent_colour(name)), label=name)
+        ax.scatter(*path[-1], color=rgb01(agent_colour(name)), s=20)
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="paths over one episode (dots: end)")
     ax.legend(loc="upper left")
     ax2 = fig.add_subplot(1, 2, 2)
-    ax2.plot(np.arange(1, len(secrecy) + 1), secrecy)
+    ax2.plot(np.arange(1, len(secrecy) + 1), secrecy, color=rgb01(TOTAL))
     ax2.set(xlabel="slot", ylabel="secrecy rate (bit/s/Hz)", title="secrecy rate per slot")
     fig.tight_layout()
     fig.savefig(args.png, dpi=110)
