@@ -3,8 +3,8 @@
 # a longer-sighted discount (gammas) and each UAV's fair share of its budget as an input
 # (budget_share).  The screen runs every combination once at 20,000 env steps; the winner is
 # confirmed at 50,000 env steps on 3 seeds with the project's defaults (gammas and budget_share
-# left null), beside hover, random and greedy.  README, "Pacing a budget that binds", has the
-# table.
+# left null: the fair share on, gamma 0.9), beside hover, random, greedy and the heuristic.
+# README, "Pacing a budget that binds", has the tables.
 #   marjam experiment experiments/budget.yaml && marjam report results/budget
 name: budget
 scenarios: [budget]
@@ -13,4 +13,4 @@ train: {envs: 8, eval_every: 2000, eval_episodes: 10}
 grids:
   - {budgets: [20000], seeds: [0], gammas: [0.9, 0.97, 0.99], budget_share: [false, true]}   # the screen
   - {budgets: [50000], seeds: [0, 1, 2]}                                # the defaults, confirmed
-  - {algorithms: [hover, random, greedy]}
+  - {algorithms: [hover, random, greedy, heuristic]}
