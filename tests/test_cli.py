@@ -98,6 +98,7 @@ def test_run_weights_override_the_scenarios(capsys):
     assert weighted["total_reward"]["mean"] == pytest.approx(weighted["total_secrecy_rate"]["mean"])
 
 
+@pytest.mark.slow
 def test_the_console_script_writes_json_to_stdout_and_progress_to_stderr():
     script = Path(sys.executable).with_name("marjam")
     done = subprocess.run([str(script), "run", "approach", "--policy", "random", "--episodes", "2", "--seed", "3",

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import matplotlib.image
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -31,6 +32,7 @@ def test_extended_example_prints_the_secrecy_of_every_eve():
     assert "min" in out.lower()
 
 
+@pytest.mark.slow
 def test_decentralised_execution_example_runs_a_trained_checkpoint(tmp_path):
     from marjam.learning import Trainer, TrainConfig
 
@@ -40,6 +42,7 @@ def test_decentralised_execution_example_runs_a_trained_checkpoint(tmp_path):
     assert "total secrecy rate" in out and "slot 100" in out
 
 
+@pytest.mark.slow
 def test_sb3_sac_example_trains_and_prints_marjams_evaluation():
     out = run_example("train_sb3_sac.py", "--steps", "300", "--episodes", "2")
     assert "trained SAC for 300 steps" in out

@@ -34,6 +34,7 @@ def test_a_bad_experiment_file_is_refused_with_the_key(data, message):
         experiment_from_dict(data, source="exp.yaml")
 
 
+@pytest.mark.slow
 def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
     experiment = experiment_from_dict({"name": "tiny", "algorithms": ["sac", "ppo"], "budgets": [64], "predictor": [False],
                                        "train": TINY_TRAIN, "algo_config": {"ppo": {"rollout_steps": 32,
@@ -53,6 +54,7 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
     assert (ppo / "run.json").is_file() and not (ppo / "half-written").exists()
 
 
+@pytest.mark.slow
 def test_the_experiment_command_reads_a_file_and_reports_every_run(tmp_path, capsys):
     path = tmp_path / "exp.yaml"
     path.write_text("name: cli\nalgorithms: [td3]\njamming: [true, false]\nbudgets: [64]\n"
@@ -81,6 +83,7 @@ def test_grids_extend_the_top_level_and_a_shared_point_runs_once():
         experiment_from_dict({"name": "x", "grids": [{"budget": [3]}]})
 
 
+@pytest.mark.slow
 def test_the_grid_runs_on_a_local_ray_and_planners_are_only_evaluated(tmp_path):
     pytest.importorskip("ray")
     experiment = experiment_from_dict({"name": "ray", "algorithms": ["ppo", "hover"], "budgets": [64], "predictor": [False],

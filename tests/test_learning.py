@@ -31,6 +31,7 @@ def finite(stats):
     return all(np.isfinite(v) for v in stats.values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["approach", "extended"])
 @pytest.mark.parametrize("algo", list(ALGORITHMS))
 @pytest.mark.parametrize("actor", ["per-agent", "joint"])
@@ -85,6 +86,7 @@ def test_the_replay_buffer_holds_each_transitions_own_start_and_next_state(predi
     torch.testing.assert_close(now[:2], torch.as_tensor(first))  # the first stored starts are the resets
 
 
+@pytest.mark.slow
 def test_the_lstm_predictor_shrinks_the_inputs_and_trains_along(tmp_path):
     config = TrainConfig(algo="sac-cvae", predictor=True, predictor_episodes=4, predictor_epochs=2,
                          predictor_finetune_every=48, **{k: v for k, v in TINY.items() if k != "predictor"})
@@ -232,6 +234,7 @@ def test_the_cvae_reconstructs_a_fixed_synthetic_dataset():
     assert error < first / 10  # the reconstruction error falls more than tenfold
 
 
+@pytest.mark.slow
 def test_actions_decoded_under_a_higher_advantage_earn_a_higher_q():
     # A bandit whose Q is known: Q(a) = -(a - 0.5)^2, V its mean under uniform actions.
     torch.manual_seed(0)
@@ -268,6 +271,7 @@ def test_a_loaded_checkpoint_gives_the_saved_policys_actions(tmp_path):
     np.testing.assert_allclose(loaded, saved_actions, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_resume_continues_the_step_count(tmp_path):
     trained_run(tmp_path)
     resumed = Trainer.resume(tmp_path, steps=192, progress=False)

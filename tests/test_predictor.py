@@ -65,6 +65,7 @@ def test_collected_histories_hold_every_slot_of_every_eve_with_true_targets(scen
     assert np.all(hist[~seen, -1] == 0.0)
 
 
+@pytest.mark.slow
 def test_lstm_beats_last_observed_on_unseen_current_rows_of_held_out_episodes(predictor, held_out):
     hist, target, _ = held_out
     unseen = (hist[:, -1, 3] == 0) & (hist[:, :, 3] == 1).any(axis=1)  # something seen to track from

@@ -326,6 +326,7 @@ def _run_until(process, text, timeout_s):
     raise AssertionError(f"no {text!r} within {timeout_s} s; stderr: {''.join(seen)}")
 
 
+@pytest.mark.slow
 def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
     environment = dict(os.environ, PYTHONUNBUFFERED="1")
     grpc_port, web_port = _free_ports(2)  # not rerun's 9876 and 9090, which another process may hold

@@ -4,9 +4,12 @@ experiments/smoke.yaml trained and evaluated, then the report with every table a
 import json
 from pathlib import Path
 
+import pytest
+
 from marjam.cli import main
 from marjam.experiments import load_experiment
 
+pytestmark = pytest.mark.slow
 SMOKE = Path(__file__).resolve().parents[1] / "experiments" / "smoke.yaml"
 
 

@@ -160,6 +160,7 @@ def test_deterministic_objective_scores_a_faded_episode_at_its_mean_channel(scen
 
 # --- the bound ------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_upper_bound_beats_its_start_and_reports_the_gap(scenario, hover_episode, bound):
     start = deterministic_objective(scenario, hover_episode)
     assert bound.start == start
