@@ -1,63 +1,35 @@
 """The extended scenario: three jammers against three Eves, in a plain PettingZoo loop.
 
-Each Eve starts in one jammer's box (`approach`, `retreat`, `random_walk`);
-jammer j flies towards the last place it saw Eve j and whispers (0.2 mW),
-Alice flies towards the vessel and spreads her budget over the slots.  The
-objective of this scenario is the minimum total secrecy rate over the Eves,
-``min_m sum_n max(0, R_M - R_Em)`` (SPEC 3).  Run it with
-``python examples/extended_scenario.py``.
+Each Eve starts in one jammer's box (`approach`, `retreat`, `random_walk`).  The controller is
+marjam's `heuristic` policy (`marjam.policies.HeuristicPolicy`): jammer j flies towards the last
+place it saw Eve j and whispers (0.2 mW), Alice flies towards the vessel and spreads her budget
+over the slots.  The objective of this scenario is the minimum total secrecy rate over the Eves,
+``min_m sum_n max(0, R_M - R_Em)`` (docs/MODEL.md, "Channels and rates").  Run it with
+``python examples/extended_scenario.py``.  What to expect: on this episode (seed 0) a
+minimum total secrecy of 270.3 bit/s/Hz (against eve_0) and a total reward of 131.1; hover, which
+does not move, scores -9.8 on the test seeds (`marjam run extended --policy hover`).
 """
 
 import numpy as np
 
 import marjam
-from marjam.uav import power_action
+from marjam.policies import HeuristicPolicy
 
 env = marjam.parallel_env("extended", seed=0)
 scenario = env.scenario
-step_m = scenario.uav.max_speed_h_mps * scenario.time.slot_s  # the farthest a UAV flies in one slot
 jammers = env.possible_agents[1:]
 eves = [f"eve_{m}" for m in range(scenario.n_eves)]
-
-
-ALICE_POWER = power_action(scenario.constraints, scenario.constraints.p_total_mw / scenario.time.slots)
-JAMMER_POWER = power_action(scenario.constraints, 0.2)  # 0.2 mW
-
-
-def entry(agent, observation, name):
-    return observation[env.observation_layouts[agent].index(name)]
-
-
-def towards(agent, observation, target_xy, power):
-    """[dx, dy, 0, power] moving `agent` towards `target_xy` (None: stay), at most one slot's flight."""
-    if target_xy is None:
-        return np.array([0.0, 0.0, 0.0, power], dtype=np.float32)
-    here = np.array([entry(agent, observation, "self.x_m"), entry(agent, observation, "self.y_m")])
-    delta = (np.asarray(target_xy) - here) / step_m
-    norm = np.linalg.norm(delta)
-    if norm > 1:
-        delta /= norm
-    return np.array([delta[0], delta[1], 0.0, power], dtype=np.float32)
-
-
-def last_seen(agent, observation, eve):
-    """The most recent observed [x, y] of `eve` in the agent's history, or None."""
-    for k in reversed(range(scenario.observation.history)):
-        if entry(agent, observation, f"{eve}.hist[{k}].mask") > 0.5:
-            return [entry(agent, observation, f"{eve}.hist[{k}].{axis}_m") for axis in "xy"]
-    return None
-
+policy = HeuristicPolicy(scenario)
 
 observations, infos = env.reset(seed=0)
 per_eve_total = np.zeros(len(eves))  # sum_n max(0, R_M - R_Em), bit/s/Hz
 secrecy_total, energy_total, reward_total = 0.0, 0.0, 0.0
 print("slot  " + "  ".join(f"{e} secrecy".rjust(14) for e in eves) + "   (bit/s/Hz)")
 while env.agents:
-    mu_xy = [entry("alice", observations["alice"], "mu.x_m"), entry("alice", observations["alice"], "mu.y_m")]
-    actions = {"alice": towards("alice", observations["alice"], mu_xy, ALICE_POWER)}
-    for jammer, eve in zip(jammers, eves):
-        actions[jammer] = towards(jammer, observations[jammer], last_seen(jammer, observations[jammer], eve),
-                                  JAMMER_POWER)
+    # a batch of one: Alice's observation [1, D], the jammers' [1, J, D], the state [1, D_state]
+    batch = policy.act(observations["alice"][None], np.stack([observations[j] for j in jammers])[None],
+                       env.state()[None])
+    actions = {agent: batch[0, u].astype(np.float32) for u, agent in enumerate(env.agents)}
     observations, rewards, terminations, truncations, infos = env.step(actions)
     info = infos["alice"]
     per_eve_total += info["secrecy_rate_per_eve"]
