@@ -1,9 +1,9 @@
 # The run docs/RESULTS.md was generated from: experiments/paper.yaml's grids cut down to 10,000
 # env steps per run (2.5% of the paper's budget), 3 seeds, the weight study at w1 = 0.4, 0.6 and
-# 0.8 for SAC-CVAE and SAC: 99 runs.  81 of them fitted one sitting (3.9 hours of training and
+# 0.8 for SAC-CVAE and SAC: 99 runs.  87 of them fitted one sitting (4.1 hours of training and
 # evaluation, run two at a time on 2 cores beside other work); their compact records are in
 # experiments/records/results/ (`python experiments/records.py restore results` lays them out
-# under results/results/, after which this experiment trains only the 18 runs still missing).
+# under results/results/, after which this experiment trains only the 12 runs still missing).
 # The baselines run without the LSTM predictor, as the paper compares them; SAC + LSTM and
 # SAC-CVAE without it are the ablation.  Hover, random and the heuristic (examples/quickstart.py's
 # controller, `--policy heuristic`) are the floors in every table.
