@@ -56,7 +56,8 @@ def measure(scenario, algo, steps, envs, actor, threads):
         warmup = PPOConfig.rollout_steps
         steps = -(-steps // warmup) * warmup
     config = TrainConfig(algo=algo, steps=warmup, envs=envs, actor=actor, threads=threads, learning_starts=warmup,
-                         eval_every=10**9, eval_episodes=2, predictor_episodes=20, predictor_epochs=5)
+                         eval_every=10**9, eval_episodes=2, predictor=True, predictor_episodes=20,
+                         predictor_epochs=5)  # every algorithm with the LSTM, as the table was measured
     trainer = Trainer(scenario, config, progress=False)
     trainer.train()
     start = time.perf_counter()
