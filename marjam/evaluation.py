@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from .scenario import load_scenario
 from .simulator import BatchedSimulator
+from .validation import integer
 
 __all__ = ["METRICS", "evaluate", "format_comparison", "format_results", "is_above"]
 
@@ -63,7 +64,7 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
     records every episode slot by slot.
     """
     scenario = load_scenario(scenario)
-    episodes, seed = int(episodes), int(seed)
+    episodes, seed = integer(episodes, "episodes", minimum=1), integer(seed, "seed", minimum=0)
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     sim = BatchedSimulator(scenario, num_envs=episodes, seed=seed, autoreset=False)

@@ -40,6 +40,7 @@ from . import kernel
 from .channels import w_to_dbm
 from .layout import observation_layout, state_layout, uav_names, world_bounds
 from .scenario import load_scenario
+from .validation import integer
 from .vessel import simulate_vessel, vessel_bank
 
 # Threads pay off from about this many copies (measured: at B = 64 the threaded
@@ -99,10 +100,8 @@ class BatchedSimulator:
 
     def __init__(self, scenario, num_envs=1, seed=None, autoreset=True):
         self.scenario = load_scenario(scenario)
-        if int(num_envs) < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         s = self.scenario
-        self.num_envs = int(num_envs)
+        self.num_envs = integer(num_envs, "num_envs", minimum=1)
         self.autoreset = autoreset
         self.agents = uav_names(s)
         self.n_uavs, self.n_eves = len(self.agents), s.n_eves
@@ -152,6 +151,7 @@ class BatchedSimulator:
         }
         for name, (shape, dtype) in shapes.items():
             setattr(self, name, np.zeros(shape, dtype=dtype))
+        self._array_names = tuple(shapes)
         self._d_alice, self._d_bob = d_alice, d_bob
 
     # Alice's and the jammers' observations are views into one [B, U, D_jammer] array.
@@ -168,7 +168,7 @@ class BatchedSimulator:
     # --- seeding and resets -------------------------------------------------
     def seed(self, seed):
         """Give copy i a fresh generator seeded ``seed + i``."""
-        self.base_seed = int(seed)
+        self.base_seed = integer(seed, "seed", minimum=0)
         self._set_generators([np.random.default_rng(self.base_seed + i) for i in range(self.num_envs)])
         self._needs_reset = True
 
@@ -180,6 +180,37 @@ class BatchedSimulator:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._set_generators(self._rngs)
+
+    def state_dict(self):
+        """Everything a copy's episode in progress depends on: the state arrays, each copy's
+        generator state and (bank size 0) its vessel trajectory.  Plain data and arrays, as a
+        checkpoint keeps them; `load_state_dict` continues exactly where this left off."""
+        state = {"arrays": {name: getattr(self, name).copy() for name in self._array_names},
+                 "generators": [rng.bit_generator.state for rng in self._rngs],
+                 "needs_reset": self._needs_reset, "base_seed": self.base_seed}
+        if self.scenario.vessel.bank_size == 0:
+            state["vessel_bank"] = self._vessel_bank.copy()
+        return state
+
+    def load_state_dict(self, state):
+        """Restore what `state_dict` returned (from a simulator of the same scenario and B)."""
+        for name in self._array_names:
+            current, saved = getattr(self, name), np.asarray(state["arrays"][name])
+            if saved.shape != current.shape:
+                raise ValueError(f"simulator state: {name} has shape {saved.shape}, expected {current.shape} "
+                                 "(saved from another scenario or number of copies)")
+            current[...] = saved
+        if len(state["generators"]) != self.num_envs:
+            raise ValueError(f"simulator state holds {len(state['generators'])} generators, expected {self.num_envs}")
+        generators = []
+        for saved in state["generators"]:
+            rng = np.random.default_rng()
+            rng.bit_generator.state = saved
+            generators.append(rng)
+        self._set_generators(generators)
+        if "vessel_bank" in state:
+            self._vessel_bank[...] = np.asarray(state["vessel_bank"])
+        self._needs_reset, self.base_seed = bool(state["needs_reset"]), int(state["base_seed"])
 
     def _set_generators(self, generators):
         self._rngs = generators

@@ -8,6 +8,7 @@ from .env import parallel_env
 from .policies import Policy
 from .scenario import load_scenario
 from .simulator import BatchedSimulator
+from .validation import integer
 
 
 class JointGymEnv(gymnasium.Env):
@@ -114,7 +115,7 @@ class _SeededAtNextReset:
     def seed(self, seed=None):
         if seed is None:
             seed = int(np.random.default_rng().integers(2**31))
-        self._next_seed = int(seed)
+        self._next_seed = integer(seed, "seed", minimum=0)
         return [self._next_seed + row // self._agents for row in range(self.venv.num_envs)]
 
     def reset(self, seed=None, options=None):

@@ -285,11 +285,10 @@ def test_a_crash_mid_write_leaves_the_latest_checkpoint_intact(tmp_path, monkeyp
     path = tmp_path / "checkpoint.pt"
     save_checkpoint(path, {"env_steps": 1})
 
-    def crash(obj, f):
-        f.write(b"half a checkpoint")
+    def crash(fd):  # the new file is written, but the disk fills before it is safe
         raise OSError("disk full")
 
-    monkeypatch.setattr(torch, "save", crash)
+    monkeypatch.setattr("marjam.files.os.fsync", crash)
     with pytest.raises(OSError):
         save_checkpoint(path, {"env_steps": 2})
     monkeypatch.undo()

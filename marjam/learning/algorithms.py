@@ -12,9 +12,10 @@ ppo         `PPO` (ppo)                       on-policy, clipped surrogate, GAE
 """
 
 import dataclasses
-import typing
 from dataclasses import dataclass
 
+from ..errors import InvalidConfig
+from ..validation import parse_config
 from .ddpg import DDPG, TD3
 from .ppo import PPO
 from .sac import SAC
@@ -27,9 +28,11 @@ class Algorithm:
     defaults: dict = dataclasses.field(default_factory=dict)
     """Config fields that set this algorithm apart from its class's defaults."""
 
-    def config(self, **changes):
-        """This algorithm's typed config (its class's `config_class`), with `changes`."""
-        return self.agent_class.config_class(**{**self.defaults, **changes})
+    def config(self, source=None, **changes):
+        """This algorithm's typed config (its class's `config_class`), with `changes` validated
+        (types and bounds, `marjam.validation`); a refusal names `source` and the field."""
+        return config_from_dict(self.agent_class.config_class, {**self.defaults, **changes},
+                                source or f"algorithm {self.name}")
 
     def build(self, state_dim, actor_specs, config=None, device="cpu"):
         return self.agent_class(state_dim, actor_specs, config or self.config(), device)
@@ -50,14 +53,11 @@ def algorithm(name):
     return ALGORITHMS[name]
 
 
-def config_from_dict(config_class, data):
-    """A config dataclass rebuilt from its `asdict` form (JSON and checkpoints keep tuples as lists)."""
-    hints = typing.get_type_hints(config_class)
-    fields = {f.name for f in dataclasses.fields(config_class)}
-    unknown = set(data) - fields
-    if unknown:
-        raise ValueError(f"{config_class.__name__} has no field(s) {', '.join(sorted(unknown))}")
-    return config_class(**{k: tuple(v) if typing.get_origin(hints[k]) is tuple else v for k, v in data.items()})
+def config_from_dict(config_class, data, source="<config>"):
+    """A config dataclass validated from plain data: an experiment file's fields, or its `asdict`
+    form (JSON and checkpoints keep tuples as lists).  Unknown fields, wrong types and values
+    out of bounds raise `InvalidConfig` naming `source` and the field."""
+    return parse_config(config_class, data, source, error=InvalidConfig)
 
 
 __all__ = ["ALGORITHMS", "Algorithm", "algorithm", "config_from_dict"]

@@ -1,30 +1,30 @@
-"""Checkpoints written atomically: a crash mid-write never leaves a corrupt file as the latest."""
+"""Training checkpoints: tensors and plain data only, checksummed, written atomically.
 
-import os
-import tempfile
+``checkpoint.pt`` keeps its name (commands and documents name it), but since format 3 it is a
+safetensors file (`marjam.files.write_tensors`): it cannot carry code, and a byte changed
+anywhere in it fails its checksum.  A format-2 checkpoint (a ``torch.save`` archive, written
+before this) is still read, with ``weights_only=True`` (no code runs) and a warning that it
+cannot be verified.
+"""
+
+import warnings
+import zipfile
 from pathlib import Path
 
-import torch
+from ..errors import BadFile
+from ..files import UncheckedFile, is_tensor_file, read_tensors, write_tensors
 
 CHECKPOINT_NAME = "checkpoint.pt"
-FORMAT = 2
-"""Version of the training checkpoint's layout (2: any algorithm, its state under 'agent')."""
+REPLAY_NAME = "replay_buffer.safetensors"
+FORMAT = 3
+"""Version of the training checkpoint's layout (3: safetensors; 2: a torch archive, still read)."""
+READS = (2, 3)
+REQUIRED = ("format", "train_config", "agent", "normalisers", "predictor", "scenario", "env_steps", "episodes")
 
 
 def save_checkpoint(path, payload):
-    """torch.save to a temporary file beside `path`, flushed to disk, then renamed over it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)  # atomic on POSIX: readers see the old file or the new one
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """`payload` (nested dicts, lists, tensors, plain values) to `path`, atomically."""
+    write_tensors(path, payload)
 
 
 def checkpoint_path(path):
@@ -33,20 +33,45 @@ def checkpoint_path(path):
     if path.is_dir():
         path = path / CHECKPOINT_NAME
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no checkpoint there (expected a checkpoint file or a run folder "
-                                f"holding {CHECKPOINT_NAME})")
+        raise BadFile(f"{path}: no checkpoint there (expected a checkpoint file or a run folder "
+                      f"holding {CHECKPOINT_NAME})")
     return path
 
 
 def load_checkpoint(path, device="cpu"):
-    return torch.load(checkpoint_path(path), map_location=device, weights_only=False)
+    """What `save_checkpoint` wrote (or a format-2 torch archive), never running code from it."""
+    path = checkpoint_path(path)
+    if path.stat().st_size == 0:
+        raise BadFile(f"{path}: empty (a checkpoint was expected; a crash or a copy cut it short)")
+    if is_tensor_file(path):
+        return read_tensors(path, "checkpoint", device)
+    if not zipfile.is_zipfile(path):
+        raise BadFile(f"{path}: not a marjam checkpoint (neither a safetensors file nor a torch archive)")
+    import pickle
+
+    import torch
+
+    try:
+        saved = torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise BadFile(f"{path}: refused: it holds objects other than tensors and plain data, which could run "
+                      f"code ({' '.join(str(exc).split()[:12])} ...)") from None
+    except (RuntimeError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as exc:
+        raise BadFile(f"{path}: not a readable checkpoint ({type(exc).__name__}: "
+                      f"{' '.join(str(exc).split()[:20])}; truncated or corrupt)") from None
+    warnings.warn(f"{path}: a format-2 checkpoint, written before marjam kept checksums: read without "
+                  "verifying it", UncheckedFile, stacklevel=2)
+    return saved
 
 
 def load_training_checkpoint(path, device="cpu"):
-    """A trainer's checkpoint (file or run folder), refused if its layout is not this version's."""
+    """A trainer's checkpoint (file or run folder), refused if its layout is not one this version reads."""
     saved = load_checkpoint(path, device)
-    if not isinstance(saved, dict) or saved.get("format") != FORMAT:
-        found = saved.get("format") if isinstance(saved, dict) else None
-        raise ValueError(f"{checkpoint_path(path)}: checkpoint format {found}, this marjam reads format {FORMAT} "
-                         "(written by a different version: train again)")
+    found = saved.get("format") if isinstance(saved, dict) else None
+    if found not in READS:
+        raise BadFile(f"{checkpoint_path(path)}: checkpoint format {found}, this marjam reads formats "
+                      f"{', '.join(map(str, READS))} (written by a different version: train again)")
+    missing = [k for k in REQUIRED if k not in saved]
+    if missing:
+        raise BadFile(f"{checkpoint_path(path)}: missing {', '.join(missing)} (not a complete training checkpoint)")
     return saved

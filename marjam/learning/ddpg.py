@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ..validation import setting
 from .agent import Agent, frozen, soft_update
 from .networks import QEnsemble, ensemble_mlp
 
@@ -29,17 +30,17 @@ class DDPGConfig:
     """DDPG's hyper-parameters: Stable-Baselines3's defaults, except the problem's own batch,
     discount and networks, the same for every algorithm here (the paper's)."""
 
-    batch_size: int = 128
+    batch_size: int = setting(128, ge=1, le=65_536)
     """Minibatch size (the paper's, for every algorithm)."""
-    gamma: float = 0.9
+    gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (the paper's)."""
-    hidden: tuple[int, ...] = (256, 256)
+    hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
     """Hidden layers of the actors and critics (as SAC's)."""
-    lr: float = 1e-3
+    lr: float = setting(1e-3, gt=0, le=1)
     """Adam learning rate of actors and critics (SB3's default for DDPG and TD3)."""
-    tau: float = 0.005
+    tau: float = setting(0.005, gt=0, le=1)
     """Soft update rate of the target networks (SB3, Fujimoto et al.)."""
-    exploration_noise: float = 0.1
+    exploration_noise: float = setting(0.1, ge=0)
     """Standard deviation of the Gaussian noise added to the action while training (Fujimoto et al.)."""
 
 
@@ -47,11 +48,11 @@ class DDPGConfig:
 class TD3Config(DDPGConfig):
     """TD3's hyper-parameters: DDPG's, plus its three changes at Fujimoto et al.'s values."""
 
-    policy_noise: float = 0.2
+    policy_noise: float = setting(0.2, ge=0)
     """Standard deviation of the noise on the target action (target policy smoothing)."""
-    noise_clip: float = 0.5
+    noise_clip: float = setting(0.5, ge=0)
     """That noise is clipped to [-noise_clip, noise_clip]."""
-    policy_delay: int = 2
+    policy_delay: int = setting(2, ge=1)
     """The actor and the targets are updated once every this many critic updates."""
 
 

@@ -42,12 +42,25 @@ class OffPolicyLearner:
         self.buffer.add(raw, action, reward, stored_next, done)
 
     def learn(self, env_steps):
-        """The updates due by `env_steps`; the last one's losses, or {} if none was due."""
+        """The updates due by `env_steps`; the last one's losses, or {} if none was due.  Until
+        the buffer holds `learning_starts` transitions (after a resume without the saved buffer)
+        the updates due are skipped, not made up later."""
+        if self.buffer.size < min(self.config.learning_starts, self.buffer.capacity):
+            self.updates_done = self._updates_due(env_steps)
+            return {}
         stats = {}
         for _ in range(self._updates_due(env_steps) - self.updates_done):
             stats = self.agent.update(self.sample())
             self.updates_done += 1
         return stats
+
+    def state_dict(self):
+        """What continues this learner exactly, but its buffer (saved apart: `buffer.state_dict`)."""
+        return {"rng": self.rng.bit_generator.state, "updates_done": self.updates_done}
+
+    def load_state_dict(self, state):
+        self.rng.bit_generator.state = state["rng"]
+        self.updates_done = int(state["updates_done"])
 
     def sample(self):
         """A normalised replay minibatch."""
@@ -82,6 +95,16 @@ class OnPolicyLearner:
                            torch.as_tensor(reward, dtype=torch.float32, device=device),
                            torch.as_tensor(done, dtype=torch.float32, device=device)))
         self._next_state = stored_next["state"]
+
+    buffer = None
+    """On-policy: no replay buffer; the rollout in progress is part of `state_dict`."""
+
+    def state_dict(self):
+        return {"steps": [list(step) for step in self.steps], "next_state": self._next_state}
+
+    def load_state_dict(self, state):
+        self.steps = [tuple(step) for step in state["steps"]]
+        self._next_state = state["next_state"]
 
     def learn(self, env_steps):
         """One PPO update once the rollout is full; its losses, or {} while it fills."""

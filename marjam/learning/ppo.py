@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from ..validation import setting
 from .agent import Agent
 from .networks import ensemble_mlp, mlp
 
@@ -23,28 +24,28 @@ class PPOConfig:
     """PPO's hyper-parameters: Stable-Baselines3's defaults (Schulman et al.'s), except the
     problem's own discount and networks, the same for every algorithm here (the paper's)."""
 
-    gamma: float = 0.9
+    gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (the paper's)."""
-    hidden: tuple[int, ...] = (256, 256)
+    hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
     """Hidden layers of the actors and the value net (as SAC's)."""
-    lr: float = 3e-4
+    lr: float = setting(3e-4, gt=0, le=1)
     """Adam learning rate."""
-    rollout_steps: int = 2048
+    rollout_steps: int = setting(2048, ge=1)
     """Env steps per rollout, summed over the copies (SB3: n_steps 2048 for one env); each copy
     contributes rollout_steps / envs consecutive slots."""
-    batch_size: int = 64
+    batch_size: int = setting(64, ge=1, le=65_536)
     """Minibatch size of the optimisation passes."""
-    epochs: int = 10
+    epochs: int = setting(10, ge=1)
     """Passes over each rollout."""
-    gae_lambda: float = 0.95
+    gae_lambda: float = setting(0.95, ge=0, le=1)
     """lambda of the generalised advantage estimate."""
-    clip_range: float = 0.2
+    clip_range: float = setting(0.2, gt=0)
     """epsilon of the clipped surrogate: the probability ratio is kept within [1 - eps, 1 + eps]."""
-    entropy_coef: float = 0.0
+    entropy_coef: float = setting(0.0, ge=0)
     """Weight of the entropy bonus."""
-    value_coef: float = 0.5
+    value_coef: float = setting(0.5, ge=0)
     """Weight of the value loss."""
-    max_grad_norm: float = 0.5
+    max_grad_norm: float = setting(0.5, gt=0)
     """Gradients are clipped to this global norm."""
     initial_log_std: float = 0.0
     """Initial log standard deviation of every action dimension."""

@@ -134,13 +134,14 @@ class EvePredictor(nn.Module):
 
     @classmethod
     def from_config(cls, config, state_dict=None):
-        """The predictor `config()` describes, with `state_dict` loaded when given."""
+        """The predictor `config()` describes, with `state_dict` loaded when given; in eval mode, as
+        training leaves it (the LSTM's CPU kernels differ in the last bits between the modes)."""
         model = cls(None, hidden=config["hidden"], history=config["history"], n_eves=config["n_eves"],
                     world_low_m=config["world_low_m"], world_high_m=config["world_high_m"],
                     offset_scale_m=config["offset_scale_m"])
         if state_dict is not None:
             model.load_state_dict(state_dict)
-        return model
+        return model.eval()
 
     # --- the network ----------------------------------------------------------
     def _centre_half(self):

@@ -36,6 +36,40 @@ class ReplayBuffer:
         self.position = (self.position + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
+    @staticmethod
+    def bytes_needed(capacity, dims, action_dim):
+        """Bytes a buffer of `capacity` transitions allocates (float32: both vectors of every key,
+        the joint action, the reward and the done flag)."""
+        return 4 * int(capacity) * (2 * sum(dims.values()) + action_dim + 2)
+
+    @property
+    def nbytes(self):
+        """Bytes the filled part takes (what `state_dict` holds)."""
+        per = sum(v.element_size() * v[0].numel() for v in (*self.now.values(), *self.next.values()))
+        return self.size * (per + (self.action[0].numel() + 2) * self.action.element_size())
+
+    def state_dict(self):
+        """The filled transitions (oldest slot first as stored), the write position and the
+        sampling generator: with `load_state_dict`, the same minibatches follow."""
+        n = self.size
+        return {"now": {k: v[:n] for k, v in self.now.items()}, "next": {k: v[:n] for k, v in self.next.items()},
+                "action": self.action[:n], "reward": self.reward[:n], "done": self.done[:n],
+                "size": n, "position": self.position, "capacity": self.capacity,
+                "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state):
+        if state["capacity"] != self.capacity or set(state["now"]) != set(self.now):
+            raise ValueError(f"replay buffer of capacity {state['capacity']} with inputs {sorted(state['now'])}, "
+                             f"expected capacity {self.capacity} with {sorted(self.now)}")
+        n = int(state["size"])
+        for mine, saved in ((self.now, state["now"]), (self.next, state["next"])):
+            for k in mine:
+                mine[k][:n] = saved[k].to(self.device)
+        for name in ("action", "reward", "done"):
+            getattr(self, name)[:n] = state[name].to(self.device)
+        self.size, self.position = n, int(state["position"])
+        self.generator.set_state(state["generator"])
+
     def sample(self, batch_size):
         """A uniform minibatch: {key: [b, d]} now, {'next_' + key: ...}, 'action', 'reward', 'done'."""
         index = torch.randint(0, self.size, (batch_size,), generator=self.generator).to(self.device)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from ..validation import setting
 from .agent import Agent, frozen, soft_update
 from .networks import CVAE, QEnsemble, SquashedGaussian, mlp
 
@@ -29,34 +30,34 @@ class SACConfig:
 
     use_cvae: bool = True
     """SAC-CVAE (True) or the conventional SAC (False)."""
-    batch_size: int = 128
+    batch_size: int = setting(128, ge=1, le=65_536)
     """Minibatch size (paper)."""
-    gamma: float = 0.9
+    gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (paper)."""
-    hidden: tuple[int, ...] = (256, 256)
+    hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
     """Hidden layers of the actors and critics: two ReLU layers (paper); widths ours."""
-    lr: float = 3e-4
+    lr: float = setting(3e-4, gt=0, le=1)
     """Adam learning rate of every network and of the temperature (ours)."""
-    tau: float = 0.005
+    tau: float = setting(0.005, gt=0, le=1)
     """Soft update rate of the target state-value net (ours)."""
-    initial_alpha: float = 0.1
+    initial_alpha: float = setting(0.1, gt=0)
     """Initial temperature; tuned automatically towards the target entropy."""
     target_entropy_per_dim: float = -1.0
     """Target entropy per latent (SAC-CVAE) or action (SAC) dimension: -dim, as usual."""
-    cvae_hidden: tuple[int, ...] = (256, 256)
+    cvae_hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
     """Hidden layers of the CVAE's encoder and decoder (ours; A2PO uses 750)."""
-    latent_per_action: int = 2
+    latent_per_action: int = setting(2, ge=1, le=64)
     """Latent dimensions per action dimension (A2PO: twice the action size)."""
-    latent_scale: float = 2.0
+    latent_scale: float = setting(2.0, gt=0)
     """The actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
-    cvae_updates: int = 50_000
+    cvae_updates: int = setting(50_000, ge=0)
     """K: the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours: the
     length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
-    kl_weight: float = 0.1
+    kl_weight: float = setting(0.1, ge=0)
     """iota, the KL weight of J_C.  Ours: A2PO's offline 1.0 collapsed the posterior online
     (the decoder ignored the latent, leaving the actor no say: no learning in 20,000 steps,
     measured), 0.1 keeps the latent informative."""
-    q_scale: float = 2.5
+    q_scale: float = setting(2.5, ge=0)
     """lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
     zeta_star: float = 1.0
     """The optimal advantage condition zeta* (paper: 1)."""

@@ -1,0 +1,270 @@
+"""Typed configuration from plain data: the one validator of scenario files, training and
+algorithm configs, and experiment files.
+
+A configuration is a (frozen or plain) dataclass whose fields carry their defaults, their type
+hints and, through `setting`, their bounds.  `parse_config` walks the fields and their hints,
+fills missing keys from the defaults, refuses unknown keys, wrong types (no silent coercion:
+1.5 is not an integer, "8" is not a number), non-finite numbers and values outside each
+field's bounds, then runs the cross-field checks registered for the class (`CROSS_CHECKS`).
+Every refusal is an `InvalidConfig` (or the caller's subclass of it) of the form
+``<source>: <key.path>: <value>: <reason>``, the value shown capped, so that a YAML alias bomb
+is never expanded into a message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import operator
+import reprlib
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import field, fields, is_dataclass
+from functools import cache
+from types import NoneType, UnionType
+from typing import Any, Literal, NoReturn, Union, get_args, get_origin, get_type_hints
+
+from .errors import InvalidConfig, InvalidInput
+
+__all__ = ["CROSS_CHECKS", "Problems", "integer", "parse_config", "plain", "setting"]
+
+Problems = Iterator[tuple[str, Any, str]]
+"""What a cross-field check yields: (key relative to the object, value, reason)."""
+
+CROSS_CHECKS: dict[type, Callable[[Any], Problems]] = {}
+"""Per dataclass, the check run on each parsed instance (the scenario's boxes, starts, bands)."""
+
+
+def setting(default: Any, **checks: Any) -> Any:
+    """A dataclass field with a default and bounds the validator enforces.
+
+    Checks: ``ge``, ``gt``, ``le``, ``lt`` (numbers, and every number of a list), ``nonempty``
+    (strings and lists), ``item_default`` (the defaults an item of a list fills its missing keys
+    from), ``yaml=False`` (not a file key).
+    """
+    return field(default=default, metadata=checks, compare=checks.get("yaml", True))
+
+
+def parse_config(cls: type, data: Any, source: str, default: Any = None, error: type = InvalidConfig,
+                 path: str = "") -> Any:
+    """`data` (plain data: a parsed YAML or JSON mapping) validated into an instance of the
+    dataclass `cls`, missing keys filled from `default` (an instance) or the field defaults;
+    a refusal raises `error` (a subclass of `InvalidConfig`) naming the key under `path`."""
+    try:
+        return _parse(cls, data, default, path, source)
+    except InvalidConfig as exc:
+        if error is InvalidConfig or isinstance(exc, error):
+            raise
+        raise error(str(exc)) from None
+
+
+def integer(value: Any, name: str, minimum: int | None = None) -> int:
+    """`value` as an int if it is one (Python or NumPy), else `InvalidInput` naming `name`: a seed
+    or a count of 1.5, "3" or True is refused, never truncated."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InvalidInput(f"{name} must be an integer, got {_shown.repr(value)} ({type(value).__name__})")
+    if minimum is not None and value < minimum:
+        raise InvalidInput(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
+
+
+_shown = reprlib.Repr()
+_shown.maxlevel, _shown.maxstring, _shown.maxother = 3, 60, 60
+_shown.maxlist = _shown.maxtuple = _shown.maxdict = 6
+
+
+def _fail(source: str, path: str, value: Any, reason: str) -> NoReturn:
+    shown = _shown.repr(value)  # bounded work and length, whatever the value holds
+    if len(shown) > 80:
+        shown = shown[:77] + "..."
+    raise InvalidConfig(f"{source}: {path or '(top level)'}: {shown}: {reason}")
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+@cache
+def _hints(cls: type) -> dict[str, Any]:
+    return get_type_hints(cls)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_list(value: Any) -> bool:
+    return isinstance(value, (list, tuple))
+
+
+def _is_variadic(tp: Any) -> bool:
+    args = get_args(tp)
+    return get_origin(tp) is tuple and len(args) == 2 and args[1] is Ellipsis
+
+
+def _noun(tp: Any, plural: bool = False) -> str:
+    """How an error names the type: `a number`, `a list of 3 numbers`, ..."""
+    if tp is NoneType:
+        return "null"
+    if tp in (float, int, str, bool) or is_dataclass(tp):
+        one, many = {
+            float: ("a number", "numbers"),
+            int: ("an integer", "integers"),
+            str: ("a string", "strings"),
+            bool: ("true or false", "booleans"),
+        }.get(tp, ("a mapping", "mappings"))
+        return many if plural else one
+    origin, args = get_origin(tp), get_args(tp)
+    if origin is Literal:
+        return " or ".join(repr(a) for a in args) if len(args) <= 2 else "one of " + ", ".join(map(repr, args))
+    if origin is tuple:
+        inner = _noun(args[0], plural=True)
+        what = f"of {inner}" if _is_variadic(tp) else f"of {len(args)} {inner}"
+        return f"lists {what}" if plural else f"a list {what}"
+    return " or ".join(_noun(a) for a in args)
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if _is_list(value):
+        return "a list"
+    if _is_number(value):
+        return "a number"
+    return type(value).__name__
+
+
+def _matches_kind(tp: Any, value: Any) -> bool:
+    """Whether `value` has the shape of `tp` (used to pick the arm of a union)."""
+    if tp is NoneType:
+        return value is None
+    if tp is str or get_origin(tp) is Literal:
+        return isinstance(value, str)
+    if tp in (float, int):
+        return _is_number(value)
+    if tp is bool:
+        return isinstance(value, bool)
+    if is_dataclass(tp):
+        return isinstance(value, Mapping)
+    return _is_list(value)
+
+
+def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
+    """Convert plain data `value` at `path` to type `tp`.
+
+    `default` fills the missing keys of a dataclass; for a list of
+    dataclasses it is the item default.
+    """
+    if is_dataclass(tp):
+        return _parse_dataclass(tp, value, default, path, source)
+    origin, args = get_origin(tp), get_args(tp)
+    if origin in (Union, UnionType):
+        for arm in args:
+            if _matches_kind(arm, value):
+                if get_origin(arm) is Literal and value not in get_args(arm):
+                    break  # a string that is none of the allowed words
+                return _parse(arm, value, default, path, source)
+        got = "" if isinstance(value, str) else f", got {_kind(value)}"
+        _fail(source, path, value, f"expected {_noun(tp)}{got}")
+    if origin is Literal:
+        if isinstance(value, str) and value in args:
+            return value
+        _fail(source, path, value, f"expected {_noun(tp)}")
+    if origin is tuple:
+        if not _is_list(value):
+            _fail(source, path, value, f"expected {_noun(tp)}, got {_kind(value)}")
+        if _is_variadic(tp):
+            arms = [args[0]] * len(value)
+        elif len(value) != len(args):
+            items = f"{len(value)} item" + ("" if len(value) == 1 else "s")
+            _fail(source, path, value, f"expected {_noun(tp)}, got {items}")
+        else:
+            arms = list(args)
+        return tuple(_parse(a, v, default, f"{path}[{i}]", source) for i, (a, v) in enumerate(zip(arms, value)))
+    if tp is NoneType:
+        if value is not None:
+            _fail(source, path, value, f"expected null, got {_kind(value)}")
+        return None
+    if tp not in (bool, str, int, float):
+        raise TypeError(f"config field type {tp!r} has no parser")
+    if not _matches_kind(tp, value):
+        _fail(source, path, value, f"expected {_noun(tp)}, got {_kind(value)}")
+    if tp in (bool, str):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value) if tp is int else float(value)
+    if not math.isfinite(value):
+        _fail(source, path, value, "must be a finite number")
+    if tp is float:
+        return float(value)
+    if not float(value).is_integer():
+        _fail(source, path, value, "expected an integer, got a non-integral number")
+    return int(value)
+
+
+def _parse_dataclass(cls: type, data: Any, default: Any, path: str, source: str) -> Any:
+    keys = [f for f in fields(cls) if f.metadata.get("yaml", True)]
+    if not isinstance(data, Mapping):
+        _fail(source, path, data, f"expected a mapping with keys {', '.join(f.name for f in keys)}; got {_kind(data)}")
+    allowed = {f.name for f in keys}
+    for key in data:
+        if key not in allowed:
+            _fail(source, _join(path, str(key)), data[key], f"unknown key; allowed keys: {', '.join(sorted(allowed))}")
+    values = {}
+    for f in keys:
+        key_path = _join(path, f.name)
+        current = getattr(default, f.name) if default is not None else f.default
+        if f.name not in data:
+            if current is dataclasses.MISSING:
+                _fail(source, key_path, None, "missing required key")
+            values[f.name] = current
+            continue
+        raw = data[f.name]
+        inner_default = f.metadata.get("item_default") if _is_variadic(_hints(cls)[f.name]) else current
+        if inner_default is dataclasses.MISSING:
+            inner_default = None
+        parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source)
+        _check_bounds(f.metadata, parsed, raw, key_path, source)
+        values[f.name] = parsed
+    obj = cls(**values)
+    for key, value, reason in CROSS_CHECKS.get(cls, lambda _: ())(obj):
+        _fail(source, _join(path, key), value, reason)
+    return obj
+
+
+def _check_bounds(checks: Mapping[str, Any], value: Any, raw: Any, path: str, source: str) -> None:
+    if checks.get("nonempty") and len(value) == 0:
+        _fail(source, path, raw, "must not be empty")
+    bounds = [(name, holds, sign) for name, holds, sign in
+              (("ge", operator.ge, ">="), ("gt", operator.gt, ">"), ("le", operator.le, "<="), ("lt", operator.lt, "<"))
+              if name in checks]
+    if not bounds:
+        return
+    for where, number in _numbers(value, path):
+        for name, holds, sign in bounds:
+            if not holds(number, checks[name]):
+                _fail(source, where, number if where != path else raw, f"must be {sign} {checks[name]:g}")
+
+
+def _numbers(value: Any, path: str) -> Iterator[tuple[str, float]]:
+    """Every number in a parsed value (itself, or the items of its lists), with its key path."""
+    if isinstance(value, tuple):
+        for i, item in enumerate(value):
+            yield from _numbers(item, f"{path}[{i}]")
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        yield path, value
+
+
+def plain(value: Any) -> Any:
+    """Every file key of a config as plain YAML/JSON data (tuples become lists)."""
+    if is_dataclass(value):
+        return {f.name: plain(getattr(value, f.name)) for f in fields(value) if f.metadata.get("yaml", True)}
+    if isinstance(value, tuple):
+        return [plain(v) for v in value]
+    return value
