@@ -1,11 +1,12 @@
 """Scenario files: typed, frozen configuration and its loader (SPEC 10).
 
 A scenario is a tree of frozen dataclasses whose defaults are the SPEC's
-values, so a YAML file need only say what differs. The loader is generic: it
-walks the dataclass fields and their type hints, fills missing keys from the
-defaults, refuses unknown keys, wrong types, non-finite numbers and values
-outside each field's bounds (declared next to the field), then runs a short
-list of cross-field checks (boxes, starts, bands). Every refusal is a
+values, so a YAML file need only say what differs. The loader is generic
+(`marjam.validation`, which validates training, algorithm and experiment
+configs too): it walks the dataclass fields and their type hints, fills
+missing keys from the defaults, refuses unknown keys, wrong types, non-finite
+numbers and values outside each field's bounds (declared next to the field),
+then runs a short list of cross-field checks (boxes, starts, bands). Every refusal is a
 `ScenarioError` of the form ``<file>: <key.path>: <value>: <reason>``.
 
 This is the edge of the data flow: everything downstream trusts a `Scenario`.
@@ -16,18 +17,17 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import math
-import numbers
-import operator
 import os
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field, fields, is_dataclass
-from functools import cache
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from types import UnionType
-from typing import Any, Literal, NoReturn, Union, get_args, get_origin, get_type_hints
+from typing import Any, Literal, get_args
 
 from ruamel.yaml import YAML
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
+
+from .errors import InvalidConfig
+from .validation import CROSS_CHECKS, Problems, parse_config, plain, setting
 
 __all__ = [
     "EVE_PATTERNS",
@@ -73,19 +73,38 @@ EVE_PATTERNS: tuple[str, ...] = get_args(EvePattern)
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 
+# Plausibility bounds (docs/MODEL.md, "Scenario files", has the table and the reasons).
+MAX_COORDINATE_M = 100_000.0
+"""Largest |coordinate| of any position, box, area, route point or waypoint, m (100 km)."""
+MAX_ALTITUDE_M = 10_000.0
+"""Highest UAV box corner or Eve altitude, m; the lowest is the sea surface, 0 m."""
+MAX_VESSEL_START_Z_M = 2.0
+"""Largest |z| of the vessel's start: it floats at the surface (farther, its heave integration diverges)."""
+MAX_AGENTS = 64
+"""Most jammers (`bobs`) and most Eves (`eves`) a scenario lists, each."""
+MAX_EVE_HISTORY_ENTRIES = 4096
+"""Most `observation.history` x number of Eves: each entry is 4 numbers of every observation."""
+MAX_NAME_CHARS = 200
+"""Longest scenario name."""
+MIN_CARRIER_HZ = 1e8
+"""Lowest carrier frequency (100 MHz): the free-space law at the 1 m distance floor needs the far field."""
+VESSEL_MASS_RANGE_KG = (50.0, 1000.0)
+"""Vessel masses the hull model (its constants are a 100 kg boat's) integrates stably."""
+VESSEL_INERTIA_RATIO = 10.0
+"""Most inertia_v_kgm2 / inertia_h_kgm2 and, twice that, inertia_h_kgm2 / inertia_v_kgm2."""
+MIN_NATURAL_PERIOD_S = 0.5
+"""Shortest heave, roll or pitch natural period: ten of the vessel integrator's 0.05 s sub-steps."""
+MAX_WAVE_STEEPNESS = 1.0 / 7.0
+"""Highest wave_height_m / wavelength (the breaking limit; wavelength g T^2 / (2 pi) in deep water)."""
+MAX_VESSEL_BANK_BYTES = 1 << 30
+"""Largest vessel bank, bank_size x (slots + 1) x 15 float64 (1 GiB)."""
+MAX_VESSEL_SUBSTEPS = 1_000_000_000
+"""Most RK4 sub-steps of the vessel bank (max(bank_size, 1) x slots x sub-steps per slot): ~20 minutes."""
+_XY = {"ge": -MAX_COORDINATE_M, "le": MAX_COORDINATE_M}
 
-class ScenarioError(ValueError):
+
+class ScenarioError(InvalidConfig):
     """A scenario that cannot be loaded: ``<file>: <key.path>: <value>: <reason>``."""
-
-
-def _field(default: Any, **checks: Any) -> Any:
-    """A dataclass field with a default and bounds the loader enforces.
-
-    Checks: ``ge``, ``gt``, ``le``, ``lt`` (numbers), ``nonempty`` (strings
-    and lists), ``item_default`` (the defaults an item of a list fills its
-    missing keys from), ``yaml=False`` (not a file key).
-    """
-    return field(default=default, metadata=checks, compare=checks.get("yaml", True))
 
 
 # --------------------------------------------------------------------------
@@ -97,9 +116,9 @@ def _field(default: Any, **checks: Any) -> Any:
 class Box:
     """An axis-aligned box in the ENU world frame, metres (C1, C3)."""
 
-    min: Vec3
+    min: Vec3 = setting(dataclasses.MISSING, **_XY)
     """Lower corner `[x, y, z]`, m."""
-    max: Vec3
+    max: Vec3 = setting(dataclasses.MISSING, **_XY)
     """Upper corner `[x, y, z]`, m."""
 
 
@@ -107,9 +126,9 @@ class Box:
 class Area:
     """A horizontal rectangle an Eve keeps to, metres."""
 
-    min: Vec2 = (0.0, 0.0)
+    min: Vec2 = setting((0.0, 0.0), **_XY)
     """Lower corner `[x, y]`, m."""
-    max: Vec2 = (500.0, 600.0)
+    max: Vec2 = setting((500.0, 600.0), **_XY)
     """Upper corner `[x, y]`, m."""
 
 
@@ -117,9 +136,9 @@ class Area:
 class TimeConfig:
     """The episode clock (SPEC 1)."""
 
-    slots: int = _field(100, ge=1)
+    slots: int = setting(100, ge=1, le=10_000)
     """Number of slots `N`; an episode is truncated after slot `N`."""
-    slot_s: float = _field(1.0, gt=0)
+    slot_s: float = setting(1.0, gt=0, le=60)
     """Slot length, s."""
 
 
@@ -127,15 +146,15 @@ class TimeConfig:
 class U2VConfig:
     """UAV-to-vessel path loss and fading (III-C)."""
 
-    ref_distance_m: float = _field(2600.0, gt=0)
+    ref_distance_m: float = setting(2600.0, ge=1, le=1e5)
     """Reference distance `d_r`, m."""
-    exponent_index: float = _field(1.5, ge=0)
+    exponent_index: float = setting(1.5, ge=0, le=10)
     """Path-loss index `I_r`."""
-    offset_db: float = 116.7
+    offset_db: float = setting(116.7, ge=-100, le=300)
     """Path-loss offset `P_d`, dB."""
-    shadowing_std_db: float = _field(2.0, ge=0)
+    shadowing_std_db: float = setting(2.0, ge=0, le=30)
     """Log-normal shadowing standard deviation, dB; 0 disables shadowing."""
-    rician_k: float = _field(31.3, ge=0)
+    rician_k: float = setting(31.3, ge=0, le=1e6)
     """Rician factor `K` (linear)."""
     small_scale_fading: bool = True
     """Draw the Rician small-scale term; off gives `|C|^2 = beta` exactly."""
@@ -145,11 +164,12 @@ class U2VConfig:
 class ChannelConfig:
     """Radio parameters (III-C, Table)."""
 
-    carrier_hz: float = _field(2.4e9, gt=0)
-    """Carrier frequency `f`, Hz (U2U free-space loss)."""
-    noise_dbm: float = -107.0
+    carrier_hz: float = setting(2.4e9, ge=MIN_CARRIER_HZ, le=1e11)
+    """Carrier frequency `f`, Hz (U2U free-space loss); below `MIN_CARRIER_HZ` the free-space gain at
+    the 1 m distance floor exceeds 1 and, near 0 Hz, overflows."""
+    noise_dbm: float = setting(-107.0, ge=-200, le=30)
     """Noise power `sigma^2`, dBm."""
-    antenna_gain_dbi: float = 8.0
+    antenna_gain_dbi: float = setting(8.0, ge=-30, le=60)
     """Antenna gain `G_A = G_B`, dBi."""
     u2v: U2VConfig = U2VConfig()
     """UAV-to-vessel channel."""
@@ -159,18 +179,18 @@ class ChannelConfig:
 class ConstraintConfig:
     """Hard constraints C5-C8 and the Eve security distance (IV)."""
 
-    p_min_mw: float = _field(0.0, ge=0)
+    p_min_mw: float = setting(0.0, ge=0, le=10_000)
     """Lowest transmit power an action maps to, mW."""
-    p_max_mw: float = _field(4.0, ge=0)
+    p_max_mw: float = setting(4.0, ge=0, le=10_000)
     """Highest transmit power an action maps to, mW.  At the defaults N * P_max = P_total, so the
     per-slot range alone keeps the episode's budget (paper V-A); above that the budget binds."""
-    p_total_mw: float = _field(400.0, ge=0)
+    p_total_mw: float = setting(400.0, ge=0, le=1e8)
     """Power budget per UAV over the episode (sum of slot powers), mW (C6, C7)."""
-    r_min: float = _field(0.0014, ge=0)
+    r_min: float = setting(0.0014, ge=0, le=100)
     """Minimum MU rate `R_min`, bit/s/Hz (C5)."""
-    interference_max_dbm: float = -74.0
+    interference_max_dbm: float = setting(-74.0, ge=-200, le=60)
     """Most jammer power allowed at the MU `I_0`, dBm (C8)."""
-    eve_min_distance_to_alice_m: float = _field(30.0, ge=0)
+    eve_min_distance_to_alice_m: float = setting(30.0, ge=0, le=10_000)
     """No Eve comes closer than this to Alice, m."""
 
 
@@ -178,17 +198,17 @@ class ConstraintConfig:
 class RewardConfig:
     """Reward weights and scales (V-A): `r = w1 mu1 C_s - w2 mu2 E - mu3 W1 - mu4 W2`."""
 
-    w_secrecy: float = _field(0.6, ge=0)
+    w_secrecy: float = setting(0.6, ge=0, le=100)
     """`w1`, weight of the secrecy rate."""
-    w_energy: float = _field(0.4, ge=0)
+    w_energy: float = setting(0.4, ge=0, le=100)
     """`w2`, weight of the propulsion energy."""
-    mu_secrecy: float = _field(1.0, ge=0)
+    mu_secrecy: float = setting(1.0, ge=0, le=1e6)
     """`mu1`, scale of the secrecy rate, per bit/s/Hz."""
-    mu_energy: float = _field(1.0e-3, ge=0)
+    mu_energy: float = setting(1.0e-3, ge=0, le=1e6)
     """`mu2`, scale of the energy, per J."""
-    mu_rate_penalty: float = _field(10.0, ge=0)
+    mu_rate_penalty: float = setting(10.0, ge=0, le=1e6)
     """`mu3`, scale of the MU-rate penalty `W1`."""
-    mu_interference_penalty: float = _field(1.0, ge=0)
+    mu_interference_penalty: float = setting(1.0, ge=0, le=1e6)
     """`mu4`, scale of the interference penalty `W2`, per dB."""
 
 
@@ -196,21 +216,21 @@ class RewardConfig:
 class PropulsionConfig:
     """Rotary-wing propulsion power model (III-D; Zeng, Xu & Zhang 2019)."""
 
-    blade_profile_w: float = _field(79.86, ge=0)
+    blade_profile_w: float = setting(79.86, ge=0, le=10_000)
     """Blade profile power in hover `P0`, W."""
-    induced_w: float = _field(88.63, ge=0)
+    induced_w: float = setting(88.63, ge=0, le=10_000)
     """Induced power in hover `Pi`, W."""
-    tip_speed_mps: float = _field(120.0, gt=0)
+    tip_speed_mps: float = setting(120.0, ge=10, le=400)
     """Rotor blade tip speed `U_tip`, m/s."""
-    induced_velocity_mps: float = _field(4.03, gt=0)
+    induced_velocity_mps: float = setting(4.03, ge=0.5, le=50)
     """Mean rotor induced velocity in hover `v0`, m/s."""
-    fuselage_drag_ratio: float = _field(0.6, ge=0)
+    fuselage_drag_ratio: float = setting(0.6, ge=0, le=10)
     """Fuselage drag ratio `d0`."""
-    air_density_kgpm3: float = _field(1.225, ge=0)
+    air_density_kgpm3: float = setting(1.225, ge=0, le=2)
     """Air density `rho`, kg/m^3."""
-    rotor_solidity: float = _field(0.05, ge=0)
+    rotor_solidity: float = setting(0.05, ge=0, le=1)
     """Rotor solidity `s`."""
-    rotor_area_m2: float = _field(0.503, ge=0)
+    rotor_area_m2: float = setting(0.503, ge=0, le=100)
     """Rotor disc area `A`, m^2."""
 
 
@@ -218,11 +238,11 @@ class PropulsionConfig:
 class UAVConfig:
     """Airframe shared by Alice and the jammers (SPEC 2, 4)."""
 
-    mass_kg: float = _field(2.0, ge=0)
+    mass_kg: float = setting(2.0, ge=0, le=500)
     """UAV mass `m`, kg."""
-    max_speed_h_mps: float = _field(20.0, ge=0)
+    max_speed_h_mps: float = setting(20.0, ge=0, le=100)
     """Horizontal speed limit `v_h_max`, m/s."""
-    max_speed_v_mps: float = _field(5.0, ge=0)
+    max_speed_v_mps: float = setting(5.0, ge=0, le=50)
     """Vertical speed limit `v_v_max`, m/s."""
     propulsion: PropulsionConfig = PropulsionConfig()
     """Propulsion power model."""
@@ -234,7 +254,7 @@ class UAVAgentConfig:
 
     box: Box
     """Flight box (C1, C3)."""
-    start: Literal["random"] | Vec3 = "random"
+    start: Literal["random"] | Vec3 = setting("random", **_XY)
     """`"random"` (uniform in the box, from the episode seed) or a point in the box, m."""
 
 
@@ -249,13 +269,13 @@ _JAMMER = UAVAgentConfig(box=JAMMER_BOX)
 class SeaState:
     """Strength of the random wind, current and wave disturbances on the vessel (III-B)."""
 
-    wind_speed_mps: float = _field(5.0, ge=0)
+    wind_speed_mps: float = setting(5.0, ge=0, le=40)
     """Mean wind speed, m/s."""
-    current_speed_mps: float = _field(0.3, ge=0)
+    current_speed_mps: float = setting(0.3, ge=0, le=5)
     """Sea current speed, m/s."""
-    wave_height_m: float = _field(0.5, ge=0)
-    """Significant wave height, m."""
-    wave_period_s: float = _field(6.0, gt=0)
+    wave_height_m: float = setting(0.5, ge=0, le=15)
+    """Significant wave height, m; at most `MAX_WAVE_STEEPNESS` of the wavelength."""
+    wave_period_s: float = setting(6.0, ge=1, le=30)
     """Peak wave period, s."""
 
 
@@ -263,23 +283,24 @@ class SeaState:
 class VesselConfig:
     """The marine user (MU): a 6-DOF vessel following a route (III-B)."""
 
-    start: Vec3 = (150.0, 300.0, 0.0)
-    """Position at slot 0, m."""
-    route: tuple[Vec2, ...] = _field(((150.0, 300.0), (250.0, 300.0)), nonempty=True)
+    start: Vec3 = setting((150.0, 300.0, 0.0), **_XY)
+    """Position at slot 0, m; z within `MAX_VESSEL_START_Z_M` of the surface."""
+    route: tuple[Vec2, ...] = setting(((150.0, 300.0), (250.0, 300.0)), nonempty=True, **_XY)
     """Waypoints `[x, y]` the thrust controller follows, m."""
-    surge_speed_mps: float = _field(1.0, ge=0)
+    surge_speed_mps: float = setting(1.0, ge=0, le=10)
     """Target surge speed, m/s."""
-    max_yaw_rate_rps: float = _field(0.5, ge=0)
+    max_yaw_rate_rps: float = setting(0.5, ge=0, le=2)
     """Yaw-rate limit, rad/s."""
-    mass_kg: float = _field(100.0, gt=0)
-    """Vessel mass, kg."""
-    inertia_h_kgm2: float = _field(300.0, gt=0)
+    mass_kg: float = setting(100.0, ge=VESSEL_MASS_RANGE_KG[0], le=VESSEL_MASS_RANGE_KG[1])
+    """Vessel mass, kg: the hull model's damping, stiffness and areas are a 100 kg boat's, and a much
+    lighter or heavier one makes its integration diverge."""
+    inertia_h_kgm2: float = setting(300.0, ge=20, le=10_000)
     """Horizontal (roll/pitch) moment of inertia, kg m^2."""
-    inertia_v_kgm2: float = _field(150.0, gt=0)
+    inertia_v_kgm2: float = setting(150.0, ge=20, le=10_000)
     """Vertical (yaw) moment of inertia, kg m^2."""
     sea_state: SeaState = SeaState()
     """Disturbance strengths."""
-    bank_size: int = _field(128, ge=0)
+    bank_size: int = setting(128, ge=0, le=4096)
     """Pre-integrated trajectories per scenario; 0 integrates a fresh one every episode."""
 
 
@@ -289,25 +310,25 @@ class EveConfig:
 
     pattern: EvePattern = "approach"
     """What the heading mean points at: one of `EVE_PATTERNS`."""
-    start: Vec3 = (240.0, 440.0, 60.0)
+    start: Vec3 = setting((240.0, 440.0, 60.0), **_XY)
     """Position at slot 0, m; inside `area` and the altitude band."""
-    speed_mps: float = _field(1.5, ge=0)
+    speed_mps: float = setting(1.5, ge=0, le=100)
     """Asymptotic mean speed `xi`, m/s."""
-    speed_std_mps: float = _field(0.3, ge=0)
+    speed_std_mps: float = setting(0.3, ge=0, le=50)
     """Speed noise `sigma_g`, m/s."""
-    heading_std_rad: float = _field(0.3, ge=0)
+    heading_std_rad: float = setting(0.3, ge=0, le=2 * math.pi)
     """Heading noise `sigma_g`, rad."""
-    memory: float = _field(0.8, gt=0, lt=1)
+    memory: float = setting(0.8, gt=0, lt=1)
     """Memory level `l_g` in (0, 1)."""
-    heading_rad: Literal["random"] | float = "random"
+    heading_rad: Literal["random"] | float = setting("random", ge=-2 * math.pi, le=2 * math.pi)
     """Mean heading for `random_walk`, rad from +x counter-clockwise, or `"random"` (drawn per episode)."""
-    altitude_m: Vec2 = (50.0, 70.0)
+    altitude_m: Vec2 = setting((50.0, 70.0), ge=0, le=MAX_ALTITUDE_M)
     """Altitude band `[lo, hi]`, m."""
-    altitude_std_m: float = _field(0.5, ge=0)
+    altitude_std_m: float = setting(0.5, ge=0, le=1000)
     """Step of the bounded altitude random walk, m."""
     area: Area = Area()
     """Horizontal area the Eve keeps to."""
-    waypoints: tuple[Vec2, ...] = ()
+    waypoints: tuple[Vec2, ...] = setting((), **_XY)
     """Waypoints `[x, y]` for the `waypoints` pattern, m."""
 
 
@@ -315,11 +336,11 @@ class EveConfig:
 class ObservationConfig:
     """Partial observation of the Eves (SPEC 6)."""
 
-    eve_detect_prob: float = _field(0.8, ge=0, le=1)
+    eve_detect_prob: float = setting(0.8, ge=0, le=1)
     """Probability that an Eve's position is observed in a slot."""
-    eve_position_noise_m: float = _field(1.0, ge=0)
+    eve_position_noise_m: float = setting(1.0, ge=0, le=1000)
     """Standard deviation of the observation noise, per axis, m."""
-    history: int = _field(10, ge=1)
+    history: int = setting(10, ge=1, le=1000)
     """Observations `Z` of each Eve kept in the raw observation."""
 
 
@@ -327,9 +348,9 @@ class ObservationConfig:
 class Scenario:
     """One validated scenario: what a YAML file describes (SPEC 10)."""
 
-    name: str = _field("custom", nonempty=True)
+    name: str = setting("custom", nonempty=True)
     """Scenario name, reported in results."""
-    seed: int = _field(0, ge=0)
+    seed: int = setting(0, ge=0, le=2**32 - 1)
     """Base seed; the constructor's and `reset`'s seeds win over it."""
     jamming: bool = True
     """`false` is the non-jamming baseline: the jammers neither fly nor transmit."""
@@ -345,15 +366,15 @@ class Scenario:
     """Airframe of every controlled UAV."""
     alice: UAVAgentConfig = UAVAgentConfig(box=ALICE_BOX)
     """The relay UAV."""
-    bobs: tuple[UAVAgentConfig, ...] = _field((_JAMMER,), nonempty=True, item_default=_JAMMER)
+    bobs: tuple[UAVAgentConfig, ...] = setting((_JAMMER,), nonempty=True, item_default=_JAMMER)
     """The jammers `bob_0 ... bob_{J-1}`; a listed jammer without a box gets `JAMMER_BOX`."""
     vessel: VesselConfig = VesselConfig()
     """The marine user."""
-    eves: tuple[EveConfig, ...] = _field((EveConfig(),), nonempty=True, item_default=EveConfig())
+    eves: tuple[EveConfig, ...] = setting((EveConfig(),), nonempty=True, item_default=EveConfig())
     """The eavesdroppers `eve_0 ... eve_{M-1}`."""
     observation: ObservationConfig = ObservationConfig()
     """Partial observation of the Eves."""
-    source: str = _field("<dict>", yaml=False)
+    source: str = setting("<dict>", yaml=False)
     """Where the scenario was loaded from (not a file key; ignored by `==`)."""
 
     @property
@@ -381,19 +402,18 @@ class Scenario:
     def with_weights(self, w_secrecy: float, w_energy: float) -> Scenario:
         """This scenario with the reward weights `w1`, `w2` replaced (the CLI's `--weights`)."""
         given = {"w_secrecy": w_secrecy, "w_energy": w_energy}
-        reward = _parse(RewardConfig, given, self.reward, "reward", "weights")
+        reward = parse_config(RewardConfig, given, "weights", default=self.reward, error=ScenarioError,
+                              path="reward")
         return dataclasses.replace(self, reward=reward)
 
     def to_dict(self) -> dict[str, Any]:
         """Every file key as plain YAML-able data (tuples become lists; `source` is left out)."""
-        return _plain(self)
+        return plain(self)
 
 
 # --------------------------------------------------------------------------
 # Cross-field checks: each yields (key relative to the object, value, reason)
 # --------------------------------------------------------------------------
-
-Problems = Iterator[tuple[str, Any, str]]
 
 
 def _corner_problems(lo: tuple[float, ...], hi: tuple[float, ...]) -> Problems:
@@ -405,6 +425,19 @@ def _corner_problems(lo: tuple[float, ...], hi: tuple[float, ...]) -> Problems:
 
 def _box_problems(box: Box) -> Problems:
     yield from _corner_problems(box.min, box.max)
+    for key, corner in (("min", box.min), ("max", box.max)):
+        if not 0.0 <= corner[2] <= MAX_ALTITUDE_M:
+            yield f"{key}[2]", corner[2], f"altitude must be within 0-{MAX_ALTITUDE_M:g} m (the sea surface to 10 km)"
+
+
+def _sea_problems(sea: SeaState) -> Problems:
+    from .vessel import HULL
+
+    wavelength = HULL.gravity_mps2 * sea.wave_period_s ** 2 / (2.0 * math.pi)  # deep water
+    if sea.wave_height_m > MAX_WAVE_STEEPNESS * wavelength:
+        yield "wave_height_m", sea.wave_height_m, (
+            f"steeper than a wave can be: at most 1/7 of the {wavelength:.3g} m wavelength of a "
+            f"{sea.wave_period_s:g} s wave, {MAX_WAVE_STEEPNESS * wavelength:.3g} m (or lengthen wave_period_s)")
 
 
 def _area_problems(area: Area) -> Problems:
@@ -450,197 +483,71 @@ def _vessel_problems(vessel: VesselConfig) -> Problems:
         yield "route", [list(p) for p in vessel.route], (
             f"needs a waypoint at least {HULL.acceptance_radius_m} m from the start {list(start)} "
             "(to keep the vessel in place, set surge_speed_mps: 0)")
+    yield from _hull_problems(vessel)
 
 
-_CROSS_CHECKS = {
+def _hull_problems(vessel: VesselConfig) -> Problems:
+    """What keeps the vessel's integration stable: its hull constants (`marjam.vessel.HULL`) are a
+    100 kg boat's, integrated in sub-steps of at most 0.05 s."""
+    from .vessel import natural_periods_s
+
+    if abs(vessel.start[2]) > MAX_VESSEL_START_Z_M:
+        yield "start[2]", vessel.start[2], (
+            f"the vessel floats: its start z must be within {MAX_VESSEL_START_Z_M:g} m of the surface (0 m)")
+    ih, iv = vessel.inertia_h_kgm2, vessel.inertia_v_kgm2
+    if iv > VESSEL_INERTIA_RATIO * ih or ih > 2 * VESSEL_INERTIA_RATIO * iv:
+        yield "inertia_v_kgm2", iv, (
+            f"inertia_v_kgm2 / inertia_h_kgm2 = {iv / ih:.3g} must be within 1/{2 * VESSEL_INERTIA_RATIO:g}-"
+            f"{VESSEL_INERTIA_RATIO:g} (beyond, the gyroscopic coupling makes the integration diverge)")
+        return
+    periods = natural_periods_s(vessel.mass_kg, ih)
+    mode, period = min(periods.items(), key=lambda item: item[1])
+    if period < MIN_NATURAL_PERIOD_S:
+        yield "inertia_h_kgm2", ih, (
+            f"with mass_kg {vessel.mass_kg:g} the {mode} natural period is {period:.3g} s, shorter than "
+            f"{MIN_NATURAL_PERIOD_S:g} s (ten of the integrator's sub-steps): raise inertia_h_kgm2 or lower mass_kg")
+
+
+def _scenario_problems(s: Scenario) -> Problems:
+    """Counts and products that would make a valid-looking scenario exhaust memory or time."""
+    from .vessel import HULL, VESSEL_COLUMNS, _substeps
+
+    if len(s.name) > MAX_NAME_CHARS:
+        yield "name", s.name, f"longer than {MAX_NAME_CHARS} characters ({len(s.name)})"
+    for key, items, what in (("bobs", s.bobs, "jammers"), ("eves", s.eves, "Eves")):
+        if len(items) > MAX_AGENTS:
+            yield key, len(items), f"lists more than {MAX_AGENTS} {what}"
+    entries = s.observation.history * s.n_eves
+    if entries > MAX_EVE_HISTORY_ENTRIES:
+        yield "observation.history", s.observation.history, (
+            f"x {s.n_eves} Eves = {entries} history entries, over {MAX_EVE_HISTORY_ENTRIES}: every observation "
+            f"would hold {4 * entries} Eve numbers (lower history or the number of Eves)")
+    bank, slots = s.vessel.bank_size, s.time.slots
+    size = bank * (slots + 1) * len(VESSEL_COLUMNS) * 8
+    if size > MAX_VESSEL_BANK_BYTES:
+        yield "vessel.bank_size", bank, (
+            f"a bank of {bank} trajectories x {slots + 1} rows x {len(VESSEL_COLUMNS)} float64 is "
+            f"{size / 2**30:.3g} GiB, over {MAX_VESSEL_BANK_BYTES / 2**30:g} GiB: lower vessel.bank_size or "
+            "time.slots (0 integrates one trajectory per episode instead)")
+        return
+    substeps = max(bank, 1) * slots * _substeps(s.time.slot_s, HULL)
+    if substeps > MAX_VESSEL_SUBSTEPS:
+        yield "vessel.bank_size", bank, (
+            f"integrating {max(bank, 1)} vessel trajectories of {slots} slots x "
+            f"{_substeps(s.time.slot_s, HULL)} sub-steps = {substeps:.3g} RK4 sub-steps, over "
+            f"{MAX_VESSEL_SUBSTEPS:.0e} (about 20 minutes): lower vessel.bank_size, time.slots or time.slot_s")
+
+
+CROSS_CHECKS.update({
     Box: _box_problems,
+    SeaState: _sea_problems,
+    Scenario: _scenario_problems,
     VesselConfig: _vessel_problems,
     Area: _area_problems,
     UAVAgentConfig: _agent_problems,
     ConstraintConfig: _constraint_problems,
     EveConfig: _eve_problems,
-}
-
-
-# --------------------------------------------------------------------------
-# The generic parser: plain data + type hint + defaults -> typed value
-# --------------------------------------------------------------------------
-
-
-def _fail(source: str, path: str, value: Any, reason: str) -> NoReturn:
-    shown = repr(value)
-    if len(shown) > 80:
-        shown = shown[:77] + "..."
-    raise ScenarioError(f"{source}: {path or '(top level)'}: {shown}: {reason}")
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-@cache
-def _hints(cls: type) -> dict[str, Any]:
-    return get_type_hints(cls)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _is_list(value: Any) -> bool:
-    return isinstance(value, (list, tuple))
-
-
-def _is_variadic(tp: Any) -> bool:
-    args = get_args(tp)
-    return get_origin(tp) is tuple and len(args) == 2 and args[1] is Ellipsis
-
-
-def _noun(tp: Any, plural: bool = False) -> str:
-    """How an error names the type: `a number`, `a list of 3 numbers`, ..."""
-    if tp in (float, int, str, bool) or is_dataclass(tp):
-        one, many = {
-            float: ("a number", "numbers"),
-            int: ("an integer", "integers"),
-            str: ("a string", "strings"),
-            bool: ("true or false", "booleans"),
-        }.get(tp, ("a mapping", "mappings"))
-        return many if plural else one
-    origin, args = get_origin(tp), get_args(tp)
-    if origin is Literal:
-        return " or ".join(repr(a) for a in args) if len(args) <= 2 else "one of " + ", ".join(map(repr, args))
-    if origin is tuple:
-        inner = _noun(args[0], plural=True)
-        what = f"of {inner}" if _is_variadic(tp) else f"of {len(args)} {inner}"
-        return f"lists {what}" if plural else f"a list {what}"
-    return " or ".join(_noun(a) for a in args)
-
-
-def _kind(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, Mapping):
-        return "a mapping"
-    if _is_list(value):
-        return "a list"
-    if _is_number(value):
-        return "a number"
-    return type(value).__name__
-
-
-def _matches_kind(tp: Any, value: Any) -> bool:
-    """Whether `value` has the shape of `tp` (used to pick the arm of a union)."""
-    if tp is str or get_origin(tp) is Literal:
-        return isinstance(value, str)
-    if tp in (float, int):
-        return _is_number(value)
-    if tp is bool:
-        return isinstance(value, bool)
-    if is_dataclass(tp):
-        return isinstance(value, Mapping)
-    return _is_list(value)
-
-
-def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
-    """Convert plain data `value` at `path` to type `tp`.
-
-    `default` fills the missing keys of a dataclass; for a list of
-    dataclasses it is the item default.
-    """
-    if is_dataclass(tp):
-        return _parse_dataclass(tp, value, default, path, source)
-    origin, args = get_origin(tp), get_args(tp)
-    if origin in (Union, UnionType):
-        for arm in args:
-            if _matches_kind(arm, value):
-                if get_origin(arm) is Literal and value not in get_args(arm):
-                    break  # a string that is none of the allowed words
-                return _parse(arm, value, default, path, source)
-        got = "" if isinstance(value, str) else f", got {_kind(value)}"
-        _fail(source, path, value, f"expected {_noun(tp)}{got}")
-    if origin is Literal:
-        if isinstance(value, str) and value in args:
-            return value
-        _fail(source, path, value, f"expected {_noun(tp)}")
-    if origin is tuple:
-        if not _is_list(value):
-            _fail(source, path, value, f"expected {_noun(tp)}, got {_kind(value)}")
-        if _is_variadic(tp):
-            arms = [args[0]] * len(value)
-        elif len(value) != len(args):
-            items = f"{len(value)} item" + ("" if len(value) == 1 else "s")
-            _fail(source, path, value, f"expected {_noun(tp)}, got {items}")
-        else:
-            arms = list(args)
-        return tuple(_parse(a, v, default, f"{path}[{i}]", source) for i, (a, v) in enumerate(zip(arms, value)))
-    if tp not in (bool, str, int, float):
-        raise TypeError(f"scenario field type {tp!r} has no parser")
-    if not _matches_kind(tp, value):
-        _fail(source, path, value, f"expected {_noun(tp)}, got {_kind(value)}")
-    if tp in (bool, str):
-        return value
-    if isinstance(value, numbers.Integral):
-        return int(value) if tp is int else float(value)
-    if not math.isfinite(value):
-        _fail(source, path, value, "must be a finite number")
-    if tp is float:
-        return float(value)
-    if not float(value).is_integer():
-        _fail(source, path, value, "expected an integer, got a non-integral number")
-    return int(value)
-
-
-def _parse_dataclass(cls: type, data: Any, default: Any, path: str, source: str) -> Any:
-    keys = [f for f in fields(cls) if f.metadata.get("yaml", True)]
-    if not isinstance(data, Mapping):
-        _fail(source, path, data, f"expected a mapping with keys {', '.join(f.name for f in keys)}; got {_kind(data)}")
-    allowed = {f.name for f in keys}
-    for key in data:
-        if key not in allowed:
-            _fail(source, _join(path, str(key)), data[key], f"unknown key; allowed keys: {', '.join(sorted(allowed))}")
-    values = {}
-    for f in keys:
-        key_path = _join(path, f.name)
-        current = getattr(default, f.name) if default is not None else f.default
-        if f.name not in data:
-            if current is dataclasses.MISSING:
-                _fail(source, key_path, None, "missing required key")
-            values[f.name] = current
-            continue
-        raw = data[f.name]
-        inner_default = f.metadata.get("item_default") if _is_variadic(_hints(cls)[f.name]) else current
-        if inner_default is dataclasses.MISSING:
-            inner_default = None
-        parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source)
-        _check_bounds(f.metadata, parsed, raw, key_path, source)
-        values[f.name] = parsed
-    obj = cls(**values)
-    for key, value, reason in _CROSS_CHECKS.get(cls, lambda _: ())(obj):
-        _fail(source, _join(path, key), value, reason)
-    return obj
-
-
-def _check_bounds(checks: Mapping[str, Any], value: Any, raw: Any, path: str, source: str) -> None:
-    if checks.get("nonempty") and len(value) == 0:
-        _fail(source, path, raw, "must not be empty")
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return
-    bounds = (("ge", operator.ge, ">="), ("gt", operator.gt, ">"), ("le", operator.le, "<="), ("lt", operator.lt, "<"))
-    for name, holds, sign in bounds:
-        if name in checks and not holds(value, checks[name]):
-            _fail(source, path, raw, f"must be {sign} {checks[name]}")
-
-
-def _plain(value: Any) -> Any:
-    if is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in fields(value) if f.metadata.get("yaml", True)}
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value
+})
 
 
 # --------------------------------------------------------------------------
@@ -650,7 +557,7 @@ def _plain(value: Any) -> Any:
 
 def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
     """Validate plain data (a parsed YAML file) into a `Scenario`; missing keys take defaults."""
-    scenario = _parse(Scenario, data, Scenario(), "", source)
+    scenario = parse_config(Scenario, data, source, default=Scenario(), error=ScenarioError)
     return dataclasses.replace(scenario, source=source)
 
 

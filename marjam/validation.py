@@ -26,7 +26,7 @@ from typing import Any, Literal, NoReturn, Union, get_args, get_origin, get_type
 
 from .errors import InvalidConfig, InvalidInput
 
-__all__ = ["CROSS_CHECKS", "Problems", "integer", "parse_config", "plain", "setting"]
+__all__ = ["CROSS_CHECKS", "Problems", "integer", "parse_config", "plain", "setting", "shown"]
 
 Problems = Iterator[tuple[str, Any, str]]
 """What a cross-field check yields: (key relative to the object, value, reason)."""
@@ -73,11 +73,14 @@ _shown.maxlevel, _shown.maxstring, _shown.maxother = 3, 60, 60
 _shown.maxlist = _shown.maxtuple = _shown.maxdict = 6
 
 
+def shown(value: Any) -> str:
+    """`value` as a message shows it: bounded work and length, whatever it holds (a YAML alias bomb)."""
+    text = _shown.repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _fail(source: str, path: str, value: Any, reason: str) -> NoReturn:
-    shown = _shown.repr(value)  # bounded work and length, whatever the value holds
-    if len(shown) > 80:
-        shown = shown[:77] + "..."
-    raise InvalidConfig(f"{source}: {path or '(top level)'}: {shown}: {reason}")
+    raise InvalidConfig(f"{source}: {path or '(top level)'}: {shown(value)}: {reason}")
 
 
 def _join(path: str, key: str) -> str:
@@ -249,7 +252,12 @@ def _check_bounds(checks: Mapping[str, Any], value: Any, raw: Any, path: str, so
     for where, number in _numbers(value, path):
         for name, holds, sign in bounds:
             if not holds(number, checks[name]):
-                _fail(source, where, number if where != path else raw, f"must be {sign} {checks[name]:g}")
+                _fail(source, where, number if where != path else raw, f"must be {sign} {_number(checks[name])}")
+
+
+def _number(bound: float) -> str:
+    """A bound as a message writes it: 4,294,967,295 and 100,000,000, not 4.29497e+09 and 1e+08."""
+    return f"{bound:,}" if float(bound).is_integer() and abs(bound) < 1e15 else f"{bound:g}"
 
 
 def _numbers(value: Any, path: str) -> Iterator[tuple[str, float]]:
