@@ -9,9 +9,10 @@
     marjam experiment FILE                run a grid of training runs, resuming where it stopped
     marjam report RESULTS_DIR             tables and figures from an experiment's runs
 
-Exit status: 0 success; 2 invalid input (a bad scenario file or name, a bad
-flag: a one-paragraph message on stderr, no traceback); 1 any other failure
-(a message on stderr; the traceback too when ``MARJAM_DEBUG=1``).
+Exit status: 0 success; 2 invalid input (a bad scenario, experiment or config
+value, a bad or corrupt file, a bad flag: any `marjam.errors.InvalidInput`, a
+one-paragraph message on stderr naming the file and key, no traceback); 1 any
+other failure (a message on stderr; the traceback too when ``MARJAM_DEBUG=1``).
 
 Each subcommand is one ``_add_<name>(subparsers)`` function that declares its
 flags and sets ``func``, a function of the parsed arguments returning the
@@ -24,16 +25,19 @@ import json
 import os
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
+from .errors import InvalidInput
 from .evaluation import evaluate, format_comparison, format_results
+from .files import UncheckedFile, check_output_dir, check_output_file, path_safe
 from .policies import POLICIES, make_policy
-from .scenario import ScenarioError, budget_note, describe, load_scenario, shipped_scenarios
+from .scenario import budget_note, describe, load_scenario, shipped_scenarios
 
 EXIT_OK, EXIT_FAILURE, EXIT_INVALID = 0, 1, 2
 
 
-class _InvalidInput(Exception):
+class _InvalidInput(InvalidInput):
     """A bad combination of flags or a missing path: exit status 2, one paragraph."""
 
 
@@ -58,6 +62,16 @@ def _discount(text):
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not 0.0 < value < 1.0:
         raise argparse.ArgumentTypeError(f"a discount must lie in (0, 1), got {value:g}")
+    return value
+
+
+def _mib(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of MiB, got {text!r}") from None
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
@@ -133,6 +147,10 @@ class _EpisodeOutput:
     def __init__(self, args):
         self.sink, self.target = _rerun_sink(args)
         self.directory = getattr(args, "save_episodes", None)
+        if self.directory is not None:
+            check_output_dir(self.directory, "--save-episodes")
+        if self.sink == "save":
+            check_output_file(self.target, "--rerun save")
         self.recording = self.logger = None
         if self.sink is not None:
             from .rerun_log import EpisodeLogger, open_recording
@@ -272,33 +290,43 @@ def _add_run(subparsers):
 # --- train ---------------------------------------------------------------------
 
 
+_TRAIN_FLAGS = {"algo": "--algo", "envs": "--envs", "seed": "--seed", "actor": "--actor", "device": "--device",
+                "threads": "--threads", "eval_every": "--eval-every", "predictor": "--predictor",
+                "budget_share": "--budget-share", "buffer_size": "--buffer-size",
+                "replay_save_mib": "--replay-save-mib"}
+"""TrainConfig fields `marjam train` sets, by flag; None in the parsed arguments: not given."""
+
+
 def _train(args):
     from .learning.defaults import algo_config_for
     from .learning.trainer import TrainConfig, Trainer, evaluate_beside_baselines
 
+    given = {field: getattr(args, field) for field in _TRAIN_FLAGS if getattr(args, field) is not None}
     if args.resume:
         if args.out is None:
             raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
-        try:
-            trainer = Trainer.resume(args.out, steps=args.steps)
-        except FileNotFoundError as exc:
-            raise _InvalidInput(str(exc)) from None
+        expect = {_TRAIN_FLAGS[k]: v for k, v in given.items()}
+        if args.gamma is not None:
+            expect["--gamma"] = args.gamma
+        if args.scenario is not None:
+            expect["SCENARIO"] = _changed_scenario(args.scenario, args)
+        elif args.weights is not None or args.no_jamming:
+            raise _InvalidInput("--weights and --no-jamming change the scenario, which --resume takes from the "
+                                "checkpoint: drop them (or give the SCENARIO they apply to, to check it agrees)")
+        trainer = Trainer.resume(args.out, steps=args.steps, expect=expect)
+        if trainer.resume_note:
+            print(f"marjam: warning: {trainer.resume_note}", file=sys.stderr)
     else:
         if args.scenario is None:
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
         scenario = _changed_scenario(args.scenario, args)
+        config = TrainConfig(steps=args.steps or TrainConfig.steps, **given)
         condition = "" if scenario.jamming else "-nojam"
-        out = args.out or os.path.join("runs", f"{scenario.name}-{args.algo}{condition}-seed{args.seed}")
-        config = TrainConfig(algo=args.algo, steps=args.steps or TrainConfig.steps, envs=args.envs, seed=args.seed,
-                             actor=args.actor, device=args.device, threads=args.threads,
-                             eval_every=args.eval_every, predictor=args.predictor, budget_share=args.budget_share)
-        try:
-            trainer = Trainer(scenario, config, out=out,
-                              algo_config=algo_config_for(args.algo, gamma=args.gamma))
-        except ValueError as exc:  # a setting this machine or scenario cannot honour (e.g. --device cuda)
-            raise _InvalidInput(str(exc)) from None
+        out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
+        check_output_dir(out, "run folder")
+        trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, gamma=args.gamma))
         c = trainer.config
-        print(f"training {args.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
+        print(f"training {c.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
               f"{c.steps:,} env steps (LSTM predictor {'on' if c.predictor else 'off'}, gamma "
               f"{trainer.algo_config.gamma:g}{', fair-share input on' if c.budget_share else ''}); "
               f"run folder {out}", file=sys.stderr)
@@ -322,22 +350,22 @@ def _add_train(subparsers):
                     "(1000-1009; docs/MODEL.md, 'Evaluation protocol').")
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
                    help="a shipped scenario name or a scenario YAML file (not needed with --resume)")
-    p.add_argument("--algo", choices=list(ALGORITHMS), default="sac-cvae",
+    p.add_argument("--algo", choices=list(ALGORITHMS), default=None,
                    help="sac-cvae: the paper's method; sac: conventional SAC; ddpg; td3; ppo (default sac-cvae; "
                         "hyper-parameters in each algorithm's config, see the README)")
     p.add_argument("--steps", type=_int_at_least(1), default=None, metavar="N",
                    help=f"budget in env steps over all copies (default {TrainConfig.steps:,})")
-    p.add_argument("--envs", type=_int_at_least(1), default=TrainConfig.envs, metavar="B",
+    p.add_argument("--envs", type=_int_at_least(1), default=None, metavar="B",
                    help=f"episodes simulated at once (default {TrainConfig.envs})")
-    p.add_argument("--seed", type=_int_at_least(0), default=0, metavar="S", help="seed (default 0)")
+    p.add_argument("--seed", type=_int_at_least(0), default=None, metavar="S", help="seed (default 0)")
     _add_scenario_changes(p)
-    p.add_argument("--actor", choices=ACTOR_LAYOUTS, default="per-agent",
+    p.add_argument("--actor", choices=ACTOR_LAYOUTS, default=None,
                    help="per-agent: each UAV's actor on its own observation (default); joint: one actor on "
                         "the global state (the paper's)")
-    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default="cpu", help="torch device (default cpu)")
-    p.add_argument("--threads", type=_int_at_least(1), default=TrainConfig.threads, metavar="T",
+    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default=None, help="torch device (default cpu)")
+    p.add_argument("--threads", type=_int_at_least(1), default=None, metavar="T",
                    help=f"torch CPU threads (default {TrainConfig.threads})")
-    p.add_argument("--eval-every", type=_int_at_least(1), default=TrainConfig.eval_every, metavar="N",
+    p.add_argument("--eval-every", type=_int_at_least(1), default=None, metavar="N",
                    help=f"evaluate and checkpoint every N env steps (default {TrainConfig.eval_every:,}; "
                         "the paper: 80)")
     p.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=None,
@@ -350,8 +378,17 @@ def _add_train(subparsers):
     p.add_argument("--budget-share", action=argparse.BooleanOptionalAction, default=None,
                    help="give each UAV its fair share of its power budget (budget left per slot left, over "
                         "P_max) as an input. Default: on where the scenario's budget binds, off elsewhere")
-    p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--buffer-size", type=_int_at_least(1), default=None, metavar="N",
+                   help=f"off-policy: replay capacity in transitions (default {TrainConfig.buffer_size:,}); "
+                        "train refuses, before allocating, a buffer the machine's memory cannot hold")
+    p.add_argument("--replay-save-mib", type=_mib, default=None, metavar="MIB",
+                   help=f"save the replay buffer beside each checkpoint while it takes at most MIB MiB "
+                        f"(default {TrainConfig.replay_save_mib:g}; 0: never): only then is --resume exact")
+    p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS, the scenario "
+                                                "name made path-safe)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its latest checkpoint, exactly as if it had not stopped "
+                        "(--steps may extend it; any other flag must agree with the run's settings)")
     p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")
     p.set_defaults(func=_train)
 
@@ -426,6 +463,12 @@ def _replay(args):
     from .episodes import load_episodes
 
     _replay_input(args.path)
+    if args.png:
+        check_output_file(args.png, "--png")
+    if args.rerun:
+        _rerun_sink(args)  # a bad sink is refused before the episodes are read
+        if args.rerun[0] == "save" and len(args.rerun) > 1:
+            check_output_file(args.rerun[1], "--rerun save")
     try:
         episodes = load_episodes(args.path)
     except (FileNotFoundError, ValueError) as exc:
@@ -470,24 +513,21 @@ def _add_replay(subparsers):
 
 
 def _experiment(args):
-    from .experiments import ExperimentError, load_experiment, run_experiment
+    from .experiments import check_output, load_experiment, read_run_record, run_experiment
 
-    try:
-        experiment = load_experiment(args.file)
-    except ExperimentError as exc:
-        raise _InvalidInput(str(exc)) from None
+    experiment = load_experiment(args.file)  # checked whole: a bad file is refused before anything runs
     out = args.out or os.path.join("results", experiment.name)
+    check_output(out)  # a folder, creatable and writable, before the first run starts
     where = "on a process pool" if args.ray is None else f"on Ray ({args.ray or 'a local Ray'})"
-    print(f"experiment {experiment.name}: {len(experiment.runs)} runs {where} into {out}", file=sys.stderr)
+    print(f"experiment {experiment.name}: {len(experiment.plans)} runs {where} into {out}", file=sys.stderr)
     status = run_experiment(experiment, out, workers=args.workers, use_ray=args.ray is not None,
                             ray_address=args.ray or None)
     width = max(len(name) for name in status)
-    for run in experiment.runs:
-        marker = json.loads((Path(out) / run.name / "run.json").read_text())
-        metrics = marker["eval"]["metrics"]
-        print(f"{run.name.ljust(width)}  {status[run.name]:7}  total reward {metrics['total_reward']['mean']:9.2f}  "
-              f"total secrecy {metrics['total_secrecy_rate']['mean']:8.2f} bit/s/Hz  "
-              f"energy {metrics['total_energy_j']['mean']:10,.0f} J")
+    for plan in experiment.plans:
+        metrics = read_run_record(Path(out) / plan.folder, plan)["eval"]["metrics"]
+        print(f"{plan.folder.ljust(width)}  {status[plan.folder]:7}  total reward "
+              f"{metrics['total_reward']['mean']:9.2f}  total secrecy {metrics['total_secrecy_rate']['mean']:8.2f} "
+              f"bit/s/Hz  energy {metrics['total_energy_j']['mean']:10,.0f} J")
     return EXIT_OK
 
 
@@ -508,14 +548,13 @@ def _add_experiment(subparsers):
 
 
 def _report(args):
-    from .report import ReportError, build_report, summary_lines
+    from .report import build_report, summary_lines
 
-    try:
-        report = build_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
-                              page=args.page, bound_iterations=args.upper_bound_iterations, notes=args.notes)
-    except ReportError as exc:
-        raise _InvalidInput(str(exc)) from None
+    report = build_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
+                          page=args.page, bound_iterations=args.upper_bound_iterations, notes=args.notes)
     print("\n".join(summary_lines(report)))
+    for copy, kept in report.copies.items():
+        print(f"  ({copy}: a copy of {kept}, the same recorded run: counted once)", file=sys.stderr)
     for name, why in report.skipped.items():
         print(f"  (no {name} figure: {why})", file=sys.stderr)
     return EXIT_OK
@@ -562,8 +601,20 @@ def _one_paragraph(message):
     return " ".join(str(message).split())
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """marjam's own warnings (a file read without a checksum) as one line, not a source location."""
+    if issubclass(category, UncheckedFile):
+        print(f"marjam: warning: {_one_paragraph(message)}", file=sys.stderr)
+    else:
+        _default_show_warning(message, category, filename, lineno, file, line)
+
+
+_default_show_warning = warnings.showwarning
+
+
 def main(argv=None):
     """Parse `argv` (default: `sys.argv[1:]`), run the command, return the exit status."""
+    warnings.showwarning = _show_warning
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -571,7 +622,7 @@ def main(argv=None):
         return exit_.code if isinstance(exit_.code, int) else EXIT_OK
     try:
         return args.func(args)
-    except (ScenarioError, _InvalidInput) as exc:
+    except InvalidInput as exc:  # a bad scenario, config, file or flag (marjam.errors)
         print(f"marjam: {_one_paragraph(exc)}", file=sys.stderr)
         return EXIT_INVALID
     except BrokenPipeError:  # stdout closed early (`marjam scenarios | head -1`): stop quietly

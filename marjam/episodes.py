@@ -11,11 +11,21 @@ arrays.
 episode, ``episode_<seed>.npz``, holding the arrays below plus ``meta``, a JSON
 string with ``format`` (1), ``scenario`` (the scenario as a dict, as
 `marjam.scenario.scenario_from_dict` reads it), ``policy``, ``seed``,
-``agents`` (UAV names in order) and ``eves``.  N is the number of slots, U of
-UAVs, M of Eves; rows ``0 .. N`` of the ``[N + 1, ...]`` arrays are the state
+``agents`` (UAV names in order) and ``eves``, and ``sha256``, the checksum
+(`marjam.files.array_digest`) of the meta string and the arrays.  N is the
+number of slots (the scenario's ``time.slots``), U of UAVs (``agents``), M of
+Eves (``eves``); rows ``0 .. N`` of the ``[N + 1, ...]`` arrays are the state
 after the reset and after each slot, rows ``0 .. N - 1`` of the ``[N, ...]``
 arrays the metrics of slots 1 .. N.  Units: metres, radians, watts, joules,
 bit/s/Hz.
+
+A file is written atomically (`marjam.files.atomic_write`) and read without
+unpickling anything: `load_episode` checks each entry's header (a numeric
+dtype, the shape below for the meta's N, U and M) before it reads the entry's
+data, then the checksum; a file written before checksums is read with an
+`marjam.files.UncheckedFile` warning.  Whatever is wrong (missing, empty,
+truncated, corrupt, another kind of file, arrays that disagree with the meta)
+raises `marjam.errors.BadFile` naming the file and the entry or key.
 
 ======================= ============ =======================================================
 array                   shape        what
@@ -40,12 +50,20 @@ array                   shape        what
 ======================= ============ =======================================================
 """
 
+import io
 import json
+import math
+import struct
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.lib import format as npy_format
 
+from .errors import BadFile
+from .files import CHECKSUM_KEY, array_digest, atomic_write, checksum_mismatch, read_bytes, warn_unchecked
 from .layout import eve_names
 
 FORMAT = 1
@@ -56,6 +74,20 @@ _STATE_ARRAYS = ("uav_pos", "eve_pos", "mu_pos", "vessel_attitude", "eve_estimat
                  "uav_budget_w")
 _SLOT_ARRAYS = ("uav_power_w", "energy_j", "secrecy", "secrecy_unclipped", "secrecy_per_eve", "rate_mu",
                 "rate_eve", "interference_w", "reward")
+_ARRAYS = _STATE_ARRAYS + _SLOT_ARRAYS
+# Each array's shape in (rows, then per-row axes): "N1" is N + 1, "N" is N, "U" and "M" the counts.
+_SHAPES = {"uav_pos": ("N1", "U", 3), "eve_pos": ("N1", "M", 3), "mu_pos": ("N1", 3),
+           "vessel_attitude": ("N1", 3), "eve_estimate": ("N1", "M", 3), "eve_estimate_kind": ("N1", "M"),
+           "uav_budget_w": ("N1", "U"), "uav_power_w": ("N", "U"), "energy_j": ("N", "U"), "secrecy": ("N",),
+           "secrecy_unclipped": ("N",), "secrecy_per_eve": ("N", "M"), "rate_mu": ("N",), "rate_eve": ("N", "M"),
+           "interference_w": ("N",), "reward": ("N",)}
+_META_KEYS = {"format": int, "seed": int, "agents": list, "eves": list, "scenario": dict, "policy": str}
+DEFAULT_SLOTS = 100  # a meta scenario without time.slots has the scenario default
+_MAX_SLOTS, _MAX_NAMES = 10_000, 65  # the scenario bounds: N, and U (64 jammers + alice), M (64 Eves)
+_MAX_META_CHARS = 1 << 24
+# What reading a damaged archive or entry raises, from zipfile, zlib, numpy's header parser or a short read.
+_UNREADABLE = (ValueError, OSError, EOFError, KeyError, TypeError, SyntaxError, zipfile.BadZipFile, zlib.error,
+               struct.error, UnicodeDecodeError, NotImplementedError)
 
 
 @dataclass
@@ -159,44 +191,155 @@ def episode_path(directory, episode):
 
 
 def save_episode(episode, directory):
-    """Write `episode` as ``DIR/episode_<seed>.npz``; returns the path."""
+    """Write `episode` as ``DIR/episode_<seed>.npz``, with its checksum, atomically; returns the path."""
     path = episode_path(directory, episode)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"format": FORMAT, "scenario": episode.scenario, "policy": episode.policy, "seed": episode.seed,
-            "agents": episode.agents, "eves": episode.eves}
-    np.savez_compressed(path, meta=np.array(json.dumps(meta)), **episode.arrays)
+    meta = json.dumps({"format": FORMAT, "scenario": episode.scenario, "policy": episode.policy,
+                       "seed": episode.seed, "agents": episode.agents, "eves": episode.eves})
+    arrays = {k: np.asarray(episode.arrays[k]) for k in _ARRAYS}
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(meta), **{CHECKSUM_KEY: np.array(array_digest(meta, arrays))},
+                        **arrays)
+    atomic_write(path, buffer.getvalue())
     return path
 
 
-def load_episode(path):
-    """An `Episode` read back from a file `save_episode` wrote."""
+def _entry(archive, name, path, expect, why):
+    """Entry `name` of the open .npz `archive`, refused (`BadFile`) unless its header says a numeric
+    array of shape `expect` (a tuple, or a predicate on the dtype and shape for the strings); the
+    header is read and checked before any data, so nothing is unpickled or allocated on its word."""
     try:
-        data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError):  # numpy's own words ("pickled (object) data") do not say what is wrong
-        raise ValueError(f"{path}: not a NumPy .npz archive, as `save_episode` writes") from None
-    if not hasattr(data, "files"):  # a single .npy array, not an archive
-        raise ValueError(f"{path}: a single NumPy array, not an episode's .npz archive")
-    with data:
-        if "meta" not in data:
-            raise ValueError(f"{path}: not a marjam episode file (no 'meta' entry)")
-        meta = json.loads(str(data["meta"]))
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: episode format {meta.get('format')}, this marjam reads {FORMAT}")
-        missing = set(_STATE_ARRAYS + _SLOT_ARRAYS) - set(data.files)
+        with archive.open(f"{name}.npy") as fp:
+            version = npy_format.read_magic(fp)
+            if version not in ((1, 0), (2, 0)):
+                raise BadFile(f"{path}: {name}: .npy format version {version}, not one `save_episode` writes")
+            read_header = npy_format.read_array_header_1_0 if version == (1, 0) else npy_format.read_array_header_2_0
+            shape, fortran, dtype = read_header(fp)
+            if callable(expect):
+                problem = expect(dtype, shape)
+                if problem:
+                    raise BadFile(f"{path}: {name}: {problem}")
+            elif dtype.kind not in "biuf":
+                kind = "object (pickled)" if dtype.hasobject else str(dtype)
+                raise BadFile(f"{path}: {name}: has dtype {kind}, expected a numeric array")
+            elif tuple(shape) != expect:
+                raise BadFile(f"{path}: {name} has shape {tuple(shape)}, expected {expect} {why}")
+            count = math.prod(shape)
+            size = count * dtype.itemsize
+            data = fp.read(size + 1)  # to its end: zipfile then checks the entry's CRC
+    except BadFile:
+        raise
+    except _UNREADABLE as exc:
+        raise BadFile(f"{path}: {name}: corrupt, cannot be read ({_words(exc)}; truncated or damaged)") from None
+    if len(data) != size:
+        raise BadFile(f"{path}: {name}: holds {len(data)}{'+' if len(data) > size else ''} bytes of data, "
+                      f"its header says {size} (truncated or corrupt)")
+    return np.frombuffer(bytearray(data), dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
+
+
+def _words(exc):
+    return " ".join(str(exc).split())[:120] or type(exc).__name__
+
+
+def _text(dtype, shape):
+    """The problem with a string entry's header, or None: a 0-d unicode string of bounded length."""
+    if dtype.kind != "U" or tuple(shape) != () or dtype.itemsize == 0:
+        return f"expected a string (a 0-d unicode array), got dtype {dtype} and shape {tuple(shape)}"
+    if dtype.itemsize > 4 * _MAX_META_CHARS:
+        return f"a string of {dtype.itemsize // 4} characters, longer than any episode's"
+    return None
+
+
+def _meta(text, path):
+    """The meta mapping of an episode file, its keys and types checked; (meta, N, U, M)."""
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise BadFile(f"{path}: meta: not valid JSON at line {exc.lineno}, column {exc.colno} "
+                      "(not an episode `save_episode` wrote, or damaged)") from None
+    if not isinstance(meta, dict):
+        raise BadFile(f"{path}: meta: expected a JSON mapping, got {type(meta).__name__}")
+    version = meta.get("format")
+    if isinstance(version, int) and not isinstance(version, bool) and version != FORMAT:
+        raise BadFile(f"{path}: episode format {version}, this marjam reads {FORMAT}")
+    for key, kind in _META_KEYS.items():
+        if key not in meta:
+            raise BadFile(f"{path}: meta: no {key!r} key (not a complete episode file)")
+        value = meta[key]
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise BadFile(f"{path}: meta: {key!r} is {type(value).__name__}, expected {kind.__name__}")
+    for key in ("agents", "eves"):
+        names = meta[key]
+        if not 1 <= len(names) <= _MAX_NAMES or not all(isinstance(n, str) for n in names):
+            raise BadFile(f"{path}: meta: {key!r} must be a list of 1 to {_MAX_NAMES} names (strings)")
+    time = meta["scenario"].get("time", {})
+    slots = time.get("slots", DEFAULT_SLOTS) if isinstance(time, dict) else None
+    if not isinstance(slots, int) or isinstance(slots, bool) or not 1 <= slots <= _MAX_SLOTS:
+        raise BadFile(f"{path}: meta: scenario time.slots is {repr(slots)[:20]}, expected an integer "
+                      f"from 1 to {_MAX_SLOTS}")
+    return meta, slots, len(meta["agents"]), len(meta["eves"])
+
+
+def load_episode(path):
+    """An `Episode` read back from a file `save_episode` wrote: its structure, meta, every array's
+    dtype and shape, then its checksum verified (module docstring).  Refuses any problem with a
+    `BadFile` naming the file and the entry or key."""
+    path = Path(path)
+    data = read_bytes(path, "episode file")
+    if data.startswith(b"\x93NUMPY"):
+        raise BadFile(f"{path}: a single NumPy array (.npy), not an episode's .npz archive")
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+        names = archive.namelist()
+    except _UNREADABLE as exc:
+        raise BadFile(f"{path}: not a NumPy .npz archive, as `save_episode` writes ({_words(exc)}; "
+                      "truncated, corrupt, or another kind of file)") from None
+    with archive:
+        others = [n for n in names if not n.endswith(".npy")]
+        if others:
+            raise BadFile(f"{path}: a zip archive but not an episode's .npz: entry {others[0][:60]!r} is not "
+                          "a NumPy array")
+        entries = [n[:-len(".npy")] for n in names]
+        if len(set(entries)) != len(entries):
+            twice = next(n for n in entries if entries.count(n) > 1)
+            raise BadFile(f"{path}: entry {twice[:60]!r} is there twice (not an archive `save_episode` wrote)")
+        if "meta" not in entries:
+            raise BadFile(f"{path}: not a marjam episode file (no 'meta' entry)")
+        unknown = sorted(set(entries) - set(_ARRAYS) - {"meta", CHECKSUM_KEY})
+        if unknown:
+            raise BadFile(f"{path}: entry {unknown[0][:60]!r} is not one of an episode's arrays")
+        missing = [k for k in _ARRAYS if k not in entries]
         if missing:
-            raise ValueError(f"{path}: missing arrays {', '.join(sorted(missing))}")
-        arrays = {k: data[k] for k in _STATE_ARRAYS + _SLOT_ARRAYS}
+            raise BadFile(f"{path}: missing arrays {', '.join(missing)}")
+        text = str(_entry(archive, "meta", path, _text, "")[()])
+        meta, n, u, m = _meta(text, path)
+        dims = {"N1": n + 1, "N": n, "U": u, "M": m}
+        why = f"for {n} slots, {u} UAV{'s' * (u != 1)} and {m} Eve{'s' * (m != 1)}"
+        arrays = {k: _entry(archive, k, path, tuple(dims.get(d, d) for d in _SHAPES[k]), why) for k in _ARRAYS}
+        stored = str(_entry(archive, CHECKSUM_KEY, path, _text, "")[()]) if CHECKSUM_KEY in entries else None
+    if stored is None:
+        warn_unchecked(path)
+    elif stored != array_digest(text, arrays):
+        raise checksum_mismatch(path)
     return Episode(meta["scenario"], meta["policy"], meta["seed"], meta["agents"], meta["eves"], arrays)
 
 
+def _seed_of(file):
+    """The seed in an ``episode_<seed>.npz`` name, refusing any other name."""
+    seed = file.stem.split("_", 1)[1]
+    if not seed.isdigit():
+        raise BadFile(f"{file}: not an episode file name (episode_<seed>.npz, as `save_episode` writes)")
+    return int(seed)
+
+
 def load_episodes(path):
-    """Every episode of a file or a folder of ``episode_*.npz`` (by seed)."""
+    """Every episode of a file or a folder of ``episode_*.npz`` (by seed); a bad file is refused
+    (`BadFile`) by name."""
     path = Path(path)
     if path.is_dir():
-        files = sorted(path.glob("episode_*.npz"), key=lambda p: int(p.stem.split("_")[1]))
+        files = sorted(path.glob("episode_*.npz"), key=_seed_of)
         if not files:
-            raise FileNotFoundError(f"{path}: no episode_*.npz files there")
+            raise BadFile(f"{path}: no episode_*.npz files there")
         return [load_episode(f) for f in files]
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such episode file or folder")
+        raise BadFile(f"{path}: no such episode file or folder")
     return [load_episode(path)]

@@ -22,42 +22,100 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     grids:                               # optional: more grids, each a product of its own keys,
       - {algorithms: [sac-cvae], weights: [[0.4, 0.6], [0.8, 0.2]]}   # the rest from the top level
 
-The runs are the union of the top-level grid (unless ``grids`` is given, in which case each
-entry of ``grids`` is a grid that takes its missing keys from the top level), in order, each
-run once.  Each run trains with `marjam.learning.Trainer` into ``OUT/<run name>/`` (its
-``config.json``, ``metrics.jsonl``, ``checkpoint.pt``), is evaluated (SPEC 12's protocol) into
-``eval.json`` with every evaluation episode kept under ``episodes/`` (`marjam.episodes`), and,
-once finished, writes ``run.json`` (the run's grid point, its final evaluation and its training
-time) last and atomically: a folder with ``run.json`` is a finished run, skipped when the
-experiment runs again; a folder without it (a run killed mid-way) is cleared and run again, so
-no half-finished run is ever reported.  A planner (greedy, hover, random) is only evaluated.
+**Checked whole, at load.**  `load_experiment` validates the file with the one typed validator
+(`marjam.validation.parse_config`): the top level as an `ExperimentFile`, each entry of
+``grids`` as a `Grid` taking its missing keys from the top level, ``train`` against
+`TrainConfig` (the fields that are grid keys, algo, steps, seed, predictor, actor and
+budget_share, are refused there), each ``algo_config`` entry against its algorithm's config.
+Then, still before anything runs, every scenario is loaded (a relative file path is read from
+the working directory), the run's weights and jamming applied, and every run folder named.  Any
+refusal is an `ExperimentError` (exit 2 from the command line) naming the file and the key.
+
+**The runs** are the union of the top-level grid (unless ``grids`` is given, in which case each
+entry of ``grids`` is a grid that takes its missing keys from the top level), in order.  A point
+two overlapping grids both hold is the same run and runs once; but a value listed twice in one
+list, and two *different* entries that come to the same run (``scenarios: [approach,
+approach.yaml]``: two spellings of one scenario), are refused, the message naming both.
+
+**A run folder** is named ``<readable name>-<identity>``: the readable name (`Run.name`, e.g.
+``approach-sac-cvae-n10000-seed0``, made path-safe) and the first 8 hex digits of the run's
+identity, the SHA-256 of its whole configuration (`run_identity`): its grid point but for the
+scenario's spelling, the scenario's content after weights and jamming, the ``train`` fields the
+file sets and the algorithm's resolved config.  Two scenario files of the same name but
+different content so get different folders, and a changed config a new folder, never a stale one.
+
+Each run trains with `marjam.learning.Trainer` into its folder (``config.json``,
+``metrics.jsonl``, ``checkpoint.pt``), is evaluated (SPEC 12's protocol) into ``eval.json`` with
+every evaluation episode kept under ``episodes/`` (`marjam.episodes`), and, once finished,
+writes ``run.json`` (the grid point, its identity and recorded configuration, its final
+evaluation and its training time) last; both JSON files are checksummed and written atomically
+(`marjam.files`).  A folder with ``run.json`` is a finished run, skipped when the experiment
+runs again; a folder without it (a run killed mid-way) is cleared and run again, so no
+half-finished run is ever reported.  A planner (greedy, heuristic, hover, random) is only
+evaluated.
+
+The results folder is checked (a folder, creatable, writable) before the first run starts.
+The pool's workers die with the main process, even a ``kill -9`` of it, and ignore Ctrl-C:
+Ctrl-C in the main process cancels the queued runs at once and stops the running ones, whose
+folders (without ``run.json``) the next run of the experiment redoes.
 """
 
+import dataclasses
+import hashlib
 import json
 import os
+import re
 import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
+from functools import cache
 from itertools import product
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any, Literal
 
 from ruamel.yaml import YAML
 from tqdm import tqdm
 
+from .errors import InvalidConfig, InvalidInput
+from .files import check_output_dir, path_safe
+from .validation import parse_config, setting, shown
+
 RUN_MARKER = "run.json"
+EVAL_FILE = "eval.json"
 PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
 ACTOR_LAYOUTS = ("per-agent", "joint")
-_GRID_KEYS = {"scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
-              "budget_share"}
-_KEYS = _GRID_KEYS | {"name", "train", "algo_config", "grids"}
+_GRID_KEYS = ("scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
+              "budget_share")
+_KEYS = ("name", *_GRID_KEYS, "train", "algo_config", "grids")
+GRID_TRAIN_FIELDS = {"algo": "algorithms", "steps": "budgets", "seed": "seeds", "predictor": "predictor",
+                     "actor": "actors", "budget_share": "budget_share"}
+"""`TrainConfig` fields an experiment sets per run, with the grid key that sets them."""
+IDENTITY_DIGITS = 8
+"""Hex digits of the identity in a run folder's name."""
+_GRID_HINTS = {
+    "scenarios": "a non-empty list of shipped scenario names or scenario files",
+    "algorithms": "a non-empty list of algorithms (learners or planners)",
+    "jamming": "a non-empty list of true or false",
+    "weights": "a non-empty list, each null (the scenario's own weights) or [w_secrecy, w_energy], two numbers >= 0",
+    "budgets": "a non-empty list of budgets in env steps, integers >= 1",
+    "seeds": "a non-empty list of seeds, integers >= 0",
+    "predictor": "a non-empty list of null (the algorithm's default), true or false",
+    "actors": "a non-empty list of per-agent or joint",
+    "gammas": "a non-empty list, each null (the algorithm's discount) or a discount in (0, 1)",
+    "budget_share": "a non-empty list of null (on where the budget binds), true or false",
+}
+_SAFE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
 
 
-class ExperimentError(ValueError):
-    """A bad experiment file: the message names the file, the key and the reason."""
+class ExperimentError(InvalidInput):
+    """A bad experiment file or results folder: the message names the file, the key and the reason."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +155,8 @@ class Run:
 
     @property
     def name(self):
+        """The run's readable name (path-safe): scenario, algorithm, what differs from the
+        defaults, budget and seed.  Its folder adds the identity (`PlannedRun.folder`)."""
         stem = Path(self.scenario).stem if self.scenario.endswith((".yaml", ".yml")) else self.scenario
         weights = "" if self.weights is None else f"-w{self.weights[0]:g}_{self.weights[1]:g}"
         lstm = ("-lstm" if self.predictor else "-nolstm") if self.predictor_ablated else ""
@@ -104,137 +164,374 @@ class Run:
         share = "" if self.budget_share is None else ("-share" if self.budget_share else "-noshare")
         variant = lstm + ("" if self.actor == "per-agent" else f"-{self.actor}") + gamma + share
         budget = f"-n{self.steps}" if self.trained else ""
-        return f"{stem}-{self.algo}{variant}{'' if self.jamming else '-nojam'}{weights}{budget}-seed{self.seed}"
+        return path_safe(f"{path_safe(stem)}-{self.algo}{variant}{'' if self.jamming else '-nojam'}{weights}{budget}"
+                         f"-seed{self.seed}")
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """A run as the loaded experiment holds it: its point, resolved scenario and config, and folder."""
+
+    run: Run
+    identity: str
+    """`run_identity`: the SHA-256 (hex) of the run's whole configuration."""
+    scenario: Any
+    """The `Scenario` it plays: its file or shipped scenario with the run's weights and jamming."""
+    algo_config: Any
+    """The algorithm's resolved config (a dataclass); None for a planner."""
+    entry: str = ""
+    """Where the file lists its scenario, for messages: ``grids[2].scenarios[0] 'approach'``."""
+
+    @property
+    def folder(self):
+        """The run folder's name: the readable name, then the identity's first hex digits."""
+        return f"{self.run.name}-{self.identity[:IDENTITY_DIGITS]}"
 
 
 @dataclass
 class Experiment:
+    """A loaded experiment file: every run planned, in grid order."""
+
     name: str
-    runs: list
+    plans: list
+    """`PlannedRun`, one per run, in grid order."""
     train: dict
+    """The `TrainConfig` fields the file sets (validated)."""
     algo_config: dict
+    """{algorithm: the config fields the file sets (validated)}."""
     source: str = "<experiment>"
 
+    @property
+    def runs(self):
+        """The grid points (`Run`), in grid order."""
+        return [plan.run for plan in self.plans]
 
-def _list(data, key, default, source, check):
-    value = data.get(key, default)
-    if not isinstance(value, list) or not value:
-        raise ExperimentError(f"{source}: {key}: expected a non-empty list, got {value!r}")
-    for item in value:
-        reason = check(item)
-        if reason:
-            raise ExperimentError(f"{source}: {key}: {item!r}: {reason}")
-    return value
-
-
-def _weights_ok(w):
-    if w is None:
-        return None
-    if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and x >= 0 for x in w)):
-        return "expected null or [w_secrecy, w_energy], two non-negative numbers"
-    return None
+    @property
+    def folders(self):
+        """The run folders' names, in grid order."""
+        return [plan.folder for plan in self.plans]
 
 
-def _positive_int(n):
-    return None if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else "not a positive integer"
+# --- the file's schema ---------------------------------------------------------
 
 
-def _grid_runs(data, source):
-    """The runs of one grid (a mapping of grid keys, defaults filled in), in product order."""
+@cache
+def schema():
+    """(Grid, ExperimentFile): the dataclasses an experiment file is parsed into.
+
+    Built on first use (they name the algorithms and the default budget, which come from the
+    learning package and its torch import).  `Grid` is one grid's keys, each a list of values;
+    `ExperimentFile` is the top level: `name` and the top-level grid."""
     from .learning.algorithms import ALGORITHMS
     from .learning.trainer import TrainConfig
 
-    names = (*ALGORITHMS, *PLANNERS)
-    scenarios = _list(data, "scenarios", ["approach"], source, lambda s: None if isinstance(s, str) else "not a name")
-    algorithms = _list(data, "algorithms", ["sac-cvae"], source,
-                       lambda a: None if a in names else f"not one of {', '.join(names)}")
-    jamming = _list(data, "jamming", [True], source, lambda j: None if isinstance(j, bool) else "not true or false")
-    weights = _list(data, "weights", [None], source, _weights_ok)
-    budgets = _list(data, "budgets", [TrainConfig.steps], source, _positive_int)
-    seeds = _list(data, "seeds", [0], source,
-                  lambda s: None if isinstance(s, int) and not isinstance(s, bool) and s >= 0 else "not a seed >= 0")
-    predictor = _list(data, "predictor", [None], source,
-                      lambda p: None if p is None or isinstance(p, bool) else "not null, true or false")
-    gammas = _list(data, "gammas", [None], source,
-                   lambda g: None if g is None or (isinstance(g, (int, float)) and not isinstance(g, bool)
-                                                   and 0 < g < 1) else "not null or a discount in (0, 1)")
-    shares = _list(data, "budget_share", [None], source,
-                   lambda b: None if b is None or isinstance(b, bool) else "not null, true or false")
-    actors = _list(data, "actors", ["per-agent"], source,
-                   lambda a: None if a in ACTOR_LAYOUTS else f"not one of {', '.join(ACTOR_LAYOUTS)}")
-    runs = []
-    for s, a, j, w, n, seed, p, layout, g, b in product(scenarios, algorithms, jamming, weights, budgets, seeds,
-                                                        predictor, actors, gammas, shares):
-        w = None if w is None else (float(w[0]), float(w[1]))
+    algo_name = Literal[(*ALGORITHMS, *PLANNERS)]
+    actor_layout = Literal[ACTOR_LAYOUTS]
+
+    @dataclass(frozen=True, kw_only=True)
+    class Grid:
+        """One grid: each key a non-empty list of the values it takes."""
+
+        scenarios: tuple[str, ...] = setting(("approach",), nonempty=True)
+        algorithms: tuple[algo_name, ...] = setting(("sac-cvae",), nonempty=True)
+        jamming: tuple[bool, ...] = setting((True,), nonempty=True)
+        weights: tuple[tuple[float, float] | None, ...] = setting((None,), nonempty=True, ge=0)
+        budgets: tuple[int, ...] = setting((TrainConfig.steps,), nonempty=True, ge=1)
+        seeds: tuple[int, ...] = setting((0,), nonempty=True, ge=0)
+        predictor: tuple[bool | None, ...] = setting((None,), nonempty=True)
+        actors: tuple[actor_layout, ...] = setting(("per-agent",), nonempty=True)
+        gammas: tuple[float | None, ...] = setting((None,), nonempty=True, gt=0, lt=1)
+        budget_share: tuple[bool | None, ...] = setting((None,), nonempty=True)
+
+    @dataclass(frozen=True, kw_only=True)
+    class ExperimentFile(Grid):
+        """An experiment file's top level (``train``, ``algo_config`` and ``grids`` are parsed
+        against `TrainConfig`, the algorithms' configs and `Grid`)."""
+
+        name: str = setting(dataclasses.MISSING, nonempty=True)
+
+    return Grid, ExperimentFile
+
+
+def _parse_grid(cls, data, source, default=None, path=""):
+    """`data` parsed into `cls` (`Grid` or `ExperimentFile`), a refusal of a grid key saying
+    what the key holds."""
+    grid_cls = schema()[0]
+    for key in _GRID_KEYS:
+        if key in data:
+            try:
+                parse_config(grid_cls, {key: data[key]}, source, default=default, error=ExperimentError, path=path)
+            except ExperimentError as exc:
+                raise ExperimentError(f"{exc} ({'.'.join(filter(None, (path, key)))}: {_GRID_HINTS[key]})") from None
+    return parse_config(cls, data, source, default=default, error=ExperimentError, path=path)
+
+
+def _parse_train(train, source):
+    """The ``train`` mapping: TrainConfig fields, validated; {field: value} of those it sets."""
+    from .learning.trainer import TrainConfig
+
+    if train is None:
+        return {}
+    if not isinstance(train, dict):
+        raise ExperimentError(f"{source}: train: {shown(train)}: expected a mapping of TrainConfig fields, "
+                              f"got {type(train).__name__}")
+    allowed = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in GRID_TRAIN_FIELDS]
+    for key in train:
+        if key in GRID_TRAIN_FIELDS:
+            raise ExperimentError(f"{source}: train.{key}: {shown(train[key])}: a grid key, not a train field: "
+                                  f"set it with the experiment's `{GRID_TRAIN_FIELDS[key]}` list (the grid keys "
+                                  f"{', '.join(_GRID_KEYS)} vary per run)")
+        if key not in allowed:
+            raise ExperimentError(f"{source}: train.{key}: {shown(train[key])}: not a TrainConfig field; "
+                                  f"train takes {', '.join(allowed)}")
+    parsed = parse_config(TrainConfig, train, source, error=ExperimentError, path="train")
+    return {key: getattr(parsed, key) for key in train}
+
+
+def _parse_algo_config(algo_config, source):
+    """The ``algo_config`` mapping: {algorithm: its config fields}, each validated against the
+    algorithm's config; {algorithm: {field: value}} of those it sets."""
+    from .learning.algorithms import ALGORITHMS
+
+    if algo_config is None:
+        return {}
+    if not isinstance(algo_config, dict):
+        raise ExperimentError(f"{source}: algo_config: {shown(algo_config)}: expected a mapping of algorithm "
+                              f"names to config fields, got {type(algo_config).__name__}")
+    out = {}
+    for algo, changes in algo_config.items():
+        path = f"algo_config.{algo}"
+        if algo not in ALGORITHMS:
+            why = "a planner, which has no config" if algo in PLANNERS else "not a learning algorithm"
+            raise ExperimentError(f"{source}: {path}: {shown(changes)}: {why}; algo_config takes "
+                                  f"{', '.join(ALGORITHMS)}")
+        changes = {} if changes is None else changes
+        if not isinstance(changes, dict):
+            raise ExperimentError(f"{source}: {path}: {shown(changes)}: expected a mapping of {algo}'s config fields")
+        algorithm = ALGORITHMS[algo]
+        parsed = parse_config(algorithm.agent_class.config_class, {**algorithm.defaults, **changes}, source,
+                              error=ExperimentError, path=path)
+        out[algo] = {key: getattr(parsed, key) for key in changes}
+    return out
+
+
+def _check_repeats(grid, origin, source):
+    for key in _GRID_KEYS:
+        seen = {}
+        for i, value in enumerate(getattr(grid, key)):
+            if value in seen:
+                raise ExperimentError(f"{source}: {origin[key]}[{i}]: {shown(value)}: listed twice (also "
+                                      f"{origin[key]}[{seen[value]}]): each value of a grid key gives its own runs")
+            seen[value] = i
+
+
+# --- planning: scenarios, configs, identities ------------------------------------
+
+
+def run_identity(run, scenario, train, algo_config):
+    """The SHA-256 (hex) of a run's whole configuration: its grid point but for the scenario's
+    spelling (`run.scenario`, a name or a path), the content of the scenario it plays (weights
+    and jamming applied), the ``train`` fields the experiment sets and the algorithm's resolved
+    config (None for a planner).  A field the file leaves to its default is not part of it."""
+    point = {k: v for k, v in asdict(run).items() if k != "scenario"}
+    body = {"run": point, "scenario": scenario.to_dict(), "train": dict(sorted(train.items())),
+            "algo_config": None if algo_config is None else asdict(algo_config)}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+class _Planner:
+    """Resolves the grid points of one experiment into `PlannedRun`s, each scenario loaded once."""
+
+    def __init__(self, source, train, algo_config):
+        self.source, self.train, self.algo_config = source, train, algo_config
+        self.loaded, self.scenarios, self.configs = {}, {}, {}
+
+    def scenario(self, spec, weights, jamming, where):
+        from .scenario import load_scenario
+
+        if spec not in self.loaded:
+            label = where[0]
+            if not spec.strip():
+                raise ExperimentError(f"{self.source}: {label}: {spec!r}: expected a shipped scenario name or a "
+                                      "scenario file, got an empty string")
+            try:
+                self.loaded[spec] = load_scenario(spec)
+            except (InvalidInput, OSError) as exc:  # the message names the spec (the file) and the key
+                raise ExperimentError(f"{self.source}: {label}: {exc}") from None
+        key = (spec, weights, jamming)
+        if key not in self.scenarios:
+            scenario = self.loaded[spec]
+            if weights is not None:
+                try:
+                    scenario = scenario.with_weights(*weights)
+                except InvalidInput as exc:
+                    raise ExperimentError(f"{self.source}: {where[2]}: {shown(list(weights))}: {exc}") from None
+            if not jamming:
+                scenario = dataclasses.replace(scenario, jamming=False)
+            self.scenarios[key] = scenario
+        return self.scenarios[key]
+
+    def config(self, run):
+        from .learning.defaults import algo_config_for
+
+        if not run.trained:
+            return None
+        key = (run.algo, run.gamma)
+        if key not in self.configs:
+            try:
+                self.configs[key] = algo_config_for(run.algo, self.algo_config.get(run.algo), gamma=run.gamma)
+            except InvalidConfig as exc:
+                raise ExperimentError(f"{self.source}: algo_config.{run.algo} (gamma {run.gamma}): {exc}") from None
+        return self.configs[key]
+
+    def plan(self, run, where):
+        scenario = self.scenario(run.scenario, run.weights, run.jamming, where)
+        config = self.config(run)
+        entry = f"{where[0]} {shown(run.scenario)}"
+        return PlannedRun(run, run_identity(run, scenario, self.train, config), scenario, config, entry)
+
+
+def _grid_plans(grid, origin, planner, source):
+    """The planned runs of one parsed grid, in product order."""
+    _check_repeats(grid, origin, source)
+    plans = []
+    axes = [list(enumerate(getattr(grid, key))) for key in _GRID_KEYS]
+    for combo in product(*axes):
+        (si, s), (_, a), (_, j), (wi, w), (_, n), (_, seed), (_, p), (_, layout), (_, g), (_, b) = combo
         if a in PLANNERS:  # not trained: one run per point, whatever the budget and learner settings
             n, p, layout, g, b = 0, False, "per-agent", None, None
-        runs.append(Run(s, a, j, w, int(n), int(seed), p, layout, None if g is None else float(g), b))
-    return runs
+        run = Run(s, a, j, w, n, seed, p, layout, g, b)
+        where = (f"{origin['scenarios']}[{si}]", s, f"{origin['weights']}[{wi}]")
+        plans.append(planner.plan(run, where))
+    return plans
 
 
 def experiment_from_dict(data, source="<experiment>"):
-    """An `Experiment` from a parsed experiment file, every value checked."""
-    from .learning.algorithms import ALGORITHMS
-    from .learning.trainer import TrainConfig
-
+    """An `Experiment` from a parsed experiment file, checked whole (see the module): every value
+    validated, every scenario resolved, every run folder named, duplicates refused."""
+    grid_cls, file_cls = schema()
     if not isinstance(data, dict):
-        raise ExperimentError(f"{source}: expected a mapping at the top level")
-    unknown = set(data) - _KEYS
-    if unknown:
-        raise ExperimentError(f"{source}: unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(_KEYS))}")
-    name = data.get("name")
-    if not isinstance(name, str) or not name:
-        raise ExperimentError(f"{source}: name: expected a non-empty string, got {name!r}")
-    train = data.get("train", {}) or {}
-    allowed = {f.name for f in fields(TrainConfig)} - {"algo", "steps", "seed", "predictor", "actor", "budget_share"}
-    if not isinstance(train, dict) or set(train) - allowed:
-        raise ExperimentError(f"{source}: train: keys must be TrainConfig fields ({', '.join(sorted(allowed))}), "
-                              f"got {train!r} (the predictor, actor layout and fair-share input are grid keys: predictor, actors, budget_share)")
-    algo_config = data.get("algo_config", {}) or {}
-    for algo, changes in algo_config.items():
-        if algo not in ALGORITHMS or not isinstance(changes, dict):
-            raise ExperimentError(f"{source}: algo_config: {algo!r}: expected an algorithm name mapping to fields")
-        try:
-            ALGORITHMS[algo].config(**changes)
-        except TypeError as exc:
-            raise ExperimentError(f"{source}: algo_config: {algo}: {exc}") from None
-    top = {k: v for k, v in data.items() if k in _GRID_KEYS}
+        raise ExperimentError(f"{source}: expected a mapping with keys {', '.join(_KEYS)} at the top level, "
+                              f"got {'an empty file' if data is None else type(data).__name__}")
+    for key in data:
+        if key not in _KEYS:
+            raise ExperimentError(f"{source}: {key}: {shown(data[key])}: unknown key; known keys: "
+                                  f"{', '.join(_KEYS)}")
+    head = _parse_grid(file_cls, {k: v for k, v in data.items() if k == "name" or k in _GRID_KEYS}, source)
+    if not _SAFE_NAME.fullmatch(head.name):
+        raise ExperimentError(f"{source}: name: {shown(head.name)}: must be a plain folder name (letters, digits, "
+                              "'.', '_' and '-', not starting with '.'): it names the results folder results/NAME")
+    train = _parse_train(data.get("train"), source)
+    algo_config = _parse_algo_config(data.get("algo_config"), source)
+    top = grid_cls(**{key: getattr(head, key) for key in _GRID_KEYS})
     grids = data.get("grids")
     if grids is None:
-        runs = _grid_runs(top, source)
+        parsed = [(top, {key: key for key in _GRID_KEYS})]
     else:
         if not isinstance(grids, list) or not grids:
-            raise ExperimentError(f"{source}: grids: expected a non-empty list of grids, got {grids!r}")
-        runs = []
+            raise ExperimentError(f"{source}: grids: {shown(grids)}: expected a non-empty list of grids "
+                                  f"(mappings of grid keys: {', '.join(_GRID_KEYS)})")
+        parsed = []
         for i, grid in enumerate(grids):
-            where = f"{source}: grids[{i}]"
-            if not isinstance(grid, dict) or set(grid) - _GRID_KEYS:
-                raise ExperimentError(f"{where}: expected a mapping of grid keys ({', '.join(sorted(_GRID_KEYS))}), "
-                                      f"got {grid!r}")
-            runs += _grid_runs({**top, **grid}, where)
-    unique = list(dict.fromkeys(runs))  # a point shared by two grids runs once
-    return Experiment(name, unique, dict(train), {k: dict(v) for k, v in algo_config.items()}, source)
+            path = f"grids[{i}]"
+            if grid is None:
+                grid = {}
+            if not isinstance(grid, dict):
+                raise ExperimentError(f"{source}: {path}: {shown(grid)}: expected a mapping of grid keys "
+                                      f"({', '.join(_GRID_KEYS)})")
+            parsed.append((_parse_grid(grid_cls, grid, source, default=top, path=path),
+                           {key: f"{path}.{key}" if key in grid else key for key in _GRID_KEYS}))
+    planner = _Planner(source, train, algo_config)
+    plans, seen = [], {}
+    for grid, origin in parsed:
+        for plan in _grid_plans(grid, origin, planner, source):
+            if plan.identity in seen:
+                first = seen[plan.identity]
+                if first.run == plan.run:
+                    continue  # the same point in two overlapping grids: one run
+                raise ExperimentError(
+                    f"{source}: {first.entry} and {plan.entry} are the same scenario (identical content): "
+                    f"the run {plan.run.name} would be run twice under two names; list the scenario once")
+            seen[plan.identity] = plan
+            plans.append(plan)
+    return Experiment(head.name, plans, train, algo_config, source)
 
 
 def load_experiment(path):
+    """The experiment file at `path`, checked whole (`experiment_from_dict`)."""
+    from ruamel.yaml.error import MarkedYAMLError, YAMLError
+
     path = Path(path)
     if not path.is_file():
-        raise ExperimentError(f"{path}: no such experiment file")
+        raise ExperimentError(f"{path}: no such experiment file" + (" (a folder)" if path.is_dir() else ""))
     try:
-        data = YAML(typ="safe").load(path.read_text(encoding="utf-8"))
-    except Exception as exc:  # ruamel's parse errors have many types
-        raise ExperimentError(f"{path}: not valid YAML: {exc}") from None
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ExperimentError(f"{path}: cannot read the experiment file: {getattr(exc, 'strerror', None) or exc}") \
+            from None
+    try:
+        data = YAML(typ="safe").load(text)
+    except MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise ExperimentError(f"{path}: {where}not valid YAML: {exc.problem or exc.context or 'syntax error'}") \
+            from None
+    except (YAMLError, ValueError, TypeError, RecursionError) as exc:  # ruamel's errors have many types
+        raise ExperimentError(f"{path}: not valid YAML: {shown(str(exc))}") from None
     return experiment_from_dict(data, source=str(path))
 
 
+# --- run folders ----------------------------------------------------------------
+
+
 def is_finished(folder):
+    """Whether `folder` holds a finished run (its ``run.json``)."""
     return (Path(folder) / RUN_MARKER).is_file()
+
+
+def read_run_record(folder, plan=None):
+    """A finished run's ``run.json``, checksum verified (`marjam.files.read_json`); with `plan`, it
+    must be that run's (its recorded identity, where it records one, the plan's)."""
+    from .errors import BadFile
+    from .files import read_json
+
+    path = Path(folder) / RUN_MARKER
+    record = read_json(path, "run record", required=("run", "eval"))
+    metrics = record["eval"].get("metrics") if isinstance(record["eval"], dict) else None
+    for metric in ("total_reward", "total_secrecy_rate", "total_energy_j"):
+        entry = metrics.get(metric) if isinstance(metrics, dict) else None
+        if not isinstance(entry, dict) or not isinstance(entry.get("mean"), (int, float)):
+            raise BadFile(f"{path}: eval.metrics.{metric}: expected the metric's mean over the evaluation episodes "
+                          "(not a complete run record)")
+    if plan is not None and record.get("identity") not in (None, plan.identity):
+        raise BadFile(f"{path}: identity: {shown(record.get('identity'))}: the run recorded is not the run "
+                      f"{plan.folder} of the experiment (identity {plan.identity}): move the folder away")
+    return record
+
+
+def check_output(out):
+    """Refuse (`InvalidInput`) a results folder that is a file, or that cannot be created or
+    written; creates nothing."""
+    check_output_dir(out, "the results folder (--out)")
+    return Path(out)
+
+
+def prepare_output(out):
+    """`check_output`, then the folder created and a file written and removed in it."""
+    out = check_output(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out, prefix=".marjam-write-check-"):
+            pass
+    except OSError as exc:
+        raise ExperimentError(f"{out}: the results folder (--out) cannot be created or written: "
+                              f"{exc.strerror or exc}") from None
+    return out
 
 
 def run_scenario(run):
     """The scenario `run` plays: its file or shipped name, with the run's weights and jamming."""
-    import dataclasses
-
     from .scenario import load_scenario
 
     scenario = load_scenario(run.scenario)
@@ -245,30 +542,29 @@ def run_scenario(run):
     return scenario
 
 
-def train_run(run, folder, train, algo_config):
-    """Train (a learner) or take (a planner) one grid point's policy into `folder` (cleared first
+def train_run(plan, folder, train):
+    """Train (a learner) or take (a planner) one planned run's policy into `folder` (cleared first
     if a killed run left it half-written), evaluate it with its episodes kept; returns its
     final evaluation."""
     import torch
 
     from .episodes import EpisodeRecorder, save_episode
     from .evaluation import evaluate
-    from .learning.defaults import algo_config_for
+    from .files import write_json
     from .learning.trainer import TrainConfig, Trainer
     from .policies import make_policy
 
+    run, scenario = plan.run, plan.scenario
     folder = Path(folder)
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
-    scenario = run_scenario(run)
     config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
                             "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     if run.trained:
-        trainer = Trainer(scenario, config, algo_config=algo_config_for(run.algo, algo_config.get(run.algo), gamma=run.gamma),
-                          out=folder, progress=False)
+        trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
         trainer.train()
         policy = trainer.policy()
     else:
@@ -278,21 +574,82 @@ def train_run(run, folder, train, algo_config):
     result = evaluate(scenario, policy, config.eval_episodes, config.test_seed, progress=False, recorder=recorder)
     for episode in recorder.episodes:
         save_episode(episode, folder / "episodes")
-    (folder / "eval.json").write_text(json.dumps(result, indent=2))
-    marker = folder / RUN_MARKER
-    tmp = marker.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"run": asdict(run), "name": run.name, "train_s": round(train_s, 2),
-                               "eval": result}, indent=2))
-    os.replace(tmp, marker)  # last, and atomic: its presence means the run finished
+    write_json(folder / EVAL_FILE, result)
+    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result))  # last: the run finished
     return result
 
 
+def run_record(plan, train, train_s, result):
+    """What ``run.json`` holds: the grid point, the folder's name, the identity and the
+    configuration it hashes, the training time (s) and the final evaluation."""
+    return {"run": asdict(plan.run), "name": plan.folder, "identity": plan.identity,
+            "scenario": plan.scenario.to_dict(), "train": dict(train),
+            "algo_config": None if plan.algo_config is None else asdict(plan.algo_config),
+            "train_s": train_s, "eval": result}
+
+
+# --- pools ----------------------------------------------------------------------
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _watch_parent(parent_pid, interval=0.5):
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent_pid:  # the parent died: this worker was handed to init
+            os._exit(1)
+
+
+def worker_init(parent_pid):
+    """A pool worker's first act: die with the main process (`parent_pid`) and leave Ctrl-C to it.
+
+    On Linux the kernel kills the worker when its parent dies (``prctl(PR_SET_PDEATHSIG,
+    SIGKILL)``); everywhere a daemon thread polls the parent's pid and exits the worker once the
+    parent is gone.  SIGINT (Ctrl-C in the terminal reaches the whole process group) is ignored:
+    the main process decides what an interrupt stops."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the thread below still watches
+    if os.getppid() != parent_pid:  # the parent died before the line above took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True, name="marjam-parent-watch").start()
+
+
+def process_pool(workers):
+    """A spawn-context process pool whose workers die with this process (`worker_init`)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=worker_init,
+                               initargs=(os.getpid(),))
+
+
+def _stop_process_pool(pool, kill):
+    """Cancel every queued run; with `kill`, terminate the running ones at once, else wait for them."""
+    if not kill:
+        pool.shutdown(wait=True, cancel_futures=True)
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + 5.0
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(1.0)
+
+
 class RayPool:
-    """The `submit` / context-manager face of a process pool, on Ray tasks.
+    """The `submit` / `shutdown` face of a process pool, on Ray tasks.
 
     `address` None starts a local Ray in this process (``num_cpus`` = `workers`) and stops it
-    on exit; otherwise it joins that cluster (``"auto"``, ``"ray://head:10001"``) and leaves it
-    running.  Each run is one task of one CPU; its folder is written by the worker that runs
+    on shutdown; otherwise it joins that cluster (``"auto"``, ``"ray://head:10001"``) and leaves
+    it running.  Each run is one task of one CPU; its folder is written by the worker that runs
     it, so on a multi-node cluster the results folder must be storage every node sees.
     """
 
@@ -306,46 +663,93 @@ class RayPool:
         if self._started:
             options = {"num_cpus": workers} if address is None else {"address": address}
             ray.init(**options, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
-        self._tasks = {}
+        self._tasks, self._refs = {}, []
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
-        if self._started:
-            self._ray.shutdown()
+        self.shutdown()
 
     def submit(self, fn, *args):
         """`fn(*args)` as a one-CPU Ray task; a `concurrent.futures.Future` of its result."""
         if fn not in self._tasks:
             self._tasks[fn] = self._ray.remote(num_cpus=1)(fn)
-        return self._tasks[fn].remote(*args).future()
+        ref = self._tasks[fn].remote(*args)
+        self._refs.append(ref)
+        return ref.future()
+
+    def cancel(self, force=False):
+        """Cancel every task not finished (`force`: kill the running ones' workers too)."""
+        for ref in self._refs:
+            try:
+                self._ray.cancel(ref, force=force)
+            except Exception:  # noqa: BLE001 - finished, or already cancelled
+                pass
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        if cancel_futures:
+            self.cancel()
+        if self._started:
+            self._started = False
+            self._ray.shutdown()
+
+
+def _stop(pool, kill):
+    if isinstance(pool, RayPool):
+        pool.cancel(force=kill)
+        pool.shutdown()
+    else:
+        _stop_process_pool(pool, kill)
 
 
 def run_experiment(experiment, out, workers=None, progress=True, ray_address=None, use_ray=False):
     """Run every unfinished run of `experiment` into `out`, `workers` at a time (default: one per
     CPU, at most the runs left), on a local process pool, or with `use_ray` on Ray (a local one
-    when `ray_address` is None); returns {run name: 'skipped' | 'done'} in grid order."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    status = {run.name: "skipped" for run in experiment.runs if is_finished(out / run.name)}
-    todo = [run for run in experiment.runs if run.name not in status]
+    when `ray_address` is None); returns {run folder name: 'skipped' | 'done'} in grid order.
+
+    `out` is checked (a folder, creatable, writable) and every finished run's ``run.json`` read
+    before the first run starts.  A failed run cancels the queued runs, lets the running ones
+    end, and raises; Ctrl-C (KeyboardInterrupt) cancels the queued runs and stops the running
+    ones at once, then is raised again (their folders, without ``run.json``, are redone next time).
+    """
+    out = prepare_output(out)
+    status = {}
+    for plan in experiment.plans:
+        if is_finished(out / plan.folder):
+            read_run_record(out / plan.folder, plan)  # a corrupt or foreign record: refused, not redone
+            status[plan.folder] = "skipped"
+    todo = [plan for plan in experiment.plans if plan.folder not in status]
+    known = set(experiment.folders)
+    strays = [m.parent.name for m in sorted(out.glob(f"*/{RUN_MARKER}")) if m.parent.name not in known]
+    if strays and progress:
+        print(f"marjam: {len(strays)} finished run folder(s) in {out} are no run of {experiment.name} as it stands "
+              f"(another configuration, or named before run folders carried their identity: `python "
+              f"experiments/records.py migrate {out} {experiment.source}` renames those), e.g. {strays[0]}",
+              file=sys.stderr)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    bar = tqdm(total=len(experiment.runs), initial=len(status), unit="run", desc=experiment.name,
+    bar = tqdm(total=len(experiment.plans), initial=len(status), unit="run", desc=experiment.name,
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
-    pool = (RayPool(ray_address, workers) if use_ray
-            else ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")))
-    with pool:
-        pending = {pool.submit(train_run, run, out / run.name, experiment.train, experiment.algo_config): run
-                   for run in todo}
-        while pending:
-            bar.set_postfix(running=min(workers, len(pending)), left=len(pending), refresh=True)
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                run = pending.pop(future)
-                future.result()  # a failed run fails the experiment, its folder left without run.json
-                status[run.name] = "done"
-                bar.update(1)
-    bar.set_postfix(running=0, left=0, refresh=True)  # end on the final state, not the last one waited on
-    bar.close()
-    return {run.name: status[run.name] for run in experiment.runs}
+    try:
+        if todo:
+            pool = RayPool(ray_address, workers) if use_ray else process_pool(workers)
+            try:
+                pending = {}
+                for plan in todo:
+                    pending[pool.submit(train_run, plan, out / plan.folder, experiment.train)] = plan
+                while pending:
+                    bar.set_postfix(running=min(workers, len(pending)), left=len(pending), refresh=True)
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        plan = pending.pop(future)
+                        future.result()  # a failed run fails the experiment, its folder left without run.json
+                        status[plan.folder] = "done"
+                        bar.update(1)
+            except BaseException as exc:
+                _stop(pool, kill=isinstance(exc, KeyboardInterrupt))
+                raise
+            pool.shutdown(wait=True)
+        bar.set_postfix(running=0, left=0, refresh=True)  # end on the final state, not the last one waited on
+    finally:
+        bar.close()
+    return {plan.folder: status[plan.folder] for plan in experiment.plans}

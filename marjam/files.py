@@ -53,8 +53,9 @@ def atomic_write(path, data):
 
 def path_safe(name):
     """`name` as one path component: runs of characters other than letters, digits, '.', '_' and
-    '-' become '_', and no leading dot (so a scenario named '../x' stays inside its folder)."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).lstrip(".") or "_"
+    '-', and runs of dots, become one '_', with none leading (so a scenario named '../x' gives 'x',
+    inside its folder)."""
+    return re.sub(r"(?:[^A-Za-z0-9._-]|\.{2,})+", "_", str(name)).lstrip("._") or "_"
 
 
 def _creatable(path, what):
@@ -64,9 +65,10 @@ def _creatable(path, what):
     while not existing.exists():
         existing = existing.parent
     if not existing.is_dir():
-        raise InvalidInput(f"{what} {path}: {existing} is a file, not a folder")
+        found = "a file" if existing == path else f"{existing} is a file"
+        raise InvalidInput(f"{what} {path}: {found}, not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
-        raise InvalidInput(f"{what} {path}: {existing} is not writable")
+        raise InvalidInput(f"{what} {path}: {'it' if existing == path else existing} is not writable")
 
 
 def check_output_dir(path, what="output folder"):
@@ -99,17 +101,20 @@ def array_digest(meta, arrays):
     return h.hexdigest()
 
 
-def _unchecked(path):
+def warn_unchecked(path):
+    """Say (an `UncheckedFile` warning) that `path` is read without a checksum to verify it by."""
     warnings.warn(f"{path}: written before marjam kept checksums: read without verifying it",
                   UncheckedFile, stacklevel=3)
 
 
-def _mismatch(path):
+def checksum_mismatch(path):
+    """The `BadFile` for a file whose content fails its checksum."""
     return BadFile(f"{path}: corrupt: checksum mismatch (its content changed after marjam wrote it: "
                    "restore it, or delete it and run again)")
 
 
-def _read_bytes(path, what):
+def read_bytes(path, what):
+    """The bytes of the file `path` (a `what`), refused with `BadFile` when missing, unreadable or empty."""
     path = Path(path)
     if not path.is_file():
         raise BadFile(f"{path}: no such {what}" + (" (a folder)" if path.is_dir() else ""))
@@ -135,7 +140,7 @@ def write_json(path, data):
 def read_json(path, what="JSON record", required=()):
     """A mapping `write_json` wrote, checksum verified, without its ``sha256``; `required` keys
     must be there.  Refuses a missing, empty, truncated or corrupt file with `BadFile`."""
-    text = _read_bytes(path, what)
+    text = read_bytes(path, what)
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -145,9 +150,9 @@ def read_json(path, what="JSON record", required=()):
         raise BadFile(f"{path}: expected a JSON mapping (a {what}), got {type(data).__name__}")
     stored = data.pop(CHECKSUM_KEY, None)
     if stored is None:
-        _unchecked(path)
+        warn_unchecked(path)
     elif stored != hashlib.sha256(_canonical(data)).hexdigest():
-        raise _mismatch(path)
+        raise checksum_mismatch(path)
     missing = [k for k in required if k not in data]
     if missing:
         raise BadFile(f"{path}: missing key(s) {', '.join(missing)} (not a complete {what})")
@@ -156,7 +161,7 @@ def read_json(path, what="JSON record", required=()):
 
 def read_jsonl(path, what="JSON lines file", required=()):
     """The mappings of a JSON-lines file, one per line; a bad line is refused by number."""
-    text = _read_bytes(path, what).decode("utf-8", errors="replace")
+    text = read_bytes(path, what).decode("utf-8", errors="replace")
     lines = []
     for number, line in enumerate(text.splitlines(), 1):
         if not line.strip():
@@ -238,7 +243,7 @@ def read_tensors(path, what="tensor file", device="cpu"):
     from safetensors import SafetensorError
     from safetensors.torch import load
 
-    data = _read_bytes(path, what)
+    data = read_bytes(path, what)
     try:
         tensors = load(data)
         header_len = int.from_bytes(data[:8], "little")
@@ -248,7 +253,7 @@ def read_tensors(path, what="tensor file", device="cpu"):
         raise BadFile(f"{path}: not a readable {what} ({' '.join(str(exc).split()) or type(exc).__name__}; "
                       "truncated, corrupt, or another kind of file)") from None
     if metadata.get(CHECKSUM_KEY) != array_digest(metadata["tree"], tensors):
-        raise _mismatch(path)
+        raise checksum_mismatch(path)
     if device != "cpu":
         tensors = {k: v.to(device) for k, v in tensors.items()}
     return _join(tree, tensors, path)

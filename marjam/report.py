@@ -17,23 +17,34 @@ single seed).  ``RESULTS/report/`` receives:
   how many claims the runs decide, each figure with a caption saying what it shows and what is
   missing from it, and the figures not drawn with why.
 
-`marjam report` prints `summary_lines`: the runs read, each scenario's best method at its
-default point and its floors, the claims counted, and the files written.
+Every file of a run folder the report reads (``run.json``, ``eval.json``, ``metrics.jsonl``,
+``upper_bound.json``) is checked before anything is written: its checksum (`marjam.files`; files
+written before checksums are read with an `UncheckedFile` warning) and the shape the report
+reads; a bad one is refused (`BadFile`, exit 2) naming the file and the key.  Runs are identified
+by their recorded configuration, not their folder's name: a folder recording the same run as
+another (a copy) is counted once, and the report says which.
+
+`marjam report` prints `summary_lines`: the runs read, the copies counted once, each scenario's
+best method at its default point and its floors, the claims counted, and the files written.
 """
 
 import csv
+import dataclasses
 import json
 import math
 import shutil
 import textwrap
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
+from .errors import BadFile, InvalidInput
 from .evaluation import METRICS
 from .experiments import RUN_MARKER, Run
+from .files import read_json, read_jsonl, write_json
+from .validation import parse_config, setting
 
 REPORT_DIR = "report"
 UPPER_BOUND_FILE = "upper_bound.json"
@@ -51,7 +62,7 @@ SUMMARY_WIDTH = 118
 """The widest line `summary_lines` prints."""
 
 
-class ReportError(ValueError):
+class ReportError(InvalidInput):
     """Nothing to report: the message says what was looked for and where."""
 
 
@@ -109,29 +120,138 @@ def mean_ci95(values):
     return mean, float(half)
 
 
-def load_results(results_dir):
-    """Every finished run under `results_dir` (folders holding ``run.json``), sorted by name."""
-    from .experiments import run_scenario
+@dataclass(frozen=True)
+class _RunPoint:
+    """The grid point a ``run.json`` records (`marjam.experiments.Run`'s fields, typed)."""
 
+    scenario: str = setting(MISSING, nonempty=True)
+    algo: str = setting(MISSING, nonempty=True)
+    jamming: bool = setting(MISSING)
+    weights: tuple[float, float] | None = setting(MISSING, ge=0)
+    steps: int = setting(MISSING, ge=0)
+    seed: int = setting(MISSING, ge=0)
+    predictor: bool | None = None
+    actor: str = "per-agent"
+    gamma: float | None = setting(None, gt=0, lt=1)
+    budget_share: bool | None = None
+
+
+def _bad(path, key, value, reason):
+    return BadFile(f"{path}: {key}: {_shown(value)}: {reason}")
+
+
+def _shown(value):
+    text = repr(value) if not isinstance(value, (dict, list)) else type(value).__name__
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_eval(path, prefix, evaluation):
+    """An evaluation (``run.json``'s ``eval``, ``eval.json``) has the shape the report reads."""
+    if not isinstance(evaluation, dict):
+        raise _bad(path, prefix.rstrip(".") or "(top level)", evaluation, "expected the run's evaluation, a mapping")
+    episodes = evaluation.get("episodes")
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise _bad(path, f"{prefix}episodes", episodes, "expected the number of evaluation episodes")
+    metrics = evaluation.get("metrics")
+    if not isinstance(metrics, dict):
+        raise _bad(path, f"{prefix}metrics", metrics, "expected a mapping of metric name to its mean, std, min, max")
+    for metric in TABLE_METRICS:
+        entry = metrics.get(metric)
+        if not isinstance(entry, dict) or not _number(entry.get("mean")):
+            raise _bad(path, f"{prefix}metrics.{metric}", entry,
+                       "expected a mapping with the metric's mean (a number)")
+
+
+def _check_curve(path, lines):
+    for number, line in enumerate(lines, 1):
+        reward = line["eval"].get("total_reward") if isinstance(line["eval"], dict) else None
+        if not _number(line["env_steps"]) or not isinstance(reward, dict) or not _number(reward.get("mean")):
+            raise BadFile(f"{path}: line {number}: expected env_steps and eval.total_reward.mean, numbers")
+    return lines
+
+
+def _check_bound(path, bound):
+    start = bound["start"]
+    for key, value in (("total_reward", bound["total_reward"]), ("gap", bound["gap"]),
+                       ("start.total_reward", start.get("total_reward") if isinstance(start, dict) else None)):
+        if not _number(value):
+            raise _bad(path, key, value, "expected a number")
+    return bound
+
+
+def _canonical(value):
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def _read_run(folder, scenarios):
+    """One finished run folder read back, every file it has checked: (RunResult, what identifies
+    the run it records)."""
+    from .experiments import EVAL_FILE, run_scenario
+    from .scenario import scenario_from_dict
+
+    marker = folder / RUN_MARKER
+    saved = read_json(marker, "run record", required=("run", "eval"))
+    point = parse_config(_RunPoint, saved["run"], str(marker), error=BadFile, path="run")
+    run = Run(**dataclasses.asdict(point))
+    _check_eval(marker, "eval.", saved["eval"])
+    eval_file = folder / EVAL_FILE
+    if eval_file.is_file():
+        evaluation = read_json(eval_file, "evaluation", required=("metrics",))
+        _check_eval(eval_file, "", evaluation)
+        if _canonical(evaluation) != _canonical(saved["eval"]):
+            raise BadFile(f"{eval_file}: disagrees with {marker}'s eval: the folder mixes two runs' files")
+    train_s = saved.get("train_s", 0.0)
+    if not _number(train_s):
+        raise _bad(marker, "train_s", train_s, "expected the training time in seconds, a number")
+    recorded = saved.get("scenario")
+    key = _canonical(recorded) if recorded is not None else (run.scenario, run.weights, run.jamming)
+    if key not in scenarios:
+        try:
+            scenario = (scenario_from_dict(recorded, f"{marker}: scenario") if recorded is not None
+                        else run_scenario(run))
+        except InvalidInput as exc:
+            raise BadFile(f"{marker}: scenario: the run's scenario cannot be read back: {exc}") from None
+        scenarios[key] = (scenario.reward.w_secrecy, scenario.reward.w_energy, scenario.n_eves)
+    curve_file = folder / "metrics.jsonl"
+    curve = []  # a planner's, or a run killed before its first evaluation, has none (or an empty file)
+    if curve_file.is_file() and curve_file.stat().st_size:
+        curve = _check_curve(curve_file, read_jsonl(curve_file, "training curve", required=("env_steps", "eval")))
+    bound_file = folder / UPPER_BOUND_FILE
+    bound = (_check_bound(bound_file, read_json(bound_file, "upper bound", required=("total_reward", "gap", "start")))
+             if bound_file.is_file() else None)
+    identity = saved.get("identity")
+    if identity is not None and not isinstance(identity, str):
+        raise _bad(marker, "identity", identity, "expected the run's identity, a hex string")
+    same = ("identity", identity) if identity is not None else \
+        ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
+    result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound)
+    return result, same
+
+
+def load_results(results_dir, copies=None):
+    """Every finished run under `results_dir` (folders holding ``run.json``), sorted.
+
+    Every file read is checked (`marjam.files`: checksum, shape): a bad one raises `BadFile`
+    naming it and the key.  A run folder that records the same run as another (the same
+    recorded identity; for records older than identities, the same grid point and the same
+    evaluation) is a copy and is counted once: the first folder by name is kept, and `copies`,
+    a dict if given, receives {copy folder: kept folder}."""
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
         raise ReportError(f"{results_dir}: no such results folder")
-    results, scenarios = [], {}
+    results, scenarios, kept = [], {}, {}
     for marker in sorted(results_dir.glob(f"*/{RUN_MARKER}")):
-        saved = json.loads(marker.read_text())
-        run = Run(**{**saved["run"], "weights": None if saved["run"]["weights"] is None
-                     else tuple(saved["run"]["weights"])})
-        key = (run.scenario, run.weights)
-        if key not in scenarios:
-            scenario = run_scenario(run)
-            scenarios[key] = (scenario.reward.w_secrecy, scenario.reward.w_energy, scenario.n_eves)
-        folder = marker.parent
-        curve_file = folder / "metrics.jsonl"
-        curve = [json.loads(line) for line in curve_file.read_text().splitlines() if line] if curve_file.is_file() else []
-        bound_file = folder / UPPER_BOUND_FILE
-        bound = json.loads(bound_file.read_text()) if bound_file.is_file() else None
-        results.append(RunResult(run, folder, saved["eval"], float(saved.get("train_s", 0.0)), *scenarios[key],
-                                 curve, bound))
+        result, same = _read_run(marker.parent, scenarios)
+        if same in kept:
+            if copies is not None:
+                copies[result.folder] = kept[same].folder
+            continue
+        kept[same] = result
+        results.append(result)
     results.sort(key=_order)
     if not results:
         raise ReportError(f"{results_dir}: no finished runs (folders with {RUN_MARKER}); "
@@ -294,8 +414,6 @@ def bound_run(folder, run, max_iterations=None):
     """Compute and write ``folder/upper_bound.json``: the offline upper bound of the run's first
     evaluation episode (`marjam.upper_bound`, at most `max_iterations` optimiser iterations,
     default its own); returns its dict."""
-    import os
-
     import torch
 
     from .episodes import load_episodes
@@ -306,10 +424,7 @@ def bound_run(folder, run, max_iterations=None):
     episode = load_episodes(Path(folder) / "episodes")[0]
     bound = upper_bound(run_scenario(run), episode, max_iterations or DEFAULT_MAX_ITERATIONS).to_dict()
     bound["episode_seed"] = episode.seed
-    path = Path(folder) / UPPER_BOUND_FILE
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(bound))
-    os.replace(tmp, path)
+    write_json(Path(folder) / UPPER_BOUND_FILE, bound)  # checksummed, atomic
     return bound
 
 
@@ -368,6 +483,8 @@ class Report:
     captions: dict = field(default_factory=dict)
     """{figure file name: caption}."""
     page: Path | None = None
+    copies: dict = field(default_factory=dict)
+    """{run folder: the folder it is a copy of}: the copied runs `load_results` counted once."""
 
 
 def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None,
@@ -387,7 +504,8 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     from . import report_figures
     from .claims import check_claims, claims_markdown
 
-    results = load_results(results_dir)
+    copies = {}
+    results = load_results(results_dir, copies)
     if upper_bounds:
         compute_upper_bounds(results, workers, progress, bound_iterations)
     out = Path(results_dir) / REPORT_DIR
@@ -423,7 +541,7 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
         page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
                                      claims))
         written[str(page)] = page
-    return Report(Path(results_dir), out, results, rows, claims, written, skipped, captions, page)
+    return Report(Path(results_dir), out, results, rows, claims, written, skipped, captions, page, copies)
 
 
 def _seed_list(seeds):
@@ -513,9 +631,14 @@ def summary_lines(report):
     scenarios = len(scenarios_of(results))
     lines = [f"read {len(results)} finished run{'s' if len(results) > 1 else ''} under {report.results_dir}: "
              f"{scenarios} scenario{'s' if scenarios > 1 else ''}, {_budget_text(_budgets(results))}, "
-             f"seeds {_seed_list({r.run.seed for r in results})}",
-             "best method at each scenario's default point by mean total reward (no unit, higher is better), "
-             "then its floors:"]
+             f"seeds {_seed_list({r.run.seed for r in results})}"]
+    if report.copies:
+        named = [f"{Path(c).name} (of {Path(k).name})" for c, k in report.copies.items()]
+        lines.append(f"counted once: {len(named)} run folder{'s' if len(named) > 1 else ''} recording the same "
+                     "run as another (copies): " + ", ".join(named[:3])
+                     + (f" and {len(named) - 3} more (each on stderr)" if len(named) > 3 else ""))
+    lines.append("best method at each scenario's default point by mean total reward (no unit, higher is better), "
+                 "then its floors:")
     for scenario in scenarios_of(results):
         point = groups(default_point(results, scenario, True))
         if not point:

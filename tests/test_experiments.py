@@ -40,8 +40,9 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
                                        "train": TINY_TRAIN, "algo_config": {"ppo": {"rollout_steps": 32,
                                                                                    "batch_size": 16}}})
     status = run_experiment(experiment, tmp_path, workers=2, progress=False)
-    assert status == {"approach-sac-n64-seed0": "done", "approach-ppo-n64-seed0": "done"}
-    sac, ppo = tmp_path / "approach-sac-n64-seed0", tmp_path / "approach-ppo-n64-seed0"
+    sac, ppo = (tmp_path / folder for folder in experiment.folders)  # <readable name>-<identity>
+    assert sac.name.startswith("approach-sac-n64-seed0-") and ppo.name.startswith("approach-ppo-n64-seed0-")
+    assert status == {sac.name: "done", ppo.name: "done"}
     for folder in (sac, ppo):
         marker = json.loads((folder / "run.json").read_text())
         assert marker["eval"]["episodes"] == 1 and (folder / "checkpoint.pt").is_file()
@@ -49,7 +50,7 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
     (ppo / "run.json").unlink()  # as if the run had been killed before its end
     (ppo / "half-written").write_text("left by the killed run")
     status = run_experiment(experiment, tmp_path, workers=1, progress=False)
-    assert status == {"approach-sac-n64-seed0": "skipped", "approach-ppo-n64-seed0": "done"}
+    assert status == {sac.name: "skipped", ppo.name: "done"}
     assert (sac / "run.json").stat().st_mtime_ns == finished
     assert (ppo / "run.json").is_file() and not (ppo / "half-written").exists()
 
@@ -90,8 +91,8 @@ def test_the_grid_runs_on_a_local_ray_and_planners_are_only_evaluated(tmp_path):
                                        "train": TINY_TRAIN,
                                        "algo_config": {"ppo": {"rollout_steps": 32, "batch_size": 16}}})
     status = run_experiment(experiment, tmp_path, workers=2, progress=False, use_ray=True)
-    assert status == {"approach-ppo-n64-seed0": "done", "approach-hover-seed0": "done"}
-    hover = tmp_path / "approach-hover-seed0"
+    ppo, hover = (tmp_path / folder for folder in experiment.folders)
+    assert status == {ppo.name: "done", hover.name: "done"}
     assert not (hover / "checkpoint.pt").exists() and (hover / "episodes" / "episode_1000.npz").is_file()
-    marker = json.loads((tmp_path / "approach-ppo-n64-seed0" / "run.json").read_text())
+    marker = json.loads((ppo / "run.json").read_text())
     assert marker["run"]["algo"] == "ppo" and marker["eval"]["episodes"] == 1

@@ -13,6 +13,7 @@ from scipy import stats
 from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
+from marjam.files import write_json
 from marjam.pareto import hypervolume, pareto_front, reference_point
 from marjam.report import (
     load_results,
@@ -29,8 +30,8 @@ def _write_run(root, run, values, curve=()):
     folder = root / run.name
     folder.mkdir(parents=True)
     metrics = {m: {"mean": float(values.get(m, 0.0)), "std": 0.0, "min": 0.0, "max": 0.0} for m in METRICS}
-    (folder / RUN_MARKER).write_text(json.dumps({"run": asdict(run), "name": run.name, "train_s": 1.0,
-                                                 "eval": {"episodes": 2, "seed": 1000, "metrics": metrics}}))
+    write_json(folder / RUN_MARKER, {"run": asdict(run), "name": run.name, "train_s": 1.0,
+                                     "eval": {"episodes": 2, "seed": 1000, "metrics": metrics}})
     lines = [json.dumps({"env_steps": 10 * (i + 1), "eval": {"total_reward": {"mean": reward}}})
              for i, reward in enumerate(curve)]
     (folder / "metrics.jsonl").write_text("".join(line + "\n" for line in lines))

@@ -16,8 +16,8 @@ SMOKE = Path(__file__).resolve().parents[1] / "experiments" / "smoke.yaml"
 def test_the_smoke_experiment_runs_and_its_report_draws_every_figure(tmp_path, capsys):
     out = tmp_path / "smoke"
     assert main(["experiment", str(SMOKE), "--out", str(out), "--workers", "2"]) == 0
-    runs = load_experiment(SMOKE).runs
-    assert all((out / run.name / "run.json").is_file() for run in runs)
+    folders = load_experiment(SMOKE).folders
+    assert len(folders) == 58 and all((out / folder / "run.json").is_file() for folder in folders)
     capsys.readouterr()
     assert main(["report", str(out), "--upper-bound-iterations", "300"]) == 0  # a CI-sized bound
     printed = capsys.readouterr()
@@ -36,5 +36,5 @@ def test_the_smoke_experiment_runs_and_its_report_draws_every_figure(tmp_path, c
     for method in ("SAC-CVAE", "SAC", "DDPG", "TD3", "PPO", "Greedy", "Heuristic", "Hover", "Random",
                    "SAC-CVAE, non-jamming", "SAC-CVAE (no LSTM)", "SAC + LSTM", "SAC-CVAE (joint actor)"):
         assert f"| {method} |" in summary
-    bound = json.loads(next(out.glob("approach-sac-cvae-n256-seed0")).joinpath("upper_bound.json").read_text())
+    bound = json.loads(next(out.glob("approach-sac-cvae-n256-seed0-*")).joinpath("upper_bound.json").read_text())
     assert bound["total_reward"] >= bound["start"]["total_reward"]
