@@ -39,7 +39,7 @@ import time
 import numpy as np
 import torch
 
-from marjam.learning import Trainer, TrainConfig
+from marjam.learning import TrainConfig, Trainer
 from marjam.learning.algorithms import ALGORITHMS
 from marjam.learning.ppo import PPOConfig
 

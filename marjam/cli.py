@@ -400,7 +400,7 @@ def _eval(args):
     if (args.checkpoint is None) == (args.policy is None):
         raise _InvalidInput("give either a CHECKPOINT (file or run folder) or --policy NAME")
     if args.checkpoint is not None:
-        from .learning.policy import load_trained
+        from .learning.trained import load_trained
         from .learning.trainer import LearnedPolicy
 
         try:
@@ -480,7 +480,7 @@ def _replay(args):
     if not args.rerun and not args.png:
         raise _InvalidInput("replay needs --rerun SINK (a viewer or a file) and/or --png FILE")
     if args.png:
-        from .figures import DPI, FIGURE_SIZE_IN, episode_figure
+        from .episode_figure import DPI, FIGURE_SIZE_IN, episode_figure
 
         episode_figure(episodes[0], args.png)
         width, height = (round(DPI * inches) for inches in FIGURE_SIZE_IN)
@@ -513,7 +513,12 @@ def _add_replay(subparsers):
 
 
 def _experiment(args):
-    from .experiments import check_output, load_experiment, read_run_record, run_experiment
+    from .experiments import (
+        check_output,
+        load_experiment,
+        read_run_record,
+        run_experiment,
+    )
 
     experiment = load_experiment(args.file)  # checked whole: a bad file is refused before anything runs
     out = args.out or os.path.join("results", experiment.name)
@@ -548,7 +553,7 @@ def _add_experiment(subparsers):
 
 
 def _report(args):
-    from .report import build_report, summary_lines
+    from .analysis.report import build_report, summary_lines
 
     report = build_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
                           page=args.page, bound_iterations=args.upper_bound_iterations, notes=args.notes)

@@ -8,13 +8,13 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .scenario import load_scenario
-from .simulator import BatchedSimulator
+from .sim.simulator import BatchedSimulator
 
 
 class MarjamParallelEnv(ParallelEnv):
     """Alice (relay) and the jammers `bob_0` ... as PettingZoo agents sharing one team reward.
 
-    Observations and the state are float32 vectors laid out as `marjam.layout`
+    Observations and the state are float32 vectors laid out as `marjam.sim.layout`
     documents (`observation_layout(agent).names`, `state_layout.names`);
     actions are ``Box(-1, 1, (4,))``: ``[dx, dy, dz, p]`` (SPEC 2).  Episodes are
     truncated after N slots.  Every agent's `infos` entry holds the same
@@ -108,7 +108,7 @@ class MarjamParallelEnv(ParallelEnv):
         return obs
 
     def state(self):
-        """The global state of `marjam.layout.state_layout`, float32."""
+        """The global state of `marjam.sim.layout.state_layout`, float32."""
         return self._sim.state[0].copy()
 
     def render(self):

@@ -63,8 +63,15 @@ import numpy as np
 from numpy.lib import format as npy_format
 
 from .errors import BadFile
-from .files import CHECKSUM_KEY, array_digest, atomic_write, checksum_mismatch, read_bytes, warn_unchecked
-from .layout import eve_names
+from .files import (
+    CHECKSUM_KEY,
+    array_digest,
+    atomic_write,
+    checksum_mismatch,
+    read_bytes,
+    warn_unchecked,
+)
+from .sim.layout import eve_names
 
 FORMAT = 1
 NO_ESTIMATE, OBSERVED, PREDICTED, HELD = 0, 1, 2, 3

@@ -30,7 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .scenario import load_scenario
-from .simulator import BatchedSimulator
+from .sim.simulator import BatchedSimulator
 from .validation import integer
 
 __all__ = ["METRICS", "evaluate", "format_comparison", "format_results", "is_above"]

@@ -16,9 +16,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .layout import observation_layout, uav_names
-from .uav import power_action
+from .physics.uav import power_action
 from .scenario import Scenario, load_scenario
+from .sim.layout import observation_layout, uav_names
 
 __all__ = ["POLICIES", "GreedyPolicy", "HeuristicPolicy", "HoverPolicy", "Policy", "RandomPolicy", "even_spread_power_action", "make_policy",
            "register_policy"]

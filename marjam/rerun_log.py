@@ -44,8 +44,8 @@ import rerun.blueprint as rrb
 
 from . import palette
 from .episodes import ESTIMATE_KINDS, NO_ESTIMATE
-from .layout import world_bounds
 from .scenario import scenario_from_dict
+from .sim.layout import world_bounds
 
 SINKS = ("spawn", "save", "serve", "connect")
 WEB_PORT = 9090

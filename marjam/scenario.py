@@ -431,7 +431,7 @@ def _box_problems(box: Box) -> Problems:
 
 
 def _sea_problems(sea: SeaState) -> Problems:
-    from .vessel import HULL
+    from .physics.vessel import HULL
 
     wavelength = HULL.gravity_mps2 * sea.wave_period_s ** 2 / (2.0 * math.pi)  # deep water
     if sea.wave_height_m > MAX_WAVE_STEEPNESS * wavelength:
@@ -476,7 +476,7 @@ def _eve_problems(eve: EveConfig) -> Problems:
 
 
 def _vessel_problems(vessel: VesselConfig) -> Problems:
-    from .vessel import HULL  # the autopilot's acceptance radius
+    from .physics.vessel import HULL  # the autopilot's acceptance radius
 
     start = vessel.start[:2]
     if all(math.dist(start, point) < HULL.acceptance_radius_m for point in vessel.route):
@@ -487,9 +487,9 @@ def _vessel_problems(vessel: VesselConfig) -> Problems:
 
 
 def _hull_problems(vessel: VesselConfig) -> Problems:
-    """What keeps the vessel's integration stable: its hull constants (`marjam.vessel.HULL`) are a
+    """What keeps the vessel's integration stable: its hull constants (`marjam.physics.vessel.HULL`) are a
     100 kg boat's, integrated in sub-steps of at most 0.05 s."""
-    from .vessel import natural_periods_s
+    from .physics.vessel import natural_periods_s
 
     if abs(vessel.start[2]) > MAX_VESSEL_START_Z_M:
         yield "start[2]", vessel.start[2], (
@@ -510,7 +510,7 @@ def _hull_problems(vessel: VesselConfig) -> Problems:
 
 def _scenario_problems(s: Scenario) -> Problems:
     """Counts and products that would make a valid-looking scenario exhaust memory or time."""
-    from .vessel import HULL, VESSEL_COLUMNS, _substeps
+    from .physics.vessel import HULL, VESSEL_COLUMNS, _substeps
 
     if len(s.name) > MAX_NAME_CHARS:
         yield "name", s.name, f"longer than {MAX_NAME_CHARS} characters ({len(s.name)})"

@@ -1,45 +1,7 @@
-"""UAV actions and hard constraints C1-C4, C6, C7 (SPEC 2).
+"""Moved to `marjam.physics.uav`; this alias of the old import path is kept for one release."""
 
-An action is ``[dx, dy, dz, p]`` in [-1, 1]^4.  Elementwise functions,
-usable on scalars and on batched arrays alike.
-"""
+import sys
 
-import numpy as np
-from numba import njit
+from .physics import uav as _moved
 
-
-@njit(cache=True)
-def horizontal_displacement_m(dx, dy, max_speed_h_mps, slot_s):
-    """(dx, dy) * v_h_max * slot_s with its norm clipped to v_h_max * slot_s [choice]."""
-    reach = max_speed_h_mps * slot_s
-    norm = np.sqrt(dx * dx + dy * dy)
-    scale = reach / np.maximum(norm, 1.0)
-    return dx * scale, dy * scale
-
-
-@njit(cache=True)
-def vertical_displacement_m(dz, max_speed_v_mps, slot_s):
-    """dz * v_v_max * slot_s [choice]."""
-    return dz * max_speed_v_mps * slot_s
-
-
-@njit(cache=True)
-def clip_to_box(coordinate_m, low_m, high_m):
-    """C1, C3: a UAV asked to leave its box stays on its boundary."""
-    return np.minimum(np.maximum(coordinate_m, low_m), high_m)
-
-
-@njit(cache=True)
-def transmit_power_w(p, p_min_w, p_max_w, budget_left_w):
-    """C6, C7: map p in [-1, 1] onto [P_min, P_max], then cap at the remaining budget."""
-    requested = p_min_w + (p + 1.0) * 0.5 * (p_max_w - p_min_w)
-    return np.minimum(requested, np.maximum(budget_left_w, 0.0))
-
-
-def power_action(constraints, power_mw):
-    """The action p in [-1, 1] that asks for `power_mw` (SPEC 2's power map, inverted, clipped);
-    -1 when P_max == P_min (every p then maps to the same power)."""
-    c = constraints
-    if c.p_max_mw == c.p_min_mw:
-        return -1.0
-    return float(np.clip(2.0 * (power_mw - c.p_min_mw) / (c.p_max_mw - c.p_min_mw) - 1.0, -1.0, 1.0))
+sys.modules[__name__] = _moved

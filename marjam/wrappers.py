@@ -7,14 +7,14 @@ from gymnasium import spaces
 from .env import parallel_env
 from .policies import Policy
 from .scenario import load_scenario
-from .simulator import BatchedSimulator
+from .sim.simulator import BatchedSimulator
 from .validation import integer
 
 
 class JointGymEnv(gymnasium.Env):
     """The team as one single-agent gymnasium environment: the global state in, the joint action out.
 
-    Observation: the global state of `marjam.layout.state_layout` (float32).
+    Observation: the global state of `marjam.sim.layout.state_layout` (float32).
     Action: ``Box(-1, 1, (4 U,))``, the UAVs' ``[dx, dy, dz, p]`` one after another in
     agent order.  Reward: the shared team reward.  Truncated after N slots, never
     terminated.  `info` holds the slot's SPEC 9 metrics.  For libraries that expect a

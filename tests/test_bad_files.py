@@ -17,7 +17,12 @@ import marjam
 from marjam.cli import main
 from marjam.errors import BadFile, InvalidInput
 from marjam.files import UncheckedFile, path_safe, read_tensors, write_tensors
-from marjam.learning.checkpoint import CHECKPOINT_NAME, REPLAY_NAME, load_checkpoint, load_training_checkpoint
+from marjam.learning.checkpoint import (
+    CHECKPOINT_NAME,
+    REPLAY_NAME,
+    load_checkpoint,
+    load_training_checkpoint,
+)
 from marjam.learning.trainer import TrainConfig, Trainer
 
 SHORT = {"name": "short", "time": {"slots": 12}}

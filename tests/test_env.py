@@ -8,7 +8,7 @@ import supersuit as ss
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import marjam
-from marjam.layout import observation_layout, state_layout
+from marjam.sim.layout import observation_layout, state_layout
 
 SHIPPED = marjam.shipped_scenarios()
 INFO_KEYS = {"slot", "secrecy_rate", "secrecy_rate_unclipped", "secrecy_rate_per_eve", "rate_mu", "rate_eve",

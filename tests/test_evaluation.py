@@ -10,7 +10,7 @@ import marjam
 from marjam.evaluation import METRICS, evaluate, format_results
 from marjam.policies import POLICIES, HoverPolicy, Policy, RandomPolicy, make_policy
 from marjam.scenario import load_scenario
-from marjam.simulator import BatchedSimulator
+from marjam.sim.simulator import BatchedSimulator
 
 HOVER_W = 79.86 + 88.63  # P(0) = P0 + Pi = 168.49 W (SPEC 4)
 SPEC12_METRICS = ["total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",

@@ -34,7 +34,7 @@ def test_extended_example_prints_the_secrecy_of_every_eve():
 
 @pytest.mark.slow
 def test_decentralised_execution_example_runs_a_trained_checkpoint(tmp_path):
-    from marjam.learning import Trainer, TrainConfig
+    from marjam.learning import TrainConfig, Trainer
 
     Trainer("approach", TrainConfig(steps=64, envs=4, learning_starts=32, eval_every=64, eval_episodes=1,
                                     predictor=False), out=tmp_path, progress=False).train()

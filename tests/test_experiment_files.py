@@ -9,13 +9,13 @@ from dataclasses import asdict
 import pytest
 
 from marjam.cli import main
-from marjam.files import path_safe
 from marjam.experiments import (
     ExperimentError,
     experiment_from_dict,
     load_experiment,
     run_identity,
 )
+from marjam.files import path_safe
 
 TINY = ("train: {envs: 2, eval_every: 100, eval_episodes: 1, learning_starts: 50, predictor_episodes: 2, "
         "predictor_epochs: 1}\n")

@@ -17,11 +17,17 @@ from pathlib import Path
 import psutil
 import pytest
 
+from marjam.analysis.results import load_results
 from marjam.cli import main
 from marjam.evaluation import METRICS
-from marjam.experiments import RUN_MARKER, Run, is_finished, load_experiment, read_run_record
+from marjam.experiments import (
+    RUN_MARKER,
+    Run,
+    is_finished,
+    load_experiment,
+    read_run_record,
+)
 from marjam.files import UncheckedFile, write_json
-from marjam.report import load_results
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,10 +14,10 @@ from marjam.learning.algorithms import ALGORITHMS, algorithm
 from marjam.learning.checkpoint import load_checkpoint, save_checkpoint
 from marjam.learning.ddpg import DDPG, TD3
 from marjam.learning.networks import CVAE
-from marjam.learning.policy import DecentralisedPolicy, load_trained
 from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
 from marjam.learning.sac import SAC, SACConfig
-from marjam.learning.trainer import LearnedPolicy, Trainer, TrainConfig
+from marjam.learning.trained import DecentralisedPolicy, load_trained
+from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
 
 TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False)
 TINY_PPO = dict(rollout_steps=48, batch_size=16, epochs=2)  # 2 rollouts of 12 slots x 4 copies, 3 minibatches each

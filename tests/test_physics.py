@@ -3,12 +3,18 @@
 import numpy as np
 import pytest
 
-from marjam.channels import (free_space_gain, free_space_loss_db, loss_db_to_gain, rate_bps_hz,
-                             rician_power_gain, u2v_path_loss_db)
-from marjam.energy import propulsion_power_w, slot_energy_j
-from marjam.eves import push_out_horizontally, wrap_angle_rad
-from marjam.reward import interference_penalty_db, rate_penalty
-from marjam.uav import clip_to_box, horizontal_displacement_m, transmit_power_w
+from marjam.physics.channels import (
+    free_space_gain,
+    free_space_loss_db,
+    loss_db_to_gain,
+    rate_bps_hz,
+    rician_power_gain,
+    u2v_path_loss_db,
+)
+from marjam.physics.energy import propulsion_power_w, slot_energy_j
+from marjam.physics.eves import push_out_horizontally, wrap_angle_rad
+from marjam.physics.reward import interference_penalty_db, rate_penalty
+from marjam.physics.uav import clip_to_box, horizontal_displacement_m, transmit_power_w
 
 PROPULSION = (79.86, 88.63, 120.0, 4.03, 0.6, 1.225, 0.05, 0.503)
 

@@ -7,11 +7,18 @@ import numpy as np
 import pytest
 import torch
 
-from marjam.layout import observation_layout, state_layout, world_bounds
-from marjam.learning.predictor import (EvePredictor, EveEstimateTransform, collect_histories, fine_tune,
-                                       kalman_estimate, last_observed_estimate, train_predictor)
+from marjam.learning.predictor import (
+    EveEstimateTransform,
+    EvePredictor,
+    collect_histories,
+    fine_tune,
+    kalman_estimate,
+    last_observed_estimate,
+    train_predictor,
+)
 from marjam.scenario import load_scenario
-from marjam.simulator import BatchedSimulator
+from marjam.sim.layout import observation_layout, state_layout, world_bounds
+from marjam.sim.simulator import BatchedSimulator
 
 
 def gappy_crossing():

@@ -10,18 +10,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from marjam.analysis.pareto import hypervolume, pareto_front, reference_point
+from marjam.analysis.report import pareto_rows, summary_rows, write_report
+from marjam.analysis.results import load_results, mean_ci95
 from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
 from marjam.files import write_json
-from marjam.pareto import hypervolume, pareto_front, reference_point
-from marjam.report import (
-    load_results,
-    mean_ci95,
-    pareto_rows,
-    summary_rows,
-    write_report,
-)
 
 
 def _write_run(root, run, values, curve=()):
@@ -113,7 +108,7 @@ def test_the_report_command_refuses_a_folder_without_runs(tmp_path, capsys):
 
 
 def test_the_papers_claims_are_checked_by_the_spec_rule(tmp_path):
-    from marjam.claims import check_claims
+    from marjam.analysis.claims import check_claims
 
     for seed, (ours, sac, ddpg) in enumerate([(100.0, 50.0, 98.0), (110.0, 55.0, 112.0), (105.0, 52.0, 104.0)]):
         _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed),
@@ -138,7 +133,7 @@ def test_the_papers_claims_are_checked_by_the_spec_rule(tmp_path):
 
 
 def test_the_methods_are_labelled_by_what_differs_from_their_defaults(tmp_path):
-    from marjam.report import default_point, method_label
+    from marjam.analysis.results import default_point, method_label
 
     assert method_label(Run("approach", "sac", True, None, 100, 0, predictor=False)) == "SAC"
     assert method_label(Run("approach", "sac", True, None, 100, 0, predictor=True)) == "SAC + LSTM"
@@ -178,7 +173,7 @@ def _paper_grid(root, seeds=3, steps=10_000, scenario="approach"):
 @pytest.fixture
 def drawn(monkeypatch):
     """The matplotlib figures the report draws, kept as they are saved: {file name: figure}."""
-    from marjam import report_figures
+    from marjam.analysis import figures as report_figures
 
     figures = {}
     save = report_figures._save
@@ -192,7 +187,7 @@ def drawn(monkeypatch):
 
 
 def test_a_clipped_quantitys_plotted_interval_stops_at_zero():
-    from marjam.report_figures import NON_NEGATIVE, plotted_interval
+    from marjam.analysis.figures import NON_NEGATIVE, plotted_interval
 
     values = [0.0, 0.0, 69.3]  # clipped per slot: never below 0, yet its t interval reaches -76
     mean, half = mean_ci95(values)
@@ -209,7 +204,7 @@ def test_a_clipped_quantitys_plotted_interval_stops_at_zero():
 
 
 def test_an_energy_axis_zooms_on_the_data_and_says_where_it_starts():
-    from marjam.report_figures import zoomed_limits
+    from marjam.analysis.figures import zoomed_limits
 
     bottom, top = zoomed_limits(31_600 * 1e-3, 34_000 * 1e-3)
     assert 29.0 <= bottom < 31.6 and 34.0 < top <= 36.0  # not from 0: the differences show
@@ -219,7 +214,7 @@ def test_an_energy_axis_zooms_on_the_data_and_says_where_it_starts():
 
 
 def test_the_objectives_figure_clips_whiskers_zooms_energy_and_explains_missing_bars(tmp_path, drawn):
-    from marjam.report_figures import objectives
+    from marjam.analysis.figures import objectives
 
     _paper_grid(tmp_path)
     _write_run(tmp_path, Run("approach", "greedy", True, None, 0, 0),
@@ -239,7 +234,7 @@ def test_the_objectives_figure_clips_whiskers_zooms_energy_and_explains_missing_
 
 
 def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_legend_outside(tmp_path, drawn):
-    from marjam.report_figures import convergence
+    from marjam.analysis.figures import convergence
 
     _paper_grid(tmp_path)
     [(path, notes)] = convergence(load_results(tmp_path), tmp_path)
@@ -263,7 +258,12 @@ def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_lege
                                                (3, 256, "256 env steps of training, needs 5,000"),
                                                (3, 10_000, "")])
 def test_claims_the_seeds_or_the_budget_cannot_decide_are_not_decided(tmp_path, seeds, steps, why):
-    from marjam.claims import MIN_DECIDING_BUDGET, MIN_SEEDS, check_claims, claims_markdown
+    from marjam.analysis.claims import (
+        MIN_DECIDING_BUDGET,
+        MIN_SEEDS,
+        check_claims,
+        claims_markdown,
+    )
 
     assert (MIN_SEEDS, MIN_DECIDING_BUDGET) == (3, 5_000)
     _paper_grid(tmp_path, seeds, steps)
@@ -304,7 +304,7 @@ def test_the_page_states_budget_and_seeds_first_and_captions_every_figure(tmp_pa
 
 
 def test_the_trajectories_caption_explains_its_markers():
-    from marjam.report_figures import caption
+    from marjam.analysis.figures import caption
 
     text = caption("fig08_09_trajectories_approach.png")
     assert "a dot marks where" in text and "a cross where it ends" in text and "the square where the vessel ends" in text

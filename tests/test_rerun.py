@@ -168,7 +168,7 @@ def test_stored_episodes_round_trip_and_say_how_each_eve_estimate_was_made(tmp_p
 
 def test_a_trained_policys_lstm_estimates_are_recorded_as_predicted(tmp_path):
     from marjam.episodes import PREDICTED
-    from marjam.learning import Trainer, TrainConfig
+    from marjam.learning import TrainConfig, Trainer
 
     trainer = Trainer("approach", TrainConfig(steps=32, envs=4, learning_starts=32, eval_every=32, eval_episodes=1,
                                               predictor_episodes=4, predictor_epochs=1), progress=False)
@@ -224,7 +224,7 @@ def test_the_plots_and_the_scene_share_one_palette_and_only_agents_carry_drawn_l
 
 
 def test_the_figures_take_their_colours_from_the_palette_not_from_the_rerun_module():
-    code = "import sys, marjam.figures; print('marjam.rerun_log' in sys.modules, 'rerun' in sys.modules)"
+    code = "import sys, marjam.episode_figure; print('marjam.rerun_log' in sys.modules, 'rerun' in sys.modules)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["False", "False"], done.stderr
 

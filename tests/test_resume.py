@@ -4,13 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from test_learning import tiny_config
 
 from marjam.cli import main
 from marjam.files import read_json
 from marjam.learning.checkpoint import CHECKPOINT_NAME, REPLAY_NAME, load_checkpoint
 from marjam.learning.trainer import TrainConfig, Trainer
-
-from test_learning import tiny_config
 
 SHORT = {"time": {"slots": 12}}  # episodes end inside the run, so some are in progress at the stop
 RUN = dict(envs=2, eval_every=48, eval_episodes=2, learning_starts=24, predictor_episodes=2, predictor_epochs=1,

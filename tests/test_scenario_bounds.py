@@ -16,9 +16,14 @@ from hypothesis import strategies as st
 
 from marjam import scenario as sc
 from marjam.cli import main
-from marjam.scenario import Scenario, ScenarioError, load_scenario_file, scenario_from_dict
-from marjam.simulator import BatchedSimulator
-from marjam.vessel import HULL
+from marjam.physics.vessel import HULL
+from marjam.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario_file,
+    scenario_from_dict,
+)
+from marjam.sim.simulator import BatchedSimulator
 
 # --- the bounds, read from the dataclasses ----------------------------------------------------
 

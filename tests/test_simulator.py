@@ -4,12 +4,11 @@ import dataclasses as dc
 
 import numpy as np
 import pytest
+from conftest import replace_in, spec3_geometry
 
 import marjam
-from marjam.energy import propulsion_power_w
+from marjam.physics.energy import propulsion_power_w
 from marjam.scenario import Box, load_scenario
-
-from conftest import replace_in, spec3_geometry
 
 HOLD = np.array([0.0, 0.0, 0.0, 0.0])  # no move, 10 mW (half of P_max = 20 mW)
 

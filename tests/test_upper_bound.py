@@ -8,19 +8,29 @@ import types
 import numpy as np
 import pytest
 import torch
+from conftest import replace_in, spec3_geometry
 from numba import njit
 
-from marjam import xp
-from marjam.channels import free_space_gain, loss_db_to_gain, rate_bps_hz, u2v_path_loss_db, w_to_dbm
-from marjam.energy import propulsion_power_w, slot_energy_j
+from marjam.analysis.upper_bound import (
+    actions_for,
+    constraint_violations,
+    deterministic_objective,
+    upper_bound,
+)
 from marjam.episodes import EpisodeRecorder
 from marjam.evaluation import evaluate
+from marjam.physics import autograd
+from marjam.physics.channels import (
+    free_space_gain,
+    loss_db_to_gain,
+    rate_bps_hz,
+    u2v_path_loss_db,
+    w_to_dbm,
+)
+from marjam.physics.energy import propulsion_power_w, slot_energy_j
+from marjam.physics.reward import interference_penalty_db, rate_penalty
 from marjam.policies import HoverPolicy, RandomPolicy
-from marjam.reward import interference_penalty_db, rate_penalty
-from marjam.simulator import BatchedSimulator
-from marjam.upper_bound import actions_for, constraint_violations, deterministic_objective, upper_bound
-
-from conftest import replace_in, spec3_geometry
+from marjam.sim.simulator import BatchedSimulator
 
 torch.set_num_threads(1)
 
@@ -101,7 +111,7 @@ CASES = [
 @pytest.mark.parametrize("fn, args", CASES, ids=[fn.py_func.__name__ for fn, _ in CASES])
 def test_rebound_physics_gives_the_numba_numbers_on_torch_tensors(fn, args):
     expected = fn(*args)
-    got = xp.on_namespace(fn)(*(torch.as_tensor(a) if isinstance(a, np.ndarray) else a for a in args))
+    got = autograd.on_namespace(fn)(*(torch.as_tensor(a) if isinstance(a, np.ndarray) else a for a in args))
     assert isinstance(got, torch.Tensor)
     np.testing.assert_allclose(got.numpy(), expected, rtol=1e-12, atol=1e-300)
 
@@ -109,30 +119,30 @@ def test_rebound_physics_gives_the_numba_numbers_on_torch_tensors(fn, args):
 def test_gradients_flow_through_the_rebound_physics():
     # d/dv of the propulsion power, against a central difference of the numba function
     speed = torch.tensor([2.0, 10.2, 18.0], dtype=torch.float64, requires_grad=True)
-    xp.on_namespace(propulsion_power_w)(speed, *PROPULSION).sum().backward()
+    autograd.on_namespace(propulsion_power_w)(speed, *PROPULSION).sum().backward()
     v, h = speed.detach().numpy(), 1e-5
     numeric = (propulsion_power_w(v + h, *PROPULSION) - propulsion_power_w(v - h, *PROPULSION)) / (2 * h)
     np.testing.assert_allclose(speed.grad.numpy(), numeric, rtol=1e-6)
     assert abs(speed.grad[1]) < 0.1  # the minimum-power speed, about 10.2 m/s (SPEC 4)
     # the rate: d/dS log2(1 + S / (I + N)) = 1 / ((I + N + S) ln 2)
     signal = torch.tensor(3.0, dtype=torch.float64, requires_grad=True)
-    xp.on_namespace(rate_bps_hz)(signal, 1.0, 1.0).backward()
+    autograd.on_namespace(rate_bps_hz)(signal, 1.0, 1.0).backward()
     assert float(signal.grad) == pytest.approx(1.0 / (5.0 * np.log(2.0)))
 
 
 def test_all_scalar_calls_are_lifted_and_missing_numpy_calls_refused():
     # rate_penalty calls np.maximum(r_min, 1e-300) on two scalars: array-API functions want an array
-    assert float(xp.on_namespace(rate_penalty)(torch.tensor(0.0007, dtype=torch.float64), 0.0014)) == \
+    assert float(autograd.on_namespace(rate_penalty)(torch.tensor(0.0007, dtype=torch.float64), 0.0014)) == \
         pytest.approx(0.5)
     with pytest.raises(NotImplementedError, match="log10"):
-        xp.on_namespace(w_to_dbm, types.SimpleNamespace(maximum=np.maximum))
+        autograd.on_namespace(w_to_dbm, types.SimpleNamespace(maximum=np.maximum))
 
     @njit
     def calls_a_compiled_helper(x):
         return np.sqrt(rate_penalty(x, 1.0))
 
-    assert xp.numpy_attributes(calls_a_compiled_helper) == {"sqrt"}
-    value = xp.on_namespace(calls_a_compiled_helper)(torch.tensor([0.75], dtype=torch.float64))
+    assert autograd.numpy_attributes(calls_a_compiled_helper) == {"sqrt"}
+    value = autograd.on_namespace(calls_a_compiled_helper)(torch.tensor([0.75], dtype=torch.float64))
     assert float(value[0]) == pytest.approx(0.5)
 
 

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from marjam.vessel import (
+from marjam.physics.vessel import (
     HULL,
     VESSEL_COLUMNS,
     bank_rng,

@@ -13,7 +13,7 @@ through a division they would have to learn.
 
 import numpy as np
 
-from ..layout import observation_layout, state_layout, uav_names
+from ..sim.layout import observation_layout, state_layout, uav_names
 
 
 class NetworkInputs:

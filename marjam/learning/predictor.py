@@ -2,7 +2,7 @@
 
 Every UAV's observation, and the state, ends with each Eve's masked history:
 ``Z`` rows ``(x_m, y_m, z_m, mask)``, oldest first, the last row being the
-current slot (zeros with mask 0 where Eve was not seen, `marjam.layout`).  The
+current slot (zeros with mask 0 where Eve was not seen, `marjam.sim.layout`).  The
 paper replaces that ``M x Z x 4`` block by one position per Eve: the observed
 position when Eve is seen this slot, the LSTM's prediction otherwise.  This
 module holds
@@ -49,9 +49,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..layout import Layout, eve_names, observation_layout, state_layout, uav_names, world_bounds
 from ..scenario import EVE_PATTERNS, load_scenario
-from ..simulator import BatchedSimulator
+from ..sim.layout import (
+    Layout,
+    eve_names,
+    observation_layout,
+    state_layout,
+    uav_names,
+    world_bounds,
+)
+from ..sim.simulator import BatchedSimulator
 
 ROW_FEATURES = 8
 """Per history row: normalised x, y, z, mask, age, offset from the anchor (x, y, z)."""
@@ -83,7 +90,7 @@ class EvePredictor(nn.Module):
 
     Build it from a scenario, ``EvePredictor(scenario, hidden=64)``, or from a
     checkpoint, ``EvePredictor.from_config(config, state_dict)``.  The world
-    bounds (metres, `marjam.layout.world_bounds`) and the offset unit are
+    bounds (metres, `marjam.sim.layout.world_bounds`) and the offset unit are
     buffers, so they travel with the state dict and the device.
 
     `eve` (optional, in `forward`, `loss` and `estimate`): which Eve ``m`` each

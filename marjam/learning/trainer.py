@@ -38,20 +38,25 @@ from tqdm import tqdm
 from ..errors import InvalidInput
 from ..evaluation import evaluate
 from ..files import atomic_write, read_jsonl, read_tensors, write_json, write_tensors
-from ..layout import uav_names
 from ..policies import Policy
 from ..scenario import load_scenario, scenario_from_dict
-from ..simulator import BatchedSimulator
+from ..sim.layout import uav_names
+from ..sim.simulator import BatchedSimulator
 from ..validation import parse_config, setting
 from .actors import ACTOR_LAYOUTS, actor_specs
 from .algorithms import ALGORITHMS, algorithm, config_from_dict
+from .checkpoint import (
+    CHECKPOINT_NAME,
+    FORMAT,
+    REPLAY_NAME,
+    load_training_checkpoint,
+    save_checkpoint,
+)
 from .defaults import algo_config_for, resolve_train_config
-from .checkpoint import CHECKPOINT_NAME, FORMAT, REPLAY_NAME, load_training_checkpoint, save_checkpoint
 from .inputs import NetworkInputs
 from .learners import make_learner, normalise
 from .normaliser import RunningNormaliser
 from .replay import ReplayBuffer
-
 
 AlgoName = Literal[tuple(ALGORITHMS)]
 ActorLayout = Literal[tuple(ACTOR_LAYOUTS)]

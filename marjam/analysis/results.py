@@ -1,0 +1,296 @@
+"""Finished runs read back and the statistics every table, claim and figure is made of.
+
+`load_results` reads each finished run folder (one with ``run.json``, `marjam.experiments`) into a
+`RunResult`: one value per metric, the mean over its evaluation episodes.  Every file it reads
+(``run.json``, ``eval.json``, ``metrics.jsonl``, ``upper_bound.json``) is checked first: its
+checksum (`marjam.files`; files written before checksums are read with an `UncheckedFile`
+warning) and the shape read from it; a bad one is refused (`BadFile`, exit 2) naming the file
+and the key.  Runs are identified by their recorded configuration, not their folder's name: a
+folder recording the same run as another (a copy) is counted once.  Runs that differ only in
+their seed form a group (`groups`), summarised by `mean_ci95`; `default_point` picks a
+scenario's point of comparison.  `marjam.analysis.report`, `.claims` and `.figures` read these.
+"""
+
+import dataclasses
+import json
+import math
+from dataclasses import MISSING, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from ..errors import BadFile, InvalidInput
+from ..experiments import RUN_MARKER, Run
+from ..files import read_json, read_jsonl
+from ..validation import parse_config, setting
+
+TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate",
+                 "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
+"""The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
+UPPER_BOUND_FILE = "upper_bound.json"
+"""A run's cached offline upper bound (`bound_run`)."""
+
+ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
+               "greedy": "Greedy", "heuristic": "Heuristic", "hover": "Hover",
+               "random": "Random"}
+FLOORS = ("heuristic", "hover", "random")
+"""Planners that are floors (what any method should beat), not among the paper's methods."""
+
+
+class ReportError(InvalidInput):
+    """Nothing to report: the message says what was looked for and where."""
+
+
+@dataclass
+class RunResult:
+    """A finished run read back from its folder."""
+
+    run: Run
+    folder: Path
+    eval: dict
+    train_s: float
+    w_secrecy: float
+    """The reward weights the run trained and was evaluated with (the scenario's own when the
+    grid left them null)."""
+    w_energy: float
+    n_eves: int
+    curve: list = field(default_factory=list)
+    """``metrics.jsonl``'s lines: the periodic evaluations during training (none for a planner)."""
+    upper_bound: dict | None = None
+
+    def value(self, metric):
+        """The run's value of `metric`: its mean over the evaluation episodes."""
+        return float(self.eval["metrics"][metric]["mean"])
+
+    @property
+    def method(self):
+        return method_label(self.run)
+
+
+def method_label(run):
+    """A method's name in tables and legends: the algorithm, then what differs from its default
+    (the LSTM predictor: "SAC + LSTM" for a baseline with it, "SAC-CVAE (no LSTM)" without it;
+    the joint actor; a discount set; jamming off)."""
+    label = ALGO_LABELS.get(run.algo, run.algo)
+    if run.predictor_ablated:
+        label += " + LSTM" if run.predictor else " (no LSTM)"
+    if run.gamma is not None:
+        label += f" (gamma {run.gamma:g})"
+    if run.budget_share is not None:
+        label += f" (fair share {'on' if run.budget_share else 'off'})"
+    if run.actor != "per-agent":
+        label += f" ({run.actor} actor)"
+    if not run.jamming:
+        label += ", non-jamming"
+    return label
+
+
+def mean_ci95(values):
+    """(mean, half-width of the 95% t interval); the half-width is NaN for fewer than 2 values."""
+    values = np.asarray(values, dtype=float)
+    mean = float(values.mean())
+    if len(values) < 2:
+        return mean, math.nan
+    half = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
+    return mean, float(half)
+
+
+@dataclass(frozen=True)
+class _RunPoint:
+    """The grid point a ``run.json`` records (`marjam.experiments.Run`'s fields, typed)."""
+
+    scenario: str = setting(MISSING, nonempty=True)
+    algo: str = setting(MISSING, nonempty=True)
+    jamming: bool = setting(MISSING)
+    weights: tuple[float, float] | None = setting(MISSING, ge=0)
+    steps: int = setting(MISSING, ge=0)
+    seed: int = setting(MISSING, ge=0)
+    predictor: bool | None = None
+    actor: str = "per-agent"
+    gamma: float | None = setting(None, gt=0, lt=1)
+    budget_share: bool | None = None
+
+
+def _bad(path, key, value, reason):
+    return BadFile(f"{path}: {key}: {_shown(value)}: {reason}")
+
+
+def _shown(value):
+    text = repr(value) if not isinstance(value, (dict, list)) else type(value).__name__
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_eval(path, prefix, evaluation):
+    """An evaluation (``run.json``'s ``eval``, ``eval.json``) has the shape the report reads."""
+    if not isinstance(evaluation, dict):
+        raise _bad(path, prefix.rstrip(".") or "(top level)", evaluation, "expected the run's evaluation, a mapping")
+    episodes = evaluation.get("episodes")
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise _bad(path, f"{prefix}episodes", episodes, "expected the number of evaluation episodes")
+    metrics = evaluation.get("metrics")
+    if not isinstance(metrics, dict):
+        raise _bad(path, f"{prefix}metrics", metrics, "expected a mapping of metric name to its mean, std, min, max")
+    for metric in TABLE_METRICS:
+        entry = metrics.get(metric)
+        if not isinstance(entry, dict) or not _number(entry.get("mean")):
+            raise _bad(path, f"{prefix}metrics.{metric}", entry,
+                       "expected a mapping with the metric's mean (a number)")
+
+
+def _check_curve(path, lines):
+    for number, line in enumerate(lines, 1):
+        reward = line["eval"].get("total_reward") if isinstance(line["eval"], dict) else None
+        if not _number(line["env_steps"]) or not isinstance(reward, dict) or not _number(reward.get("mean")):
+            raise BadFile(f"{path}: line {number}: expected env_steps and eval.total_reward.mean, numbers")
+    return lines
+
+
+def _check_bound(path, bound):
+    start = bound["start"]
+    for key, value in (("total_reward", bound["total_reward"]), ("gap", bound["gap"]),
+                       ("start.total_reward", start.get("total_reward") if isinstance(start, dict) else None)):
+        if not _number(value):
+            raise _bad(path, key, value, "expected a number")
+    return bound
+
+
+def _canonical(value):
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def _read_run(folder, scenarios):
+    """One finished run folder read back, every file it has checked: (RunResult, what identifies
+    the run it records)."""
+    from ..experiments import EVAL_FILE, run_scenario
+    from ..scenario import scenario_from_dict
+
+    marker = folder / RUN_MARKER
+    saved = read_json(marker, "run record", required=("run", "eval"))
+    point = parse_config(_RunPoint, saved["run"], str(marker), error=BadFile, path="run")
+    run = Run(**dataclasses.asdict(point))
+    _check_eval(marker, "eval.", saved["eval"])
+    eval_file = folder / EVAL_FILE
+    if eval_file.is_file():
+        evaluation = read_json(eval_file, "evaluation", required=("metrics",))
+        _check_eval(eval_file, "", evaluation)
+        if _canonical(evaluation) != _canonical(saved["eval"]):
+            raise BadFile(f"{eval_file}: disagrees with {marker}'s eval: the folder mixes two runs' files")
+    train_s = saved.get("train_s", 0.0)
+    if not _number(train_s):
+        raise _bad(marker, "train_s", train_s, "expected the training time in seconds, a number")
+    recorded = saved.get("scenario")
+    key = _canonical(recorded) if recorded is not None else (run.scenario, run.weights, run.jamming)
+    if key not in scenarios:
+        try:
+            scenario = (scenario_from_dict(recorded, f"{marker}: scenario") if recorded is not None
+                        else run_scenario(run))
+        except InvalidInput as exc:
+            raise BadFile(f"{marker}: scenario: the run's scenario cannot be read back: {exc}") from None
+        scenarios[key] = (scenario.reward.w_secrecy, scenario.reward.w_energy, scenario.n_eves)
+    curve_file = folder / "metrics.jsonl"
+    curve = []  # a planner's, or a run killed before its first evaluation, has none (or an empty file)
+    if curve_file.is_file() and curve_file.stat().st_size:
+        curve = _check_curve(curve_file, read_jsonl(curve_file, "training curve", required=("env_steps", "eval")))
+    bound_file = folder / UPPER_BOUND_FILE
+    bound = (_check_bound(bound_file, read_json(bound_file, "upper bound", required=("total_reward", "gap", "start")))
+             if bound_file.is_file() else None)
+    identity = saved.get("identity")
+    if identity is not None and not isinstance(identity, str):
+        raise _bad(marker, "identity", identity, "expected the run's identity, a hex string")
+    same = ("identity", identity) if identity is not None else \
+        ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
+    result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound)
+    return result, same
+
+
+def load_results(results_dir, copies=None):
+    """Every finished run under `results_dir` (folders holding ``run.json``), sorted.
+
+    Every file read is checked (`marjam.files`: checksum, shape): a bad one raises `BadFile`
+    naming it and the key.  A run folder that records the same run as another (the same
+    recorded identity; for records older than identities, the same grid point and the same
+    evaluation) is a copy and is counted once: the first folder by name is kept, and `copies`,
+    a dict if given, receives {copy folder: kept folder}."""
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        raise ReportError(f"{results_dir}: no such results folder")
+    results, scenarios, kept = [], {}, {}
+    for marker in sorted(results_dir.glob(f"*/{RUN_MARKER}")):
+        result, same = _read_run(marker.parent, scenarios)
+        if same in kept:
+            if copies is not None:
+                copies[result.folder] = kept[same].folder
+            continue
+        kept[same] = result
+        results.append(result)
+    results.sort(key=_order)
+    if not results:
+        raise ReportError(f"{results_dir}: no finished runs (folders with {RUN_MARKER}); "
+                          "run `marjam experiment FILE --out DIR` first")
+    return results
+
+
+def _order(result):
+    """Tables and legends list the algorithms as ALGO_LABELS does (the paper's method first),
+    each's variants after it."""
+    r = result.run
+    algo = list(ALGO_LABELS).index(r.algo) if r.algo in ALGO_LABELS else len(ALGO_LABELS)
+    return (scenario_name(r), not r.jamming, algo, r.predictor_ablated, r.actor != "per-agent", r.gamma or 0.0,
+            -1 if r.budget_share is None else int(r.budget_share),
+            result.w_secrecy, r.steps, r.seed)
+
+
+def scenario_name(run):
+    return Path(run.scenario).stem if run.scenario.endswith((".yaml", ".yml")) else run.scenario
+
+
+def group_key(result):
+    """What a summary row stands for: every grid axis but the seed."""
+    r = result.run
+    return (scenario_name(r), result.method, result.w_secrecy, result.w_energy, r.steps)
+
+
+def groups(results):
+    """{group key: [RunResult, one per seed]}, in the order first met."""
+    out = {}
+    for result in results:
+        out.setdefault(group_key(result), []).append(result)
+    return out
+
+
+def scenarios_of(results):
+    return list(dict.fromkeys(scenario_name(r.run) for r in results))
+
+
+def default_weights(results, scenario):
+    """The weights of the scenario's runs whose grid point left them null (the file's own);
+    else the most common."""
+    own = [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario and r.run.weights is None]
+    pool = own or [(r.w_secrecy, r.w_energy) for r in results if scenario_name(r.run) == scenario]
+    return max(set(pool), key=pool.count)
+
+
+def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent"):
+    """The scenario's runs at its default point: the scenario's own reward weights, the
+    predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
+    the actor layout asked (default per-agent), the default discount, and the largest training
+    budget run, planners beside them; jamming as asked."""
+    weights = default_weights(results, scenario)
+    pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
+            and r.run.jamming == jamming]
+    trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
+               and r.run.budget_share is None
+               and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
+    budget = max((r.run.steps for r in trained), default=None)
+    return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
+
+
+def markdown_table(header, lines):
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in line) + " |" for line in lines]
+    return "\n".join(out) + "\n"

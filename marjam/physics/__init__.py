@@ -1,0 +1,3 @@
+"""The paper's physical models, one function per equation, pure and vectorised over a leading
+batch axis: channels and rates, UAV flight and propulsion energy, Eve motion, the vessel, the
+reward; and `autograd`, the same compiled formulas evaluated on torch for gradients."""
