@@ -5,7 +5,7 @@
     python benchmarks/predictor_rmse.py --episodes-train 100 --episodes-test 20 --scenarios approach,retreat
 
 Each scenario trains its own predictor on its own Eves and is scored on held-out
-episodes; see `marjam.learning.predictor.rmse_report`.
+episodes; see `marjam.learning.predictor.baselines.rmse_report`, beside the two baselines.
 """
 
 import argparse
@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from marjam.learning.predictor import rmse_report
+from marjam.learning.predictor.baselines import rmse_report
 
 COLUMNS = [("pattern", "pattern"), ("scenario", "scenario"), ("estimator", "estimator"),
            ("rmse_all_m", "RMSE all rows (m)"), ("rmse_unseen_m", "RMSE unseen rows (m)"),

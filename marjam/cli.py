@@ -20,7 +20,6 @@ exit status; add a command by writing one and listing it in `COMMANDS`.
 """
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -206,10 +205,7 @@ def _evaluate_with_output(scenario, policy, args):
 
 def _changed_scenario(spec, args):
     """The scenario named or loaded, with --weights and --no-jamming applied."""
-    scenario = load_scenario(spec)
-    if args.weights is not None:
-        scenario = scenario.with_weights(*args.weights)
-    return dataclasses.replace(scenario, jamming=False) if args.no_jamming else scenario
+    return load_scenario(spec).changed(args.weights, jamming=not args.no_jamming)
 
 
 # --- scenarios -----------------------------------------------------------------
@@ -325,10 +321,10 @@ def _train(args):
         out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
         check_output_dir(out, "run folder")
         trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, gamma=args.gamma))
-        c = trainer.config
-        print(f"training {c.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
-              f"{c.steps:,} env steps (LSTM predictor {'on' if c.predictor else 'off'}, gamma "
-              f"{trainer.algo_config.gamma:g}{', fair-share input on' if c.budget_share else ''}); "
+        resolved = trainer.config
+        print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
+              f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
+              f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}); "
               f"run folder {out}", file=sys.stderr)
     result = trainer.train()
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'}", file=sys.stderr)
@@ -400,19 +396,18 @@ def _eval(args):
     if (args.checkpoint is None) == (args.policy is None):
         raise _InvalidInput("give either a CHECKPOINT (file or run folder) or --policy NAME")
     if args.checkpoint is not None:
-        from .learning.trained import load_trained
-        from .learning.trainer import LearnedPolicy
+        from .learning.trained import LearnedPolicy, load_trained
 
         try:
             trained = load_trained(args.checkpoint)
             scenario = _changed_scenario(args.scenario or trained.scenario, args)
             if not trained.scenario.jamming:  # trained without jammers: evaluated without them
-                scenario = dataclasses.replace(scenario, jamming=False)
+                scenario = scenario.changed(jamming=False)
             inputs = trained.inputs(scenario)
         except (FileNotFoundError, ValueError) as exc:
             raise _InvalidInput(str(exc)) from None
         policy = LearnedPolicy(trained.agent, inputs, trained.normalisers, deterministic=not args.stochastic,
-                               name=trained.saved["train_config"]["algo"])
+                               name=trained.config.algo)
     else:
         if args.scenario is None:
             raise _InvalidInput("--policy needs --scenario SCENARIO")

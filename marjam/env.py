@@ -23,7 +23,11 @@ class MarjamParallelEnv(ParallelEnv):
     ``render_mode="human"`` streams every slot to rerun (`marjam.rerun_log`): a
     viewer is spawned where one can open; where none can (no display), the
     environment says so on stderr and serves the stream for a web viewer
-    instead.  ``"ansi"``: `render()` returns the slot's metrics as one line.
+    instead; each Eve's estimate there is `estimator`'s (an object with
+    ``estimates(eve_hist)``, see `marjam.episodes.EpisodeRecorder.begin`;
+    `marjam.learning.predictor.EveEstimateWrapper` sets its LSTM transform), by
+    default (None) the last observation, held.  ``"ansi"``: `render()` returns
+    the slot's metrics as one line.
     """
 
     metadata = {"name": "marjam_v0", "render_modes": ["ansi", "human"], "is_parallelizable": True}
@@ -47,6 +51,7 @@ class MarjamParallelEnv(ParallelEnv):
         self._actions = np.zeros((1, len(self.possible_agents), 4))
         self._last_info = {}
         self._recording = self._recorder = None
+        self.estimator = None
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
@@ -131,7 +136,7 @@ class MarjamParallelEnv(ParallelEnv):
         if self._recording is None:
             self._recording, _ = open_recording("spawn", announce=lambda line: print(line, file=sys.stderr))
             self._recorder = EpisodeRecorder([EpisodeLogger(self._recording).log_row])
-        self._recorder.begin(self._sim, self._sim.base_seed, "env")
+        self._recorder.begin(self._sim, self._sim.base_seed, "env", self.estimator)
 
     def close(self):
         if self._recording is not None:

@@ -120,6 +120,16 @@ class Episode:
         raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r}")
 
 
+def estimates_and_kinds(block, observed):
+    """An estimator's block [B, M * 4] (each Eve's x, y, z, seen, as
+    `marjam.learning.predictor.EveEstimateTransform.estimates` gives it) and where each Eve is
+    seen this slot, observed [B, M] -> (estimate [B, M, 3] float64, kind [B, M]: `OBSERVED` where
+    seen, `PREDICTED` elsewhere).  The recorder's and `marjam.learning.predictor.EveEstimateWrapper`'s."""
+    observed = np.asarray(observed, dtype=bool)
+    estimate = np.asarray(block).reshape(*observed.shape, 4)[..., :3].astype(np.float64)
+    return estimate, np.where(observed, OBSERVED, PREDICTED)
+
+
 class EpisodeRecorder:
     """Records every episode of an evaluation; `listeners` are called with (episode, index, row)
     after each new row (row 0: the reset), e.g. a live rerun logger."""
@@ -128,11 +138,14 @@ class EpisodeRecorder:
         self.listeners = list(listeners)
         self.episodes = []
 
-    def begin(self, simulator, seed, policy="policy", estimate=None):
+    def begin(self, simulator, seed, policy="policy", estimator=None):
         """Called after the reset of the simulator's B copies (episode b seeded seed + b), by
-        `marjam.evaluation.evaluate` or the environment.  `estimate(eve_hist [B, M, Z, 4])` gives
-        [B, M, 3] predicted Eve positions (a learned policy's `eve_estimate`), or None."""
-        self._sim, self._estimate = simulator, estimate
+        `marjam.evaluation.evaluate` or the environment.  `estimator`: where each Eve's estimate
+        comes from, an object whose ``estimates(eve_hist [B, M, Z, 4])`` gives the block
+        [B, M * 4] of each Eve's (x, y, z, seen), as the LSTM's
+        `marjam.learning.predictor.EveEstimateTransform` does (see `estimates_and_kinds`); None:
+        the last observation, held."""
+        self._sim, self._estimator = simulator, estimator
         s = simulator.scenario
         self._first = len(self.episodes)
         n, B = simulator.slots, simulator.num_envs
@@ -175,14 +188,13 @@ class EpisodeRecorder:
         buf["vessel_attitude"][:, t] = row[:, 3:6]
         buf["uav_budget_w"][:, t] = sim.uav_budget
         observed = sim.eve_hist[:, :, -1, 3] > 0.5  # the newest history entry's mask bit
-        predicted = None if self._estimate is None else self._estimate(sim.eve_hist)
-        if predicted is None:  # no predictor: the last observation, held
+        if self._estimator is None:  # no predictor: the last observation, held
             estimate = np.where(sim.eve_estimate_valid[..., None], sim.eve_estimate, np.nan)
-            kind = np.where(sim.eve_estimate_valid, HELD, NO_ESTIMATE)
+            kind = np.where(observed, OBSERVED, np.where(sim.eve_estimate_valid, HELD, NO_ESTIMATE))
         else:
-            estimate, kind = predicted, np.full(observed.shape, PREDICTED)
+            estimate, kind = estimates_and_kinds(self._estimator.estimates(sim.eve_hist), observed)
         buf["eve_estimate"][:, t] = estimate
-        buf["eve_estimate_kind"][:, t] = np.where(observed, OBSERVED, kind)
+        buf["eve_estimate_kind"][:, t] = kind
 
     def _publish(self):
         t = self._row

@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from .scenario import load_scenario
 from .sim.simulator import BatchedSimulator
+from .tables import table
 from .validation import integer
 
 __all__ = ["METRICS", "evaluate", "format_comparison", "format_results", "is_above"]
@@ -51,7 +52,7 @@ METRICS = {
 _COUNTS = ("rate_violations", "interference_violations")
 
 
-def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=None):
+def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=None, estimator=None):
     """Run `episodes` episodes of `policy` (episode k seeded ``seed + k``) and summarise them.
 
     scenario: a `Scenario`, a path or a shipped name (the one to run: for
@@ -61,7 +62,10 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
     ``episodes``, ``seed``, ``metrics`` (name -> mean, std (ddof = 1; 0.0 for
     one episode), min, max) and ``per_episode`` (``seed`` and every metric),
     as plain Python numbers.  A `marjam.episodes.EpisodeRecorder` given as `recorder`
-    records every episode slot by slot.
+    records every episode slot by slot, each Eve's estimate taken from `estimator` (an object
+    with ``estimates(eve_hist)``, see `EpisodeRecorder.begin`; default: the policy's
+    ``estimator`` attribute where it has one, the LSTM transform of a learned policy's inputs;
+    none: the last observation, held).
     """
     scenario = load_scenario(scenario)
     episodes, seed = integer(episodes, "episodes", minimum=1), integer(seed, "seed", minimum=0)
@@ -76,7 +80,9 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
 
     obs_alice, obs_bobs, state = sim.reset()
     if recorder is not None:
-        recorder.begin(sim, seed, policy.name, policy.eve_estimate)
+        if estimator is None:
+            estimator = getattr(policy, "estimator", None)
+        recorder.begin(sim, seed, policy.name, estimator)
     for _ in tqdm(range(sim.slots), desc=f"{scenario.name}/{policy.name}", unit="slot", file=sys.stderr,
                   disable=not progress, leave=False):
         result = sim.step(policy.act(obs_alice, obs_bobs, state))
@@ -130,21 +136,15 @@ def format_results(results):
     seeds = f"seed {s}" if k == 1 else f"seeds {s}-{s + k - 1}"
     header = (f"scenario {results['scenario']}, policy {results['policy']}: "
               f"{k} episode{'s' if k != 1 else ''} ({seeds})")
-    rows = [("metric", "mean ± std", "min", "max")]
+    rows = []
     for name, summary in results["metrics"].items():
         label, unit = METRICS.get(name, (name, ""))
         rows.append((label,
                      f"{summary['mean']:,.2f} ± {_with_unit(summary['std'], unit)}",
                      _with_unit(summary["min"], unit, count=name in _COUNTS),
                      _with_unit(summary["max"], unit, count=name in _COUNTS)))
-    widths = [max(len(row[i]) for row in rows) for i in range(4)]
-    lines = [header]
-    for i, row in enumerate(rows):
-        lines.append("  " + "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])]))
-        if i == 0:
-            lines.append("  " + "  ".join("-" * w for w in widths))
-    lines.append("  (the reward has no unit; violations count slots)")
-    return "\n".join(lines)
+    return (f"{header}\n" + table(("metric", "mean ± std", "min", "max"), rows, indent="  ")
+            + "  (the reward has no unit; violations count slots)")
 
 
 def is_above(a, b, metric):
@@ -161,18 +161,14 @@ def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "m
     """Several `evaluate` dicts side by side (mean ± std per metric); the first is compared with
     each of the others by SPEC 12's rule ("above", for reward and secrecy)."""
     first = results[0]
-    rows = [["metric"] + [r["policy"] for r in results]]
+    rows = []
     for name in metrics:
         label, unit = METRICS[name]
         rows.append([f"{label} ({unit})" if unit else label]
                     + [f"{r['metrics'][name]['mean']:,.2f} ± {r['metrics'][name]['std']:,.2f}" for r in results])
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     k, s = first["episodes"], first["seed"]
-    lines = [f"scenario {first['scenario']}: {k} episodes (seeds {s}-{s + k - 1}), mean ± std"]
-    for i, row in enumerate(rows):
-        lines.append("  " + "  ".join([row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])]))
-        if i == 0:
-            lines.append("  " + "  ".join("-" * w for w in widths))
+    lines = [f"scenario {first['scenario']}: {k} episodes (seeds {s}-{s + k - 1}), mean ± std",
+             table(["metric"] + [r["policy"] for r in results], rows, indent="  ").rstrip("\n")]
     for other in results[1:]:
         verdicts = [f"{METRICS[m][0]}: {'above' if is_above(first, other, m) else 'not above'}"
                     for m in ("total_reward", "total_secrecy_rate")]

@@ -90,7 +90,6 @@ RUN_MARKER = "run.json"
 EVAL_FILE = "eval.json"
 PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
-ACTOR_LAYOUTS = ("per-agent", "joint")
 _GRID_KEYS = ("scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
               "budget_share")
 _KEYS = ("name", *_GRID_KEYS, "train", "algo_config", "grids")
@@ -222,6 +221,7 @@ def schema():
     Built on first use (they name the algorithms and the default budget, which come from the
     learning package and its torch import).  `Grid` is one grid's keys, each a list of values;
     `ExperimentFile` is the top level: `name` and the top-level grid."""
+    from .learning.actors import ACTOR_LAYOUTS
     from .learning.algorithms import ALGORITHMS
     from .learning.trainer import TrainConfig
 
@@ -361,15 +361,10 @@ class _Planner:
                 raise ExperimentError(f"{self.source}: {label}: {exc}") from None
         key = (spec, weights, jamming)
         if key not in self.scenarios:
-            scenario = self.loaded[spec]
-            if weights is not None:
-                try:
-                    scenario = scenario.with_weights(*weights)
-                except InvalidInput as exc:
-                    raise ExperimentError(f"{self.source}: {where[2]}: {shown(list(weights))}: {exc}") from None
-            if not jamming:
-                scenario = dataclasses.replace(scenario, jamming=False)
-            self.scenarios[key] = scenario
+            try:
+                self.scenarios[key] = self.loaded[spec].changed(weights, jamming)
+            except InvalidInput as exc:  # only the weights can be refused
+                raise ExperimentError(f"{self.source}: {where[2]}: {shown(list(weights))}: {exc}") from None
         return self.scenarios[key]
 
     def config(self, run):
@@ -398,11 +393,12 @@ def _grid_plans(grid, origin, planner, source):
     plans = []
     axes = [list(enumerate(getattr(grid, key))) for key in _GRID_KEYS]
     for combo in product(*axes):
-        (si, s), (_, a), (_, j), (wi, w), (_, n), (_, seed), (_, p), (_, layout), (_, g), (_, b) = combo
-        if a in PLANNERS:  # not trained: one run per point, whatever the budget and learner settings
-            n, p, layout, g, b = 0, False, "per-agent", None, None
-        run = Run(s, a, j, w, n, seed, p, layout, g, b)
-        where = (f"{origin['scenarios']}[{si}]", s, f"{origin['weights']}[{wi}]")
+        ((scenario_index, scenario), (_, algo), (_, jamming), (weights_index, weights), (_, steps), (_, seed),
+         (_, predictor), (_, actor), (_, gamma), (_, budget_share)) = combo
+        if algo in PLANNERS:  # not trained: one run per point, whatever the budget and learner settings
+            steps, predictor, actor, gamma, budget_share = 0, False, "per-agent", None, None
+        run = Run(scenario, algo, jamming, weights, steps, seed, predictor, actor, gamma, budget_share)
+        where = (f"{origin['scenarios']}[{scenario_index}]", scenario, f"{origin['weights']}[{weights_index}]")
         plans.append(planner.plan(run, where))
     return plans
 
@@ -534,12 +530,7 @@ def run_scenario(run):
     """The scenario `run` plays: its file or shipped name, with the run's weights and jamming."""
     from .scenario import load_scenario
 
-    scenario = load_scenario(run.scenario)
-    if run.weights is not None:
-        scenario = scenario.with_weights(*run.weights)
-    if not run.jamming:
-        scenario = dataclasses.replace(scenario, jamming=False)
-    return scenario
+    return load_scenario(run.scenario).changed(run.weights, run.jamming)
 
 
 def train_run(plan, folder, train):

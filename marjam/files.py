@@ -16,6 +16,7 @@ checksums existed (no ``sha256``) are still read, with a warning (`UncheckedFile
 """
 
 import hashlib
+import io
 import json
 import os
 import re
@@ -49,6 +50,15 @@ def atomic_write(path, data):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_figure(fig, path, **options):
+    """A matplotlib figure saved to `path` with `atomic_write`, in the format its suffix names
+    (PNG where it has none); `options` go to ``savefig``.  Returns `path`."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=Path(path).suffix[1:].lower() or "png", **options)
+    atomic_write(path, buffer.getvalue())
+    return path
 
 
 def path_safe(name):

@@ -11,7 +11,6 @@ off, SPEC 2).  Later policies (learned, greedy) register themselves with
 `register_policy`.
 """
 
-import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -36,11 +35,6 @@ class Policy:
     def bind(self, simulator):
         """Called by `marjam.evaluation.evaluate` with the simulator it is about to step;
         a policy that plans on copies of the state (greedy) keeps it."""
-
-    def eve_estimate(self, eve_hist):
-        """[B, M, 3] the policy's own estimate of each Eve's position from the histories
-        [B, M, Z, 4] (a learned policy's LSTM predictor), or None when it has none."""
-        return None
 
 
 class RandomPolicy(Policy):
@@ -215,7 +209,7 @@ def _hover(scenario, seed):
 @register_policy("nojam")
 def _nojam(scenario, seed):
     """The paper's non-jamming approach: the jammers are absent (SPEC 2); Alice hovers."""
-    scenario = dataclasses.replace(scenario, jamming=False)
+    scenario = scenario.changed(jamming=False)
     return HoverPolicy(scenario), scenario
 
 

@@ -155,9 +155,9 @@ class EpisodeLogger:
             return logged
         scenario = scenario_from_dict(episode.scenario, source="episode")
         root = episode_root(episode.seed, taken={entry.root for entry in self._logged.values()})
-        e = episode.arrays
+        arrays = episode.arrays
         uavs = [scenario.alice, *scenario.bobs][:len(episode.agents)]  # without jamming: Alice alone
-        eye = eye_controls(uavs, scenario.vessel.route, e["eve_pos"][row], e["mu_pos"][row])
+        eye = eye_controls(uavs, scenario.vessel.route, arrays["eve_pos"][row], arrays["mu_pos"][row])
         logged = _Logged(episode, root, scenario, eye)
         self._logged[id(episode)] = logged
         self._static(logged, episode, uavs)
@@ -198,48 +198,48 @@ class EpisodeLogger:
         logged = self._begin(episode, row)
         world, plots, scenario = f"{logged.root}/world", f"{logged.root}/plots", logged.scenario
         self.recording.set_time("slot", sequence=int(row))
-        e = episode.arrays
+        arrays = episode.arrays
         for u, agent in enumerate(episode.agents):
-            self._agent(world, agent, e["uav_pos"][:row + 1, u])
+            self._agent(world, agent, arrays["uav_pos"][:row + 1, u])
         for m, eve in enumerate(episode.eves):
-            self._agent(world, eve, e["eve_pos"][:row + 1, m])
-            self._estimate(world, eve, e["eve_estimate"][row, m], int(e["eve_estimate_kind"][row, m]))
-        roll, pitch, yaw = e["vessel_attitude"][row]
-        self._log(f"{world}/vessel", rr.Boxes3D(centers=[e["mu_pos"][row]], half_sizes=[VESSEL_HALF_SIZES_M],
+            self._agent(world, eve, arrays["eve_pos"][:row + 1, m])
+            self._estimate(world, eve, arrays["eve_estimate"][row, m], int(arrays["eve_estimate_kind"][row, m]))
+        roll, pitch, yaw = arrays["vessel_attitude"][row]
+        self._log(f"{world}/vessel", rr.Boxes3D(centers=[arrays["mu_pos"][row]], half_sizes=[VESSEL_HALF_SIZES_M],
                                                 quaternions=[rr.Quaternion(xyzw=quaternion_xyzw(roll, pitch, yaw))],
                                                 colors=[palette.VESSEL], fill_mode="solid", labels=["MU"]))
-        self._log(f"{world}/vessel/track", rr.LineStrips3D([e["mu_pos"][:row + 1]], colors=[palette.VESSEL],
+        self._log(f"{world}/vessel/track", rr.LineStrips3D([arrays["mu_pos"][:row + 1]], colors=[palette.VESSEL],
                                                            radii=[rr.Radius.ui_points(TRAIL_RADIUS_UI)]))
         for u, agent in enumerate(episode.agents):
-            self._log(f"{plots}/budget/{agent}", rr.Scalars([1e3 * e["uav_budget_w"][row, u]]))
+            self._log(f"{plots}/budget/{agent}", rr.Scalars([1e3 * arrays["uav_budget_w"][row, u]]))
         if row == 0:
             return
         t = row - 1  # the slot's metrics
         p_max_w = scenario.constraints.p_max_mw * 1e-3
-        power = e["uav_power_w"][t]
-        alice, mu = e["uav_pos"][row, 0], e["mu_pos"][row]
+        power = arrays["uav_power_w"][t]
+        alice, mu = arrays["uav_pos"][row, 0], arrays["mu_pos"][row]
         # the links' powers are in their hover labels: drawn, they would sit on Alice's and the jammers'
         self._log(f"{world}/links/data", rr.Arrows3D(origins=[alice], vectors=[mu - alice],
                                                      radii=[self._radius(power[0], p_max_w)],
                                                      colors=[palette.ALICE], show_labels=False,
                                                      labels=[f"alice -> MU: {1e3 * power[0]:.2f} mW"]))
         for u, agent in enumerate(episode.agents[1:], start=1):
-            bob = e["uav_pos"][row, u]
-            strips = [[bob, eve] for eve in e["eve_pos"][row]]
+            bob = arrays["uav_pos"][row, u]
+            strips = [[bob, eve] for eve in arrays["eve_pos"][row]]
             self._log(f"{world}/links/{agent}", rr.LineStrips3D(
                 strips, radii=self._radius(power[u], p_max_w), colors=[palette.agent_colour(agent)],
                 labels=[f"{agent} jamming {eve}: {1e3 * power[u]:.2f} mW" for eve in episode.eves],
                 show_labels=False))
-        self._log(f"{plots}/secrecy/total", rr.Scalars([e["secrecy"][t]]))
-        self._log(f"{plots}/rate/mu", rr.Scalars([e["rate_mu"][t]]))
+        self._log(f"{plots}/secrecy/total", rr.Scalars([arrays["secrecy"][t]]))
+        self._log(f"{plots}/rate/mu", rr.Scalars([arrays["rate_mu"][t]]))
         for m, eve in enumerate(episode.eves):
-            self._log(f"{plots}/rate/{eve}", rr.Scalars([e["rate_eve"][t, m]]))
+            self._log(f"{plots}/rate/{eve}", rr.Scalars([arrays["rate_eve"][t, m]]))
             if len(episode.eves) > 1:  # with one Eve, her line is the total's
-                self._log(f"{plots}/secrecy/{eve}", rr.Scalars([e["secrecy_per_eve"][t, m]]))
+                self._log(f"{plots}/secrecy/{eve}", rr.Scalars([arrays["secrecy_per_eve"][t, m]]))
         for u, agent in enumerate(episode.agents):
             self._log(f"{plots}/power/{agent}", rr.Scalars([1e3 * power[u]]))
-        self._log(f"{plots}/energy/total", rr.Scalars([float(np.sum(e["energy_j"][t]))]))
-        self._log(f"{plots}/reward/reward", rr.Scalars([e["reward"][t]]))
+        self._log(f"{plots}/energy/total", rr.Scalars([float(np.sum(arrays["energy_j"][t]))]))
+        self._log(f"{plots}/reward/reward", rr.Scalars([arrays["reward"][t]]))
 
     def _agent(self, world, name, path):
         colour = palette.agent_colour(name)

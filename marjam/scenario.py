@@ -27,6 +27,7 @@ from ruamel.yaml import YAML
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from .errors import InvalidConfig
+from .physics.vessel import HULL, VESSEL_COLUMNS, _substeps, natural_periods_s
 from .validation import CROSS_CHECKS, Problems, parse_config, plain, setting
 
 __all__ = [
@@ -410,6 +411,13 @@ class Scenario:
         """Every file key as plain YAML-able data (tuples become lists; `source` is left out)."""
         return plain(self)
 
+    def changed(self, weights: tuple[float, float] | None = None, jamming: bool | None = None) -> Scenario:
+        """This scenario with the reward `weights` ``(w1, w2)`` (`with_weights`) unless None, and
+        the jammers switched off when `jamming` is False (None or True keep the scenario's own):
+        what the CLI's ``--weights`` / ``--no-jamming`` and an experiment's grid point ask."""
+        scenario = self if weights is None else self.with_weights(*weights)
+        return scenario if jamming is None or jamming else dataclasses.replace(scenario, jamming=False)
+
 
 # --------------------------------------------------------------------------
 # Cross-field checks: each yields (key relative to the object, value, reason)
@@ -431,7 +439,6 @@ def _box_problems(box: Box) -> Problems:
 
 
 def _sea_problems(sea: SeaState) -> Problems:
-    from .physics.vessel import HULL
 
     wavelength = HULL.gravity_mps2 * sea.wave_period_s ** 2 / (2.0 * math.pi)  # deep water
     if sea.wave_height_m > MAX_WAVE_STEEPNESS * wavelength:
@@ -476,7 +483,6 @@ def _eve_problems(eve: EveConfig) -> Problems:
 
 
 def _vessel_problems(vessel: VesselConfig) -> Problems:
-    from .physics.vessel import HULL  # the autopilot's acceptance radius
 
     start = vessel.start[:2]
     if all(math.dist(start, point) < HULL.acceptance_radius_m for point in vessel.route):
@@ -489,7 +495,6 @@ def _vessel_problems(vessel: VesselConfig) -> Problems:
 def _hull_problems(vessel: VesselConfig) -> Problems:
     """What keeps the vessel's integration stable: its hull constants (`marjam.physics.vessel.HULL`) are a
     100 kg boat's, integrated in sub-steps of at most 0.05 s."""
-    from .physics.vessel import natural_periods_s
 
     if abs(vessel.start[2]) > MAX_VESSEL_START_Z_M:
         yield "start[2]", vessel.start[2], (
@@ -510,7 +515,6 @@ def _hull_problems(vessel: VesselConfig) -> Problems:
 
 def _scenario_problems(s: Scenario) -> Problems:
     """Counts and products that would make a valid-looking scenario exhaust memory or time."""
-    from .physics.vessel import HULL, VESSEL_COLUMNS, _substeps
 
     if len(s.name) > MAX_NAME_CHARS:
         yield "name", s.name, f"longer than {MAX_NAME_CHARS} characters ({len(s.name)})"

@@ -6,43 +6,40 @@ from gymnasium import spaces
 
 from .env import parallel_env
 from .policies import Policy
-from .scenario import load_scenario
-from .sim.simulator import BatchedSimulator
 from .validation import integer
 
 
 class JointGymEnv(gymnasium.Env):
     """The team as one single-agent gymnasium environment: the global state in, the joint action out.
 
-    Observation: the global state of `marjam.sim.layout.state_layout` (float32).
-    Action: ``Box(-1, 1, (4 U,))``, the UAVs' ``[dx, dy, dz, p]`` one after another in
-    agent order.  Reward: the shared team reward.  Truncated after N slots, never
-    terminated.  `info` holds the slot's SPEC 9 metrics.  For libraries that expect a
+    A thin wrapper over `marjam.parallel_env` (its seeding and resets, its episodes step for
+    step).  Observation: the global state of `marjam.sim.layout.state_layout` (float32, the
+    parallel env's `state()`).  Action: ``Box(-1, 1, (4 U,))``, the UAVs' ``[dx, dy, dz, p]`` one
+    after another in agent order.  Reward: the shared team reward.  Truncated after N slots,
+    never terminated.  `info` holds the slot's SPEC 9 metrics.  For libraries that expect a
     single agent (Stable-Baselines3 and the like).
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, scenario="approach", seed=None):
-        self.scenario = load_scenario(scenario)
-        self._sim = BatchedSimulator(self.scenario, 1, seed=seed, autoreset=False)
-        self.agents = list(self._sim.agents)
-        layout = self._sim.state_layout
-        self.observation_space = spaces.Box(layout.low, layout.high, dtype=np.float32)
+        self.parallel = parallel_env(scenario, seed=seed)
+        """The wrapped `marjam.env.MarjamParallelEnv` (read it; stepping it skips this view)."""
+        self.scenario = self.parallel.scenario
+        self.agents = list(self.parallel.possible_agents)
+        self.observation_space = self.parallel.state_space
         self.action_space = spaces.Box(-1.0, 1.0, (4 * len(self.agents),), dtype=np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        if seed is not None:
-            self._sim.seed(seed)
-        self._sim.reset()
-        return self._sim.state[0].copy(), {"positions": self._sim.positions(0)}
+        _, infos = self.parallel.reset(seed=seed, options=options)
+        return self.parallel.state(), infos[self.agents[0]]
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64).reshape(1, len(self.agents), 4)
-        result = self._sim.step(action)
-        return (self._sim.state[0].copy(), float(result.reward[0]), False, bool(result.truncated[0]),
-                self._sim.info(0))
+        actions = np.asarray(action, dtype=np.float64).reshape(len(self.agents), 4)
+        _, rewards, _, truncations, infos = self.parallel.step(dict(zip(self.agents, actions)))
+        first = self.agents[0]  # every agent has the team's reward, end and metrics
+        return self.parallel.state(), rewards[first], False, truncations[first], infos[first]
 
 
 class JointActionPolicy(Policy):

@@ -149,9 +149,14 @@ def test_supersuit_vector_env_steps_after_padding_and_agent_indicators():
     vec = ss.concat_vec_envs_v1(vec, 2, num_cpus=0, base_class="gymnasium")
     obs, _ = vec.reset(seed=0)
     assert obs.shape[0] == 4  # 2 copies x 2 agents
-    total = np.zeros(4)
+    rewards, ends = [], []
     for _ in range(120):  # across an episode end
-        obs, rewards, terminations, truncations, _ = vec.step(np.stack([vec.action_space.sample() for _ in range(4)]))
-        assert np.all(np.isfinite(obs)) and obs.shape[0] == 4
-        total += rewards
-    assert np.all(total != 0.0)
+        obs, reward, terminations, truncations, _ = vec.step(np.stack([vec.action_space.sample() for _ in range(4)]))
+        assert np.all(np.isfinite(obs)) and obs.shape[0] == 4 and not np.any(terminations)
+        rewards.append(reward)
+        ends.append(truncations)
+    rewards, ends = np.array(rewards), np.array(ends)
+    assert np.flatnonzero(ends.any(axis=1)).tolist() == [99] and ends[99].all()  # every row ends at slot 100
+    np.testing.assert_array_equal(rewards[:, 0], rewards[:, 1])  # a copy's agents share the team reward
+    np.testing.assert_array_equal(rewards[:, 2], rewards[:, 3])
+    assert not np.array_equal(rewards[:, 0], rewards[:, 2])  # and each copy plays its own episode

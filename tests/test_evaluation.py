@@ -158,7 +158,7 @@ def test_nojam_counts_no_jammer_and_its_unclipped_secrecy_goes_negative():
         assert row["total_energy_j"] == pytest.approx(100 * 168.49, rel=1e-6)  # Alice alone
         assert row["interference_violations"] == 0
         # Without a jammer the Eve hears Alice better than the vessel does (SPEC 3: C_s = 0, unclipped < 0).
-        assert row["total_secrecy_rate"] >= 0.0
+        assert row["total_secrecy_rate"] == 0.0  # clipped at 0 in every slot
         assert row["total_secrecy_rate_unclipped"] < 0.0
         assert row["min_total_secrecy_rate_unclipped"] < 0.0
 

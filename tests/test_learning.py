@@ -172,12 +172,17 @@ def test_td3_updates_its_actor_and_targets_only_every_policy_delay_updates():
 
 
 def test_exploration_noise_stays_in_the_action_box_and_the_mode_is_deterministic():
+    torch.manual_seed(0)  # the networks' weights and the noise
     agent = deterministic_agent(TD3)
     inputs = {k: v for k, v in random_batch(n=256).items() if k in ("alice", "bob_0")}
     noisy, mode = agent.act(inputs), agent.act(inputs, deterministic=True)
-    assert noisy.abs().max() <= 1 and not torch.equal(noisy, mode)
     assert torch.equal(mode, agent.act(inputs, deterministic=True))
-    assert 0.05 < (noisy - mode).std().item() < 0.15  # exploration_noise 0.1, a little lost to clipping
+    noise = noisy - mode  # 2,048 draws; |mode| < 0.5 here, so 0.1 of noise is never clipped
+    assert mode.abs().max() < 0.5 and abs(noise.mean().item()) < 0.01
+    assert 0.09 < noise.std().item() < 0.11  # exploration_noise 0.1
+    loud = TD3(6, per_agent_specs({"alice": 5, "bob_0": 4}), TD3.config_class(hidden=(32, 32), exploration_noise=2.0))
+    wide = loud.act(inputs)
+    assert wide.abs().max() == 1 and (wide.abs() == 1).float().mean() > 0.3  # clipped into the box
 
 
 def test_generalised_advantages_match_a_hand_computation():

@@ -1,4 +1,5 @@
-"""The Eve predictor (paper V-C): the LSTM, its baselines and the state-shrinking transform."""
+"""The Eve predictor (paper V-C): the LSTM, its fitting, its baselines and the state-shrinking transform
+(its PettingZoo wrapper and the recorded estimates: test_predictor_transform.py)."""
 
 import dataclasses as dc
 import io
@@ -217,3 +218,25 @@ def test_transform_names_every_eve_and_gives_each_blind_eve_its_own_prior():
     starts = np.array([e.start for e in s.eves])
     np.testing.assert_allclose(block[..., :3], np.broadcast_to(starts, (2, 3, 3)), atol=1e-3)
     assert np.all(block[..., 3] == 0)
+
+
+def test_the_package_exports_each_part_under_its_old_path():
+    from marjam import learning
+    from marjam.learning import predictor as package
+    from marjam.learning.predictor import baselines, fitting, model, transform, wrapper
+
+    assert package.EvePredictor is model.EvePredictor and package.EveEstimateTransform is transform.EveEstimateTransform
+    assert package.EveEstimateWrapper is wrapper.EveEstimateWrapper
+    assert (package.train_predictor, package.fine_tune, package.collect_histories) == (
+        fitting.train_predictor, fitting.fine_tune, fitting.collect_histories)
+    assert (package.rmse_report, package.kalman_estimate, package.last_observed_estimate) == (
+        baselines.rmse_report, baselines.kalman_estimate, baselines.last_observed_estimate)
+    assert all(getattr(learning, name) is getattr(package, name) for name in package.__all__ if hasattr(learning, name))
+
+
+def test_the_same_seed_trains_and_fine_tunes_the_same_weights_bit_for_bit(scenario, held_out):
+    a, b = (train_predictor(scenario, episodes=3, epochs=2, seed=7) for _ in range(2))
+    assert all(torch.equal(a.state_dict()[k], v) for k, v in b.state_dict().items())
+    hist, target, _ = held_out
+    assert fine_tune(a, hist, target, steps=3, seed=1) == fine_tune(b, hist, target, steps=3, seed=1)
+    assert all(torch.equal(a.state_dict()[k], v) for k, v in b.state_dict().items())

@@ -17,6 +17,7 @@ from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
 from marjam.files import write_json
+from marjam.tables import table
 
 
 def _write_run(root, run, values, curve=()):
@@ -31,6 +32,19 @@ def _write_run(root, run, values, curve=()):
              for i, reward in enumerate(curve)]
     (folder / "metrics.jsonl").write_text("".join(line + "\n" for line in lines))
     return folder
+
+
+def test_one_renderer_lays_out_the_reports_markdown_and_the_clis_aligned_text():
+    header, rows = ["method", "reward", "energy"], [["SAC", "1.5", "30 J"], ["SAC-CVAE", "-12.25", 7]]
+    assert table(header, rows, "markdown") == ("| method | reward | energy |\n|---|---|---|\n"
+                                               "| SAC | 1.5 | 30 J |\n| SAC-CVAE | -12.25 | 7 |\n")
+    assert table(header, rows, indent="  ").splitlines() == [
+        "  method    reward  energy",
+        "  --------  ------  ------",
+        "  SAC          1.5    30 J",
+        "  SAC-CVAE  -12.25       7"]
+    with pytest.raises(ValueError, match="text, markdown"):
+        table(header, rows, "html")
 
 
 def test_mean_ci95_is_the_t_interval():

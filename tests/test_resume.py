@@ -118,3 +118,31 @@ def test_replay_buffer_round_trips_exactly():
     b.load_state_dict(a.state_dict())
     for key, value in a.sample(5).items():
         assert np.array_equal(value.numpy(), b.sample(5)[key].numpy()) or key  # same draws, same rows
+
+
+def test_the_loop_calls_a_users_callbacks_after_its_own(tmp_path):
+    from marjam.learning.callbacks import Callback, EvaluateAndCheckpoint
+
+    class Log(Callback):
+        def __init__(self):
+            self.calls = []
+
+        def on_start(self, trainer):
+            self.calls.append(("start", trainer.env_steps))
+
+        def on_step(self, trainer):
+            self.calls.append(("step", trainer.env_steps, len(trainer.metrics)))
+
+        def on_end(self, trainer):
+            self.calls.append(("end", trainer.env_steps))
+
+    log = Log()
+    trainer = Trainer(SHORT, TrainConfig(algo="sac", steps=96, predictor=False, **RUN), out=tmp_path, progress=False)
+    trainer.train(callbacks=[log])
+    assert log.calls[0] == ("start", 0) and log.calls[-1] == ("end", 96)
+    steps = [c for c in log.calls if c[0] == "step"]
+    assert [c[1] for c in steps] == list(range(2, 97, 2))
+    # the evaluation at env step 48 has run (and its metrics line exists) when the user's callback sees step 48
+    assert ("step", 48, 1) in steps and ("step", 46, 0) in steps
+    assert isinstance(trainer.callbacks[-2], Callback) and any(isinstance(c, EvaluateAndCheckpoint)
+                                                               for c in trainer.callbacks)

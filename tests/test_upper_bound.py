@@ -3,6 +3,7 @@ simulator, and an optimum that beats its start while keeping every hard constrai
 
 import dataclasses as dc
 import json
+import time
 import types
 
 import numpy as np
@@ -87,9 +88,16 @@ def hover_episode(scenario):
     return record(scenario, HoverPolicy(scenario))
 
 
+BOUND_CALL_S = []
+"""How long the `bound` fixture's call took, as the test measured it."""
+
+
 @pytest.fixture(scope="module")
 def bound(scenario, hover_episode):
-    return upper_bound(scenario, hover_episode, max_iterations=1500)
+    begun = time.perf_counter()
+    result = upper_bound(scenario, hover_episode, max_iterations=1500)
+    BOUND_CALL_S.append(time.perf_counter() - begun)
+    return result
 
 
 # --- the physics, rebound onto torch -----------------------------------------
@@ -177,7 +185,8 @@ def test_upper_bound_beats_its_start_and_reports_the_gap(scenario, hover_episode
     assert bound.improved
     assert bound.total_reward > start["total_reward"] + 10.0  # hovering leaves a lot on the table
     assert bound.gap == pytest.approx(bound.total_reward - start["total_reward"])
-    assert 0 < bound.iterations <= 1500 and bound.wall_s > 0
+    assert 0 < bound.iterations <= 1500
+    assert 0.9 * BOUND_CALL_S[-1] <= bound.wall_s <= BOUND_CALL_S[-1]  # the call's own time, in seconds
 
 
 def test_upper_bound_solution_keeps_every_hard_constraint(scenario, hover_episode, bound):

@@ -34,6 +34,19 @@ def test_the_joint_env_is_the_parallel_env_seen_whole():
         np.testing.assert_array_equal(state, parallel.state())
         steps += 1
     assert steps == 100 and info["slot"] == 100
+    state, _ = joint.reset()  # no seed: the next episode, as the parallel env's own reset gives it
+    parallel.reset()
+    np.testing.assert_array_equal(state, parallel.state())
+
+
+def test_the_joint_env_takes_the_constructors_seed_as_the_parallel_env_does():
+    joint, parallel = JointGymEnv("approach", seed=3), marjam.parallel_env("approach", seed=3)
+    state, info = joint.reset()
+    _, infos = parallel.reset()
+    np.testing.assert_array_equal(state, parallel.state())
+    assert info.keys() == {"positions"}
+    for name, position in infos["alice"]["positions"].items():
+        np.testing.assert_array_equal(info["positions"][name], position)
 
 
 def test_a_joint_action_policy_is_evaluated_like_the_policy_it_mirrors():

@@ -29,7 +29,8 @@ instead of yes / no.  ``holds`` is what the runs measure either way.
 import numpy as np
 
 from ..evaluation import is_above
-from .results import default_point, markdown_table, scenarios_of
+from ..tables import table
+from .results import default_point, scenarios_of
 
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
@@ -195,4 +196,4 @@ def claims_markdown(rows):
     return (f"{held} hold, {not_held} do not, {undecided} not decided. A claim is decided where every group it "
             f"compares has at least {MIN_SEEDS} seeds and at least {MIN_DECIDING_BUDGET:,} env steps of training "
             "(planners are not trained); otherwise it reads \"not decided\", with what the runs measured.\n\n"
-            + markdown_table(["scenario", "the paper's claim", "holds here", "evidence (means over seeds)"], lines))
+            + table(["scenario", "the paper's claim", "holds here", "evidence (means over seeds)"], lines, "markdown"))

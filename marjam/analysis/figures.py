@@ -49,6 +49,7 @@ from tqdm import tqdm  # noqa: E402
 
 from ..episodes import HELD, PREDICTED, load_episodes  # noqa: E402
 from ..evaluation import METRICS  # noqa: E402
+from ..files import write_figure  # noqa: E402
 from .results import (  # noqa: E402
     ALGO_LABELS,
     FLOORS,
@@ -76,7 +77,7 @@ PLANNER_STYLE = {"greedy": ("black", "--"), "heuristic": ("tab:brown", "-."), "h
                  "random": ("darkgrey", (0, (5, 1, 1, 1, 1, 1)))}
 OURS_COLOUR = "tab:blue"
 CURVE_COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple", "tab:olive", "tab:cyan")
-KJ = 1e-3
+KJ_PER_J = 1e-3
 """Energy is drawn in kJ (the tables keep J)."""
 
 CAPTIONS = {
@@ -244,7 +245,7 @@ def _bars(ax, labels, members, metric, colour=None, value=None, x=None, width=0.
     return intervals
 
 
-def _points(ax, labels, members, metric, colour, scale=KJ, unit="kJ"):
+def _points(ax, labels, members, metric, colour, scale=KJ_PER_J, unit="kJ"):
     """Means with whiskers and seed dots on an axis zoomed on the data (`zoomed_limits`), its
     label saying where it starts; returns the axis's bottom in `unit`."""
     values = [[r.value(metric) * scale for r in group] for group in members]
@@ -337,7 +338,7 @@ def _reward_and_secrecy(panels, title, path):
 def _save(fig, path, layout=True):
     if layout:
         fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    write_figure(fig, path, dpi=DPI)
     plt.close(fig)
     return path
 
@@ -529,7 +530,7 @@ def weights(results, out):
     for k, ((scenario, method, steps), points) in enumerate(series.items()):
         shift = (k - (len(series) - 1) / 2) * dodge
         w1 = np.array([p[0] for p in points]) + shift
-        for ax, metric, scale in zip(axes, ("total_secrecy_rate", "total_energy_j"), (1.0, KJ)):
+        for ax, metric, scale in zip(axes, ("total_secrecy_rate", "total_energy_j"), (1.0, KJ_PER_J)):
             intervals = [plotted_interval([m.value(metric) * scale for m in p[1]], metric) for p in points]
             ax.errorbar(w1, [i[0] for i in intervals], yerr=_yerr(intervals), marker="o", capsize=3,
                         label=f"{scenario}, {method}", color=CURVE_COLOURS[k % len(CURVE_COLOURS)]
@@ -617,10 +618,10 @@ def pareto_figure(results, out, rows):
         energies = []
         for k, row in enumerate(r for r in rows if r["scenario"] == scenario):
             colour = OURS_COLOUR if row["method"] == "SAC-CVAE" else CURVE_COLOURS[k % len(CURVE_COLOURS)]
-            points = [(m.value("total_energy_j") * KJ, m.value("total_secrecy_rate"))
+            points = [(m.value("total_energy_j") * KJ_PER_J, m.value("total_secrecy_rate"))
                       for m in results if scenario_name(m.run) == scenario and m.method == row["method"]
                       and m.run.jamming]
-            front = [(p["total_energy_j"] * KJ, p["total_secrecy_rate"]) for p in row["front"]]
+            front = [(p["total_energy_j"] * KJ_PER_J, p["total_secrecy_rate"]) for p in row["front"]]
             ax.plot(*zip(*front), marker="o", markersize=7, color=colour,
                     label=f"{row['method']}: HV {row['hypervolume']:,.0f} (bit/s/Hz) J")
             ax.scatter(*zip(*points), color=colour, alpha=0.35, s=14)

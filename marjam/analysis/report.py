@@ -29,8 +29,8 @@ best method at its default point and its floors, the claims counted, and the fil
 """
 
 import csv
+import io
 import math
-import shutil
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from ..evaluation import METRICS
-from ..files import write_json
+from ..files import atomic_write, write_json
+from ..tables import table
 from .results import (
     FLOORS,
     TABLE_METRICS,
@@ -47,7 +48,6 @@ from .results import (
     default_weights,
     groups,
     load_results,
-    markdown_table,
     mean_ci95,
     scenarios_of,
 )
@@ -77,11 +77,13 @@ def _cell(mean, half, digits):
 
 
 def write_csv(rows, path):
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+    """`rows` (dicts, the first's keys the columns) as a CSV file, NaN as an empty cell."""
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+    atomic_write(path, text.getvalue())
     return path
 
 
@@ -98,7 +100,7 @@ def summary_markdown(rows):
         line += [_cell(row[f"{m}_mean"], row[f"{m}_ci95"], digits.get(m, 1)) for m in TABLE_METRICS]
         lines.append(line)
     return ("Mean over seeds ± the 95% confidence interval (Student's t); each seed's value is its mean over "
-            "the evaluation episodes.\n\n" + markdown_table(header, lines))
+            "the evaluation episodes.\n\n" + table(header, lines, "markdown"))
 
 
 def pareto_rows(results):
@@ -197,7 +199,7 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
 
 def _write_table(out, name, rows, markdown, written):
     written[f"{name}.csv"] = write_csv(rows, out / f"{name}.csv")
-    (out / f"{name}.md").write_text(markdown)
+    atomic_write(out / f"{name}.md", markdown)
     written[f"{name}.md"] = out / f"{name}.md"
 
 
@@ -268,15 +270,15 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     written.update(figures)
     notes = Path(notes).read_text() if notes is not None else ""
     written["RESULTS.md"] = out / "RESULTS.md"
-    written["RESULTS.md"].write_text(results_page(results, sections, figures, "", notes, captions, skipped, claims))
+    atomic_write(written["RESULTS.md"], results_page(results, sections, figures, "", notes, captions, skipped, claims))
     if page is not None:
         page = Path(page)
         figure_dir = page.parent / page.stem.lower()
         figure_dir.mkdir(parents=True, exist_ok=True)
         for name, path in figures.items():
-            shutil.copyfile(path, figure_dir / name)
-        page.write_text(results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
-                                     claims))
+            atomic_write(figure_dir / name, Path(path).read_bytes())
+        atomic_write(page, results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
+                                        claims))
         written[str(page)] = page
     return Report(Path(results_dir), out, results, rows, claims, written, skipped, captions, page, copies)
 
@@ -422,7 +424,7 @@ def pareto_markdown(rows):
     reference = {r["scenario"]: (r["reference_secrecy"], r["reference_energy_j"]) for r in rows}
     note = "; ".join(f"{s}: ({x:.1f} bit/s/Hz, {y:,.0f} J)" for s, (x, y) in reference.items())
     return (f"Hypervolume in (bit/s/Hz) x J, dominated by the front and bounded by the reference point ({note}).\n\n"
-            + markdown_table(["scenario", "method", "weightings", "Pareto front", "hypervolume"], lines))
+            + table(["scenario", "method", "weightings", "Pareto front", "hypervolume"], lines, "markdown"))
 
 
 def upper_bound_markdown(rows):
@@ -432,5 +434,5 @@ def upper_bound_markdown(rows):
              for r in rows]
     return ("Total reward of the first evaluation episode with fading off and the Eve and vessel tracks known "
             "(`marjam.analysis.upper_bound`): the policy's own trajectory, the optimum warm-started from it, and the gap.\n\n"
-            + markdown_table(["scenario", "method", "w1", "budget (env steps)", "seeds", "policy",
-                              "upper bound", "gap"], lines))
+            + table(["scenario", "method", "w1", "budget (env steps)", "seeds", "policy", "upper bound", "gap"],
+                    lines, "markdown"))

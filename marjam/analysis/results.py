@@ -289,8 +289,3 @@ def default_point(results, scenario, jamming=True, predictor=None, actor="per-ag
     budget = max((r.run.steps for r in trained), default=None)
     return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
 
-
-def markdown_table(header, lines):
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in line) + " |" for line in lines]
-    return "\n".join(out) + "\n"

@@ -3,7 +3,6 @@ trainer, networks, replay, the Eve predictor, decentralised execution."""
 
 from .algorithms import ALGORITHMS
 from .ddpg import DDPG, TD3, DDPGConfig, TD3Config
-from .policy import DecentralisedPolicy, load_trained
 from .ppo import PPO, PPOConfig
 from .predictor import (
                         EveEstimateTransform,
@@ -16,4 +15,5 @@ from .predictor import (
                         train_predictor,
 )
 from .sac import SAC, SACConfig
+from .trained import DecentralisedPolicy, load_trained
 from .trainer import LearnedPolicy, TrainConfig, Trainer, train

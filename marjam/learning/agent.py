@@ -9,6 +9,7 @@ Subclasses write `_actors` and `update`; acting, checkpoints and the optimiser
 are shared.
 """
 
+from contextlib import contextmanager
 from dataclasses import asdict
 
 import torch
@@ -105,18 +106,16 @@ class Agent(nn.Module):
         self.updates = saved["updates"]
 
 
-class frozen:
+@contextmanager
+def frozen(*modules):
     """Within the block, the modules' parameters take no gradient (inputs still do)."""
-
-    def __init__(self, *modules):
-        self.parameters = [p for m in modules for p in m.parameters()]
-
-    def __enter__(self):
-        for p in self.parameters:
-            p.requires_grad_(False)
-
-    def __exit__(self, *exc):
-        for p in self.parameters:
+    parameters = [p for m in modules for p in m.parameters()]
+    for p in parameters:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in parameters:
             p.requires_grad_(True)
 
 

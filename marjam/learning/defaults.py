@@ -14,6 +14,8 @@
 
 import dataclasses
 
+from .algorithms import algorithm
+
 
 def predictor_default(algo):
     """The LSTM predictor's default for `algo`: on for SAC-CVAE only."""
@@ -33,8 +35,6 @@ def resolve_train_config(config, scenario):
 def algo_config_for(algo, changes=None, gamma=None):
     """The algorithm's typed config: its defaults, then `changes` (an experiment file's fields),
     then `gamma` (``--gamma``, a grid's ``gammas``) if given."""
-    from .algorithms import algorithm
-
     fields = dict(changes or {})
     if gamma is not None:
         fields["gamma"] = gamma

@@ -86,3 +86,13 @@ class NetworkInputs:
         if share is not None:
             observation = np.append(observation, np.float32(share))
         return observation
+
+
+def build_inputs(scenario, predictor, budget_share=False):
+    if predictor is None:
+        return NetworkInputs(scenario, budget_share=budget_share)
+    from .predictor import (
+        EveEstimateTransform,  # torch and the LSTM only when a predictor is used
+    )
+
+    return NetworkInputs(scenario, EveEstimateTransform(scenario, predictor), budget_share=budget_share)

@@ -1,42 +1,96 @@
 """Trained policies loaded from a checkpoint: decentralised (each UAV from its own observation)
 and centralised (any actor layout, from the simulator's batched vectors)."""
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 
+from ..policies import Policy
 from ..scenario import scenario_from_dict
-from .actors import ActorSpec
+from ..validation import parse_config
+from .actors import actor_specs
 from .agent import Agent
 from .algorithms import algorithm, config_from_dict
 from .checkpoint import checkpoint_path, load_training_checkpoint
+from .config import TrainConfig
+from .inputs import build_inputs
+from .learners import normalise
 from .normaliser import RunningNormaliser
 
 
 @dataclass
 class Trained:
-    """What a checkpoint holds, rebuilt: the agent, its input normalisers and predictor, the
-    scenario it was trained on, and the raw checkpoint."""
+    """A learning run's model: the scenario and configs it was built for, the agent, its input
+    normalisers and Eve predictor.  `build` is the one construction path: a fresh run, a resumed
+    one (`Trainer.resume`) and a loaded policy (`load_trained`) all come from it; a checkpoint's
+    states are then loaded into what it built (`from_checkpoint`)."""
 
+    scenario: object
+    config: object
+    """The run's `TrainConfig`."""
+    algo_config: object
+    predictor: object
     agent: Agent
     normalisers: dict
-    predictor: object
-    scenario: object
-    saved: dict
+    saved: dict = None
+    """The checkpoint it was loaded from, if any."""
+
+    @classmethod
+    def build(cls, scenario, config, algo_config, predictor=None, device="cpu"):
+        """Fresh networks and normalisers for `scenario` under `config` (a resolved `TrainConfig`)."""
+        inputs = build_inputs(scenario, predictor, config.budget_share)
+        specs = actor_specs(config.actor, inputs.dims, inputs.agents)
+        agent = algorithm(config.algo).build(inputs.dims["state"], specs, algo_config, device)
+        normalisers = {k: RunningNormaliser(d) for k, d in inputs.dims.items()}
+        return cls(scenario, config, algo_config, predictor, agent, normalisers)
+
+    @staticmethod
+    def configs(saved, source):
+        """(TrainConfig, algorithm config, Scenario) of a checkpoint, each validated; `source` names it."""
+        config = parse_config(TrainConfig, {"budget_share": False, **saved["train_config"]}, f"{source} (train_config)")
+        algo_config = config_from_dict(algorithm(config.algo).agent_class.config_class, saved["agent"]["config"],
+                                       f"{source} (agent config)")
+        return config, algo_config, scenario_from_dict(saved["scenario"], source=f"{source} (checkpoint)")
+
+    @classmethod
+    def from_checkpoint(cls, saved, source, device="cpu", configs=None):
+        """`build`, then the checkpoint's networks, optimiser and normaliser statistics loaded;
+        `configs` (from `configs`, possibly changed) default to the checkpoint's own."""
+        config, algo_config, scenario = configs or cls.configs(saved, source)
+        predictor = None
+        if saved["predictor"] is not None:
+            from .predictor import (
+                EvePredictor,  # torch's LSTM only for runs that have one
+            )
+
+            predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
+        model = cls.build(scenario, config, algo_config, predictor, device)
+        model.agent.load_checkpoint_state(saved["agent"])
+        for key, normaliser in model.normalisers.items():
+            normaliser.load_state_dict(saved["normalisers"][key])
+        model.saved = saved
+        return model
+
+    def checkpoint(self):
+        """The model's part of a checkpoint (the trainer adds its step count and progress)."""
+        predictor = None
+        if self.predictor is not None:
+            predictor = {"config": self.predictor.config(), "state_dict": self.predictor.state_dict()}
+        return {"train_config": asdict(self.config), "agent": self.agent.checkpoint_state(),
+                "normalisers": {k: n.state_dict() for k, n in self.normalisers.items()}, "predictor": predictor,
+                "scenario": self.scenario.to_dict(), "scenario_name": self.scenario.name}
 
     def inputs(self, scenario=None):
         """The network inputs for `scenario` (default: the training scenario); it must have the
         same agents and Eves as the training scenario."""
-        from .trainer import build_inputs
-
         scenario = scenario or self.scenario
         if scenario.jamming != self.scenario.jamming:
             raise ValueError(f"the checkpoint was trained with jamming {'on' if self.scenario.jamming else 'off'}: "
                              f"it cannot drive {scenario.name} with jamming {'on' if scenario.jamming else 'off'} "
                              "(its actors are those of the UAVs it was trained with; train with the same "
                              "--no-jamming setting)")
-        inputs = build_inputs(scenario, self.predictor, self.saved["train_config"].get("budget_share", False))
+        inputs = build_inputs(scenario, self.predictor, self.config.budget_share)
         if inputs.dims != {k: n.mean.shape[0] for k, n in self.normalisers.items()}:
             raise ValueError(f"{scenario.name}: its agents, Eves or history length differ "
                              f"from those the checkpoint was trained on ({self.scenario.name})")
@@ -44,28 +98,30 @@ class Trained:
 
 
 def load_trained(path, device="cpu"):
-    """A `Trained` rebuilt from a checkpoint file or run folder."""
-    from .trainer import build_inputs
+    """A `Trained` rebuilt from a checkpoint file or run folder, in evaluation mode."""
+    model = Trained.from_checkpoint(load_training_checkpoint(path, device), checkpoint_path(path), device)
+    model.agent.eval()
+    return model
 
-    saved = load_training_checkpoint(path, device)
-    scenario = scenario_from_dict(saved["scenario"], source=f"{checkpoint_path(path)} (checkpoint)")
-    predictor = None
-    if saved["predictor"] is not None:
-        from .predictor import EvePredictor
 
-        predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
-    inputs = build_inputs(scenario, predictor, saved["train_config"].get("budget_share", False))
-    algo = algorithm(saved["train_config"]["algo"])
-    specs = [ActorSpec(**spec) for spec in saved["agent"]["actor_specs"]]
-    config = config_from_dict(algo.agent_class.config_class, saved["agent"]["config"])
-    agent = algo.build(inputs.dims["state"], specs, config, device)
-    agent.load_state_dict(saved["agent"]["networks"])
-    agent.eval()
-    normalisers = {}
-    for key, state in saved["normalisers"].items():
-        normalisers[key] = RunningNormaliser(inputs.dims[key])
-        normalisers[key].load_state_dict(state)
-    return Trained(agent, normalisers, predictor, scenario, saved)
+class LearnedPolicy(Policy):
+    """A trained agent as a batch policy for `marjam.evaluation.evaluate` (centralised inputs)."""
+
+    def __init__(self, agent, inputs, normalisers, deterministic=True, name="learned"):
+        self.agent, self.inputs, self.normalisers = agent, inputs, normalisers
+        self.deterministic = deterministic
+        self.name = name
+
+    def act(self, obs_alice, obs_bobs, state):
+        raw = self.inputs.batch(obs_alice, obs_bobs, state)
+        action = self.agent.act(normalise(self.normalisers, raw, self.agent.device), self.deterministic)
+        return action.cpu().numpy().astype(np.float64).reshape(len(obs_alice), -1, 4)
+
+    @property
+    def estimator(self):
+        """The LSTM's `EveEstimateTransform` the inputs go through (None without a predictor):
+        `marjam.evaluation.evaluate` records its estimates as each Eve's."""
+        return self.inputs.transform
 
 
 class DecentralisedPolicy:

@@ -1,0 +1,172 @@
+"""Fitting the Eve predictor: its training data (`collect_histories`: histories drawn from the
+scenario's own Eve patterns under random UAV actions), its first training (`train_predictor`)
+and its periodic fine-tuning on histories met in RL training (`fine_tune`, which the trainer
+calls).
+
+Training minimises `EvePredictor.loss` (the mean squared error in offset units for anchored
+windows, normalised world units for blind ones, `marjam.learning.predictor.model`) with Adam
+on minibatches, the learning rate decaying on a cosine.  Each minibatch also hides the
+current row of half of the windows where it is seen: detections are independent of
+everything, so such a window is a genuine sample of an unseen current slot, the case the
+prediction is used for.
+
+The cosine is a `torch.optim.lr_scheduler.LambdaLR` of the closed form, not a
+`CosineAnnealingLR`: the latter computes each rate from the previous one (its chainable
+form), which differs from the closed form in the last bits from the third step on, so the
+same seed would no longer give the same weights.
+"""
+
+import math
+import sys
+
+import numpy as np
+import torch
+
+from ...scenario import EVE_PATTERNS, load_scenario
+from ...sim.simulator import BatchedSimulator
+from .model import EvePredictor
+
+CURRENT_DROP_PROB = 0.5
+"""Share of the training windows with a seen current row whose current row is hidden."""
+
+
+def collect_histories(scenario, episodes, seed, num_envs=64, with_eve=False):
+    """Histories of whole episodes under uniformly random UAV actions.
+
+    Runs a `BatchedSimulator` (copy i seeded ``seed + i``; its episodes follow
+    one another on that generator) for `episodes` episodes and takes every
+    slot (0 ... N) of every Eve.  Returns ``hist [S, Z, 4]`` (as observed),
+    ``target [S, 3]`` (the true positions, m) and ``pattern [S]`` (the Eve's
+    pattern as an index into `marjam.scenario.EVE_PATTERNS`); with `with_eve`
+    also ``eve [S]``, the Eve's index m."""
+    s = load_scenario(scenario)
+    episodes = int(episodes)
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    copies = min(int(num_envs), episodes)
+    sim = BatchedSimulator(s, copies, seed=seed, autoreset=False)
+    actions_rng = np.random.default_rng([int(seed), 1])
+    pattern_of_eve = np.array([EVE_PATTERNS.index(e.pattern) for e in s.eves])
+    hists, targets, eves = [], [], []
+    done = 0
+    while done < episodes:
+        keep = min(copies, episodes - done)
+        sim.reset()
+        round_hist, round_pos = [sim.eve_hist[:keep].copy()], [sim.eve_pos[:keep].copy()]
+        for _ in range(s.time.slots):
+            sim.step(actions_rng.uniform(-1.0, 1.0, (copies, sim.n_uavs, 4)))
+            round_hist.append(sim.eve_hist[:keep].copy())
+            round_pos.append(sim.eve_pos[:keep].copy())
+        hists.append(np.stack(round_hist).reshape(-1, *sim.eve_hist.shape[2:]))  # [slot, copy, eve] order
+        targets.append(np.stack(round_pos).reshape(-1, 3))
+        eves.append(np.broadcast_to(np.arange(s.n_eves), (len(round_hist), keep, s.n_eves)).reshape(-1))
+        done += keep
+    hist, target, eve = np.concatenate(hists), np.concatenate(targets), np.concatenate(eves)
+    return (hist, target, pattern_of_eve[eve]) + ((eve,) if with_eve else ())
+
+
+def _hide_current_rows(hist, generator):
+    """A copy of hist [S, Z, 4] (tensor) with the seen current row of about
+    `CURRENT_DROP_PROB` of the windows replaced by an unseen one (zeros)."""
+    hide = (hist[:, -1, 3] > 0.5) & (torch.rand(hist.shape[0], generator=generator) < CURRENT_DROP_PROB)
+    hist = hist.clone()
+    hist[hide, -1, :] = 0.0
+    return hist
+
+
+class _TorchThreads:
+    """Run a block with `count` torch intra-op threads (None: as they are), restored after."""
+
+    def __init__(self, count):
+        self.count, self.before = count, None
+
+    def __enter__(self):
+        if self.count is not None:
+            self.before = torch.get_num_threads()
+            torch.set_num_threads(int(self.count))
+
+    def __exit__(self, *exc):
+        if self.before is not None:
+            torch.set_num_threads(self.before)
+
+
+def _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1.0, progress=False,
+         threads=1):
+    """Adam on random minibatches for `steps` steps, lr decaying (cosine) to lr * final_lr_frac;
+    the mean training loss.  One torch thread by default: minibatches this small gain
+    nothing from more (measured on 2 cores: 10 ms a step either way), and several threads
+    slow down many times over when another process shares the cores."""
+    with _TorchThreads(threads):
+        return _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress)
+
+
+def _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress):
+    device = predictor.world_low_m.device
+    hist_t = torch.as_tensor(np.asarray(hist), dtype=torch.float32)
+    target_t = torch.as_tensor(np.asarray(target), dtype=torch.float32)
+    size = hist_t.shape[0]
+    eve_t = torch.full((size,), -1, dtype=torch.long) if eve is None else torch.as_tensor(np.asarray(eve)).long()
+    generator = torch.Generator().manual_seed(int(seed))
+    optimiser = torch.optim.Adam(predictor.parameters(), lr=lr)
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimiser, lambda k: final_lr_frac + (1 - final_lr_frac) * 0.5 * (1 + math.cos(math.pi * k / steps)))
+    batch_size = min(int(batch_size), size)
+    total, order, cursor = 0.0, torch.randperm(size, generator=generator), 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=steps, desc="predictor", file=sys.stderr, leave=False)
+    predictor.train()
+    for _ in range(steps):
+        if cursor + batch_size > size:
+            order, cursor = torch.randperm(size, generator=generator), 0
+        idx = order[cursor:cursor + batch_size]
+        cursor += batch_size
+        batch = _hide_current_rows(hist_t[idx], generator).to(device)
+        loss = predictor.loss(batch, target_t[idx].to(device), eve_t[idx].to(device))
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        schedule.step()
+        total += loss.item()
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{total / bar.n:.4f}")
+    if bar is not None:
+        bar.close()
+    predictor.eval()
+    return total / max(steps, 1)
+
+
+def train_predictor(scenario, episodes=200, epochs=20, seed=0, hidden=64, batch_size=256, lr=3e-3,
+                    progress=False, data=None, threads=1):
+    """An `EvePredictor` trained on `episodes` episodes of the scenario's own Eves.
+
+    Adam, minibatches of `batch_size`, `epochs` passes over the windows, the
+    learning rate decaying (cosine) from `lr` to lr / 30.  `data` may hold
+    ``(hist, target)`` or ``(hist, target, eve)`` collected beforehand (then
+    `episodes` is unused).  The initial weights come from `seed` without
+    touching torch's global generator; `threads` torch threads train (None: as
+    set).  On the base scenario (200 episodes: 20,200 windows, 1,580 steps) the
+    defaults take about 10 s on two CPU cores, the `extended` one (3 Eves) 30 s."""
+    s = load_scenario(scenario)
+    if data is None:
+        hist, target, _, eve = collect_histories(s, episodes, seed, with_eve=True)
+    else:
+        hist, target, eve = (*data[:2], data[2] if len(data) > 2 else None)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        predictor = EvePredictor(s, hidden=hidden)
+    steps = max(1, int(epochs) * math.ceil(len(hist) / batch_size))
+    _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1 / 30, progress=progress,
+         threads=threads)
+    return predictor
+
+
+def fine_tune(predictor, hist, target, steps=50, lr=3e-4, batch_size=256, seed=0, eve=None, threads=1):
+    """`steps` Adam steps on histories collected during RL training (the paper's
+    periodic fine-tuning): hist [S, Z, 4], target [S, 3] true positions (m),
+    optionally eve [S] (each history's Eve index).  Returns the mean loss."""
+    if len(hist) == 0:
+        raise ValueError("fine_tune needs at least one history")
+    return _fit(predictor, hist, target, eve, int(steps), batch_size, lr, seed, threads=threads)
