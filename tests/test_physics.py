@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from marjam.physics.channels import (
+    clipped_secrecy_bps_hz,
     free_space_gain,
     free_space_loss_db,
     loss_db_to_gain,
@@ -14,7 +15,14 @@ from marjam.physics.channels import (
 from marjam.physics.energy import propulsion_power_w, slot_energy_j
 from marjam.physics.eves import push_out_horizontally, wrap_angle_rad
 from marjam.physics.reward import interference_penalty_db, rate_penalty
-from marjam.physics.uav import clip_to_box, horizontal_displacement_m, transmit_power_w
+from marjam.physics.slot import SlotConstants, slot_outcome
+from marjam.physics.uav import (
+    clip_to_box,
+    horizontal_displacement_m,
+    norm_clip_scale,
+    power_action_for,
+    transmit_power_w,
+)
 
 PROPULSION = (79.86, 88.63, 120.0, 4.03, 0.6, 1.225, 0.05, 0.503)
 
@@ -41,8 +49,8 @@ def test_physics_functions_are_vectorised_over_a_batch_axis():
     assert propulsion_power_w(np.zeros((4, 2)), *PROPULSION).shape == (4, 2)
 
 
-def test_rician_gain_without_scattering_is_one_and_has_unit_mean():
-    assert rician_power_gain(31.3, 0.0, 0.0) == pytest.approx(31.3 / 32.3)
+def test_rician_gain_without_scattering_is_the_los_share_k_over_1_plus_k_and_its_mean_is_one():
+    assert rician_power_gain(31.3, 0.0, 0.0) == pytest.approx(31.3 / 32.3)  # h = 0: the LoS path alone
     rng = np.random.default_rng(0)
     samples = rician_power_gain(31.3, rng.standard_normal(200_000), rng.standard_normal(200_000))
     assert samples.mean() == pytest.approx(1.0, abs=0.005)
@@ -76,6 +84,21 @@ def test_horizontal_move_is_clipped_to_the_speed_limit():
     assert horizontal_displacement_m(0.3, 0.4, 20.0, 2.0) == pytest.approx((12.0, 16.0))
 
 
+def test_the_norm_clip_scales_a_long_vector_down_to_its_limit_and_leaves_a_short_one():
+    assert norm_clip_scale(50.0, 20.0, 1.0) == pytest.approx(0.4)  # a 50 m step cut to 20 m
+    assert norm_clip_scale(12.0, 20.0, 1.0) == 1.0
+    assert norm_clip_scale(0.0, 20.0, 1.0) == 1.0 and norm_clip_scale(3.0, 0.0, 1.0) == 0.0
+    assert norm_clip_scale(np.sqrt(2.0), 1.0, 20.0) == pytest.approx(20.0 / np.sqrt(2.0))  # an action, to metres
+
+
+def test_the_power_map_inverted_gives_back_the_action_and_clips_it():
+    p = np.array([-1.0, -0.5, 0.0, 1.0])
+    np.testing.assert_allclose(power_action_for(transmit_power_w(p, 0.001, 0.004, 1.0), 0.001, 0.004), p,
+                               atol=1e-12)
+    np.testing.assert_array_equal(power_action_for(np.array([0.0, 0.01]), 0.001, 0.004), [-1.0, 1.0])
+    np.testing.assert_array_equal(power_action_for(np.array([0.003]), 0.004, 0.004), [-1.0])  # P_min = P_max
+
+
 def test_clip_to_box_keeps_a_uav_on_its_boundary():
     assert clip_to_box(215.0, 100.0, 200.0) == 200.0
     assert clip_to_box(99.0, 100.0, 200.0) == 100.0
@@ -87,6 +110,31 @@ def test_power_maps_onto_its_range_and_never_exceeds_the_budget():
     assert transmit_power_w(0.0, 0.0, 0.02, 1.0) == pytest.approx(0.01)
     assert transmit_power_w(1.0, 0.0, 0.02, 0.005) == pytest.approx(0.005)
     assert transmit_power_w(1.0, 0.0, 0.02, 0.0) == 0.0
+
+
+def test_clipped_secrecy_is_the_rate_difference_floored_at_zero():
+    assert clipped_secrecy_bps_hz(3.0, 1.25) == 1.75
+    assert clipped_secrecy_bps_hz(1.0, 2.0) == 0.0
+
+
+def test_a_slot_outcome_by_hand_one_jammer_two_eves():
+    # noise 1 W and unit gains keep the rates round: R_M = log2(1 + 3 / (1 + 1)) ...
+    c = SlotConstants(antenna_gain=1.0, noise_w=1.0, r_min_bps_hz=0.5, interference_max_w=0.5, w_secrecy=0.6,
+                      w_energy=0.4, mu_secrecy=1.0, mu_energy=1e-3, mu_rate_penalty=10.0, mu_interference_penalty=1.0)
+    power = np.array([[3.0, 1.0]])
+    u2v = np.array([[1.0, 1.0]])
+    u2u = np.array([[[1.0 / 3.0, 1.0], [0.0, 1.0]]])  # Eve 0 hears Alice at 1 W, no jammer; Eve 1 at 3 W, and him
+    rate_eve, secrecy_eve = np.zeros((1, 2)), np.zeros((1, 2))
+    out = slot_outcome(0, power, u2v, u2u, 250.0, c, rate_eve, secrecy_eve)
+    rate_mu = np.log2(1.0 + 3.0 / 2.0)
+    np.testing.assert_allclose(rate_eve[0], [1.0, np.log2(1.0 + 3.0 / 2.0)])
+    np.testing.assert_allclose(secrecy_eve[0], [rate_mu - 1.0, 0.0], atol=1e-15)
+    assert out.rate_mu == pytest.approx(rate_mu)
+    assert out.secrecy == 0.0 and out.secrecy_unclipped == pytest.approx(0.0, abs=1e-15)  # Eve 1 hears all the MU does
+    assert out.interference_w == 1.0 and out.interference_violated and not out.rate_violated
+    assert out.interference_term == pytest.approx(-10.0 * np.log10(2.0))  # 1 W against I_0 = 0.5 W: 3.01 dB over
+    assert out.energy_term == pytest.approx(-0.4 * 1e-3 * 250.0)
+    assert out.reward == out.secrecy_term + out.energy_term + out.rate_term + out.interference_term
 
 
 def test_rate_penalty_grows_with_the_violation():

@@ -283,3 +283,104 @@ def test_vessel_bank_zero_integrates_every_episode_and_stays_reproducible():
     for _ in range(10):
         one.step(np.zeros((3, 2, 4)))
     assert not np.allclose(one.vessel_row()[0], one.vessel_row()[1])
+
+
+def _expected_entry(name, sim, s, b, agent):
+    """The value `marjam.sim.layout` says the entry `name` of copy b's vector holds (agent: the
+    observation's owner, None for the state), read from the simulator's own arrays."""
+    from marjam.sim.layout import (
+        INTERFERENCE_EXCESS_OBS_DB,
+        MAX_RATE_OBS,
+        MAX_SPEED_OBS,
+        world_bounds,
+    )
+
+    low, high = world_bounds(s)
+    agents, row = sim.agents, sim.vessel_row()[b]
+    c = s.constraints
+    head, _, field = name.rpartition(".")
+    axis = {"x_m": 0, "y_m": 1, "z_m": 2}
+    if name == "slot_frac":
+        return sim.slot[b] / s.time.slots
+    if head == "mu":
+        if field in axis:
+            return np.clip(row[axis[field]], low[axis[field]], high[axis[field]])
+        column = {"vx_mps": 12, "vy_mps": 13, "vz_mps": 14, "roll_rad": 3, "pitch_rad": 4, "yaw_rad": 5,
+                  "u_mps": 6, "v_mps": 7, "w_mps": 8, "p_rps": 9, "q_rps": 10, "r_rps": 11}[field]
+        return row[column] if field.endswith("_rad") else np.clip(row[column], -MAX_SPEED_OBS, MAX_SPEED_OBS)
+    if head.startswith("eve_"):
+        eve, k = head.split(".hist[")
+        entry = ("x_m", "y_m", "z_m", "mask").index(field)
+        return sim.eve_hist[b, int(eve[4:]), int(k[:-1]), entry]
+    if head == "feedback":
+        if field == "rate_mu":
+            return min(sim.last_rate_mu[b], MAX_RATE_OBS)
+        excess = 10.0 * np.log10(max(sim.last_interference_w[b], 1e-300) / (10.0 ** ((c.interference_max_dbm - 30.0) / 10.0)))
+        return np.clip(excess, -INTERFERENCE_EXCESS_OBS_DB, INTERFERENCE_EXCESS_OBS_DB)
+    u = agents.index(agent if head == "self" else head)
+    if field in axis:
+        return sim.uav_pos[b, u, axis[field]]
+    if field == "budget_frac":
+        return min(sim.uav_budget[b, u] / (c.p_total_mw * 1e-3), 1.0)
+    return min(sim.uav_power[b, u] / (c.p_max_mw * 1e-3), 1.0)  # power_frac
+
+
+def test_every_observation_and_state_entry_holds_what_its_layout_name_says():
+    from marjam.sim.layout import observation_layout, state_layout
+
+    s = load_scenario("extended")  # 4 UAVs, 3 Eves: every block of the layout repeats
+    sim = marjam.BatchedSimulator(s, 2, seed=3)
+    sim.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(13):
+        sim.step(rng.uniform(-1, 1, (2, sim.n_uavs, 4)))
+    assert sim.eve_hist[..., 3].any() and (sim.last_interference_w > 0).all()  # histories and feedback are live
+    for b in range(2):
+        for u, agent in enumerate(sim.agents):
+            layout = observation_layout(s, agent)
+            vector = sim.obs_alice[b] if agent == "alice" else sim.obs_bobs[b, u - 1]
+            assert len(layout) == len(vector)
+            for name, value in zip(layout.names, vector):
+                assert value == np.float32(_expected_entry(name, sim, s, b, agent)), (agent, name)
+        layout = state_layout(s)
+        assert len(layout) == sim.state.shape[1]
+        for name, value in zip(layout.names, sim.state[b]):
+            assert value == np.float32(_expected_entry(name, sim, s, b, None)), name
+
+
+def _positional_parameters(args):
+    return len(args.posonlyargs) + len(args.args)
+
+
+def test_no_function_in_marjam_takes_more_than_20_positional_parameters():
+    import ast
+    import importlib
+    import inspect
+    import pkgutil
+    from pathlib import Path
+
+    package = Path(marjam.__file__).parent
+    too_many = []
+    for path in sorted(package.rglob("*.py")):  # every def and lambda, nested ones too
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) \
+                    and _positional_parameters(node.args) > 20:
+                too_many.append(f"{path.relative_to(package)}:{node.lineno} {getattr(node, 'name', 'lambda')}")
+    for info in pkgutil.walk_packages(marjam.__path__, "marjam."):  # and what numba compiles, as imported
+        module = importlib.import_module(info.name)
+        for name, value in vars(module).items():
+            function = getattr(value, "py_func", value)
+            if inspect.isfunction(function):
+                parameters = inspect.signature(function).parameters.values()
+                count = sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p in parameters)
+                if count > 20:
+                    too_many.append(f"{info.name}.{name}")
+    assert not too_many, too_many
+
+
+def test_the_kernels_arrays_are_written_into_not_rebound():
+    sim = marjam.BatchedSimulator("approach", 2, seed=0)
+    with pytest.raises(AttributeError, match="write into it"):
+        sim.uav_pos = np.zeros((2, 2, 3))
+    sim.reset()
+    assert sim.uav_pos is sim._state.uav_pos and sim.obs is sim._vectors.obs  # what the kernels write

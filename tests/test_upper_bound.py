@@ -22,6 +22,7 @@ from marjam.episodes import EpisodeRecorder
 from marjam.evaluation import evaluate
 from marjam.physics import autograd
 from marjam.physics.channels import (
+    clipped_secrecy_bps_hz,
     free_space_gain,
     loss_db_to_gain,
     rate_bps_hz,
@@ -30,6 +31,7 @@ from marjam.physics.channels import (
 )
 from marjam.physics.energy import propulsion_power_w, slot_energy_j
 from marjam.physics.reward import interference_penalty_db, rate_penalty
+from marjam.physics.slot import slot_outcome
 from marjam.policies import HoverPolicy, RandomPolicy
 from marjam.sim.simulator import BatchedSimulator
 
@@ -152,6 +154,34 @@ def test_all_scalar_calls_are_lifted_and_missing_numpy_calls_refused():
     assert autograd.numpy_attributes(calls_a_compiled_helper) == {"sqrt"}
     value = autograd.on_namespace(calls_a_compiled_helper)(torch.tensor([0.75], dtype=torch.float64))
     assert float(value[0]) == pytest.approx(0.5)
+
+
+def test_the_kernel_and_the_upper_bound_compose_a_slot_with_one_function():
+    # the slots the kernel just stepped, recomposed on torch from its own link gains, all copies at once
+    sim = BatchedSimulator("extended", num_envs=5, seed=2)
+    sim.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        sim.step(rng.uniform(-1, 1, (5, sim.n_uavs, 4)))
+    rate_eve, secrecy_eve = torch.zeros(5, sim.n_eves, dtype=torch.float64), torch.zeros(5, sim.n_eves,
+                                                                                          dtype=torch.float64)
+    out = autograd.on_namespace(slot_outcome)(
+        ..., torch.as_tensor(sim.uav_power), torch.as_tensor(sim._links.u2v_gain),
+        torch.as_tensor(sim._links.u2u_gain), torch.as_tensor(sim.energy_j.sum(axis=1)), sim._params, rate_eve,
+        secrecy_eve)
+    np.testing.assert_allclose(rate_eve.numpy(), sim.rate_eve, rtol=1e-12)
+    np.testing.assert_allclose(secrecy_eve.numpy(), sim.secrecy_eve, rtol=1e-12, atol=1e-12)
+    for name, kernel_value in [("rate_mu", sim.rate_mu), ("secrecy", sim.secrecy), ("reward", sim.reward),
+                               ("interference_w", sim.interference_w), ("rate_term", sim.reward_terms[:, 2])]:
+        np.testing.assert_allclose(getattr(out, name).numpy(), kernel_value, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_the_clip_at_zero_secrecy_passes_the_gradient_the_clamp_did():
+    # np.fmax on torch: at R_M = R_E the clip's own gradient, 1 (torch's maximum would halve it)
+    rate_mu = torch.tensor([1.0, 1.0, 1.0], dtype=torch.float64, requires_grad=True)
+    autograd.on_namespace(clipped_secrecy_bps_hz)(rate_mu, torch.tensor([0.5, 1.0, 2.0], dtype=torch.float64)).sum() \
+        .backward()
+    np.testing.assert_array_equal(rate_mu.grad.numpy(), [1.0, 1.0, 0.0])
 
 
 # --- the deterministic model is the simulator's --------------------------------

@@ -83,12 +83,12 @@ def test_default_hull_has_small_boat_natural_periods():
 
 def _free_decay(index, offset, seconds=20.0, dt=0.05):
     """Integrate the calm, stopped boat from a displaced roll (3) or down (2) state; return that coordinate."""
-    md = hull_model(100.0, 300.0, 150.0, HULL)
+    model = hull_model(100.0, 300.0, 150.0, HULL)
     state0, route_ne, wp0 = start_state((0.0, 0.0, 0.0), ((0.0, 500.0),), 0.0)
     state0[index] = offset
     steps = int(seconds / dt)
     zeros = np.zeros(HULL.wave_components)
-    states = integrate_ned(state0, route_ne, wp0, 0.0, 0.5, md, steps, 1, dt, np.zeros(steps), 0.0,
+    states = integrate_ned(state0, route_ne, wp0, 0.0, 0.5, model, steps, 1, dt, np.zeros(steps), 0.0,
                            np.zeros(2), zeros, np.ones(HULL.wave_components), zeros, zeros, zeros)
     return states[:, index], dt
 

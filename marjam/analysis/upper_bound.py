@@ -27,10 +27,12 @@ total reward, sum_n (w1 mu1 C_s - w2 mu2 sum_uav E - mu3 W1 - mu4 W2)
 Without jamming (``scenario.jamming`` false) only Alice is optimised; the
 jammers neither transmit nor count energy, as in the kernel.
 
-**Physics written once.**  The rates, losses, energy and penalties are the
-numba-compiled functions of `channels`, `energy` and `reward`, evaluated on
-torch tensors by `marjam.physics.autograd.on_namespace`, so autograd gives the exact
-gradient of the very formulas the simulator steps.  `actions_for` turns a
+**Physics written once.**  The losses and energy are the numba-compiled
+functions of `channels` and `energy`, and a slot's received powers, rates,
+secrecy over the Eves and reward terms are `marjam.physics.slot.slot_outcome`,
+the very function the step kernel calls; all are evaluated on torch tensors
+by `marjam.physics.autograd.on_namespace`, so autograd gives the exact
+gradient of the formulas the simulator steps.  `actions_for` turns a
 solution back into simulator actions: replayed in a `BatchedSimulator` with
 fading off, shadowing 0 and static Eves it earns the same total reward
 (tests/test_upper_bound.py checks it).
@@ -88,17 +90,12 @@ import torch
 from scipy.optimize import fmin_l_bfgs_b
 
 from ..physics.autograd import on_namespace
-from ..physics.channels import (
-    free_space_gain,
-    loss_db_to_gain,
-    rate_bps_hz,
-    u2v_path_loss_db,
-)
+from ..physics.channels import free_space_gain, loss_db_to_gain, u2v_path_loss_db
 from ..physics.energy import propulsion_power_w, slot_energy_j
-from ..physics.reward import interference_penalty_db, rate_penalty
-from ..physics.uav import clip_to_box
+from ..physics.slot import slot_outcome
+from ..physics.uav import clip_to_box, norm_clip_scale, power_action_for
 from ..scenario import load_scenario
-from ..sim import kernel
+from ..sim.kernel import Params, pack_parameters
 from ..sim.layout import uav_names, world_bounds
 
 __all__ = ["FEASIBILITY_TOLERANCE", "UpperBound", "actions_for", "constraint_violations", "deterministic_objective",
@@ -128,11 +125,9 @@ _TINY_M2 = 1e-30  # under square roots: the gradient of |d| at d = 0 is 0, not N
 _u2v_path_loss_db = on_namespace(u2v_path_loss_db)
 _loss_db_to_gain = on_namespace(loss_db_to_gain)
 _free_space_gain = on_namespace(free_space_gain)
-_rate_bps_hz = on_namespace(rate_bps_hz)
 _propulsion_power_w = on_namespace(propulsion_power_w)
 _slot_energy_j = on_namespace(slot_energy_j)
-_rate_penalty = on_namespace(rate_penalty)
-_interference_penalty_db = on_namespace(interference_penalty_db)
+_slot_outcome = on_namespace(slot_outcome)
 
 
 @dataclass(frozen=True)
@@ -140,7 +135,7 @@ class _Model:
     """The fixed data of one deterministic episode: the scenario's numbers and the recording's
     starts, Eve and MU trajectories.  Shapes: N slots, U UAVs, M Eves."""
 
-    fp: np.ndarray  # the kernel's float parameters (`kernel.pack_parameters`)
+    params: Params  # the scenario's numbers, as the step kernel reads them
     agents: tuple
     box_m: np.ndarray  # [U, 2, 3] min, max
     start_m: np.ndarray  # [U, 3] positions at slot 0
@@ -162,7 +157,7 @@ class _Model:
 
 def _model(scenario, episode):
     s = load_scenario(scenario)
-    fp, _, box, *_ = kernel.pack_parameters(s, *world_bounds(s), s.vessel.bank_size)
+    params = pack_parameters(s, *world_bounds(s), s.vessel.bank_size)
     agents = tuple(uav_names(s))
     n, m = s.time.slots, s.n_eves
     expected = {"uav_pos": (n + 1, len(agents), 3), "eve_pos": (n + 1, m, 3), "mu_pos": (n + 1, 3),
@@ -174,7 +169,7 @@ def _model(scenario, episode):
                              f"({n} slots, UAVs {list(agents)}, {m} Eves) needs {shape}")
     if list(episode.agents) != list(agents):
         raise ValueError(f"episode UAVs {episode.agents} differ from the scenario's {list(agents)}")
-    return _Model(fp, agents, box, np.array(episode.uav_pos[0], dtype=np.float64),
+    return _Model(params, agents, params.uav_box_m, np.array(episode.uav_pos[0], dtype=np.float64),
                   np.array(episode.eve_pos[1:], dtype=np.float64), np.array(episode.mu_pos[1:], dtype=np.float64))
 
 
@@ -193,42 +188,40 @@ def _slot_terms(model, positions_m, powers_w, smoothing=0.0):
     an upper approximation within about tau (log M + log 2) that passes a gradient
     everywhere; 0 gives the exact reward.
     """
-    fp, k = model.fp, kernel
-    slot_s = fp[k.SLOT_S]
+    params = model.params
+    slot_s = params.slot_s
     # 3. displacement flown and the energy of the slot (SPEC 4)
     step = positions_m[1:] - positions_m[:-1]  # [N, U, 3]
     horizontal2 = step[..., 0] ** 2 + step[..., 1] ** 2
     v_h = _safe_norm(horizontal2) / slot_s
     v_f = _safe_norm(horizontal2 + step[..., 2] ** 2) / slot_s
     v_f_previous = torch.cat([torch.zeros_like(v_f[:1]), v_f[:-1]])
-    p_fly = _propulsion_power_w(v_h, fp[k.BLADE_W], fp[k.INDUCED_W], fp[k.TIP_SPEED], fp[k.INDUCED_V],
-                                fp[k.DRAG_RATIO], fp[k.AIR_DENSITY], fp[k.SOLIDITY], fp[k.ROTOR_AREA])
-    energy_j = _slot_energy_j(p_fly, slot_s, fp[k.UAV_MASS], v_f, v_f_previous, step[..., 2])
-    # 6. received powers: U2V (mean fading gain 1, no shadowing) and U2U
+    p_fly = _propulsion_power_w(v_h, params.blade_profile_w, params.induced_w, params.tip_speed_mps,
+                                params.induced_velocity_mps, params.fuselage_drag_ratio, params.air_density_kgpm3,
+                                params.rotor_solidity, params.rotor_area_m2)
+    energy_j = _slot_energy_j(p_fly, slot_s, params.uav_mass_kg, v_f, v_f_previous, step[..., 2])
+    # 6. link gains: U2V (mean fading gain 1, no shadowing) and U2U; then the slot's outcome, as the kernel's
     uav = positions_m[1:]
     mu = torch.as_tensor(model.mu_m, dtype=uav.dtype)
     eve = torch.as_tensor(model.eve_m, dtype=uav.dtype)
     d_mu = _safe_norm(((uav - mu[:, None, :]) ** 2).sum(-1))  # [N, U]
-    beta_mu = _loss_db_to_gain(_u2v_path_loss_db(d_mu, fp[k.REF_DISTANCE], fp[k.EXPONENT_INDEX], fp[k.OFFSET_DB],
-                                                 0.0))
-    received_mu = powers_w * fp[k.ANTENNA_GAIN] * beta_mu
-    signal_mu, jam_mu = received_mu[:, 0], received_mu[:, 1:].sum(-1)
-    rate_mu = _rate_bps_hz(signal_mu, jam_mu, fp[k.NOISE_W])
+    u2v_gain = _loss_db_to_gain(_u2v_path_loss_db(d_mu, params.ref_distance_m, params.exponent_index,
+                                                  params.offset_db, 0.0))
     d_eve = _safe_norm(((uav[:, :, None, :] - eve[:, None, :, :]) ** 2).sum(-1))  # [N, U, M]
-    received_eve = powers_w[..., None] * fp[k.ANTENNA_GAIN] * _free_space_gain(d_eve, fp[k.CARRIER_HZ])
-    rate_eve = _rate_bps_hz(received_eve[:, 0], received_eve[:, 1:].sum(1), fp[k.NOISE_W])  # [N, M]
+    u2u_gain = _free_space_gain(d_eve, params.carrier_hz)
+    rate_eve = torch.empty((model.slots, model.n_eves), dtype=uav.dtype)
+    secrecy_eve = torch.empty_like(rate_eve)  # R_M - R_Em
+    outcome = _slot_outcome(..., powers_w, u2v_gain, u2u_gain, energy_j.sum(-1), params, rate_eve, secrecy_eve)
+    # 7. penalties and reward (SPEC 7), the secrecy smoothed or exact
     if smoothing > 0:
-        worst = -smoothing * torch.logsumexp(-(rate_mu[:, None] - rate_eve) / smoothing, -1)
+        worst = -smoothing * torch.logsumexp(-secrecy_eve / smoothing, -1)
         secrecy = smoothing * torch.nn.functional.softplus(worst / smoothing)
+        reward = (params.w_secrecy * params.mu_secrecy * secrecy + outcome.energy_term + outcome.rate_term
+                  + outcome.interference_term)
     else:
-        secrecy = torch.clamp(rate_mu - rate_eve.amax(-1), min=0.0)  # min_m [R_M - R_Em]^+
-    # 7. penalties and reward (SPEC 7)
-    reward = (fp[k.W_SECRECY] * fp[k.MU_SECRECY] * secrecy
-              - fp[k.W_ENERGY] * fp[k.MU_ENERGY] * energy_j.sum(-1)
-              - fp[k.MU_RATE] * _rate_penalty(rate_mu, fp[k.R_MIN])
-              - fp[k.MU_INTERFERENCE] * _interference_penalty_db(jam_mu, fp[k.INTERFERENCE_MAX_W]))
-    return {"reward": reward, "secrecy": secrecy, "energy_j": energy_j, "rate_mu": rate_mu, "rate_eve": rate_eve,
-            "interference_w": jam_mu}
+        secrecy, reward = outcome.secrecy, outcome.reward
+    return {"reward": reward, "secrecy": secrecy, "energy_j": energy_j, "rate_mu": outcome.rate_mu,
+            "rate_eve": rate_eve, "interference_w": outcome.interference_w}
 
 
 def _totals(model, positions_m, powers_w):
@@ -265,15 +258,15 @@ def constraint_violations(scenario, episode, positions_m=None, powers_w=None):
 
 
 def _violations(model, positions_m, powers_w):
-    fp, k = model.fp, kernel
+    params = model.params
     pos, power = np.asarray(positions_m, dtype=np.float64), np.asarray(powers_w, dtype=np.float64)
     lo, hi = model.box_m[:, 0], model.box_m[:, 1]
     size = np.maximum(hi - lo, 1.0)
-    reach_h = fp[k.MAX_SPEED_H] * fp[k.SLOT_S]
-    reach_v = fp[k.MAX_SPEED_V] * fp[k.SLOT_S]
+    reach_h = params.max_speed_h_mps * params.slot_s
+    reach_v = params.max_speed_v_mps * params.slot_s
     step = np.diff(pos, axis=0)
-    p_min, p_max, p_total = fp[k.P_MIN_W], fp[k.P_MAX_W], fp[k.P_TOTAL_W]
-    d_min = fp[k.EVE_MIN_DISTANCE]
+    p_min, p_max, p_total = params.p_min_w, params.p_max_w, params.p_total_w
+    d_min = params.eve_min_distance_m
     d_eve = np.linalg.norm(pos[1:, 0, None, :] - model.eve_m, axis=-1)
     parts = {
         "box": np.maximum(np.maximum(lo - pos, pos - hi) / size, 0.0),
@@ -299,8 +292,7 @@ def actions_for(scenario, positions_m, powers_w):
     actions[..., 0:2] = step[..., 0:2] / reach_h if reach_h > 0 else 0.0
     actions[..., 2] = step[..., 2] / reach_v if reach_v > 0 else 0.0
     c = s.constraints
-    span_w = (c.p_max_mw - c.p_min_mw) * 1e-3
-    actions[..., 3] = 2.0 * (power - c.p_min_mw * 1e-3) / span_w - 1.0 if span_w > 0 else -1.0
+    actions[..., 3] = power_action_for(power, c.p_min_mw * 1e-3, c.p_max_mw * 1e-3)
     return np.clip(actions, -1.0, 1.0)
 
 
@@ -350,14 +342,14 @@ class _Problem:
     to order 1."""
 
     def __init__(self, model):
-        fp, k = model.fp, kernel
+        params = model.params
         self.model = model
         self.n, self.u = model.slots, model.n_uavs
         self.n_pos = self.n * self.u * 3
-        self.reach_h_m = fp[k.MAX_SPEED_H] * fp[k.SLOT_S]
-        self.reach_v_m = fp[k.MAX_SPEED_V] * fp[k.SLOT_S]
-        self.p_min_mw, self.p_max_mw, self.p_total_mw = fp[k.P_MIN_W] * 1e3, fp[k.P_MAX_W] * 1e3, fp[k.P_TOTAL_W] * 1e3
-        self.d_min_m = fp[k.EVE_MIN_DISTANCE]
+        self.reach_h_m = params.max_speed_h_mps * params.slot_s
+        self.reach_v_m = params.max_speed_v_mps * params.slot_s
+        self.p_min_mw, self.p_max_mw, self.p_total_mw = params.p_min_w * 1e3, params.p_max_w * 1e3, params.p_total_w * 1e3
+        self.d_min_m = params.eve_min_distance_m
         self.start = torch.as_tensor(model.start_m, dtype=torch.float64)
         self.eve = torch.as_tensor(model.eve_m, dtype=torch.float64)
         self.evaluations = 0
@@ -435,8 +427,7 @@ class _Problem:
         flown = target.copy()
         for n in range(1, len(flown)):
             step = target[n] - flown[n - 1]
-            horizontal = np.hypot(step[:, 0], step[:, 1])
-            step[:, :2] *= np.minimum(1.0, self.reach_h_m / np.maximum(horizontal, 1e-300))[:, None]
+            step[:, :2] *= norm_clip_scale(np.hypot(step[:, 0], step[:, 1]), self.reach_h_m, 1.0)[:, None]
             step[:, 2] = np.clip(step[:, 2], -self.reach_v_m, self.reach_v_m)
             flown[n] = clip_to_box(flown[n - 1] + step, lo, hi)
         powers = np.clip(powers, self.p_min_mw * 1e-3, self.p_max_mw * 1e-3)

@@ -17,7 +17,9 @@ Two things keep the rebinding honest:
 * array-API functions want at least one array argument, while the physics
   also calls them on two scalars (``np.maximum(r_min, 1e-300)``); the
   namespace handed to the function lifts all-scalar calls to 0-d float64
-  arrays of ``xp``.
+  arrays of ``xp``, and does the same for every float argument of the
+  functions outside the array API that want arrays only (`TENSORS_ONLY`:
+  ``np.fmax(x, 0.0)``).
 
 Other compiled functions the source calls are rebound the same way, so a
 model built from smaller models works too.
@@ -28,7 +30,11 @@ import functools
 import itertools
 import types
 
-__all__ = ["numpy_attributes", "on_namespace", "torch_namespace"]
+__all__ = ["TENSORS_ONLY", "numpy_attributes", "on_namespace", "torch_namespace"]
+
+TENSORS_ONLY = frozenset({"fmax", "fmin"})
+"""Functions whose float arguments the namespace lifts to 0-d arrays even beside an array (torch's
+own `fmax` and `fmin`, which the array-API wrapper does not cover, take tensors only)."""
 
 
 def _source_function(fn):
@@ -62,10 +68,13 @@ class _ScalarLiftingNamespace:
         if not callable(value) or isinstance(value, type):
             return value
         xp = self._xp
+        tensors_only = name in TENSORS_ONLY
 
         @functools.wraps(value)
         def lifted(*args, **kwargs):
-            if args and all(isinstance(a, (int, float)) for a in args):
+            if tensors_only:
+                args = tuple(xp.asarray(a, dtype=xp.float64) if isinstance(a, float) else a for a in args)
+            elif args and all(isinstance(a, (int, float)) for a in args):
                 args = (xp.asarray(args[0], dtype=xp.float64), *args[1:])
             return value(*args, **kwargs)
 

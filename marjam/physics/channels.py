@@ -70,5 +70,6 @@ def rate_bps_hz(signal_w, interference_w, noise_w):
 
 @njit(cache=True)
 def clipped_secrecy_bps_hz(rate_mu_bps_hz, rate_eve_bps_hz):
-    """[R_M - R_E]^+ (paper Eq. 8), one Eve."""
-    return np.maximum(0.0, rate_mu_bps_hz - rate_eve_bps_hz)
+    """[R_M - R_E]^+ (paper Eq. 8), one Eve.  `fmax` rather than `maximum`: on torch its
+    gradient at R_M = R_E is the clip's own, 1 (torch's `maximum` halves it there)."""
+    return np.fmax(rate_mu_bps_hz - rate_eve_bps_hz, 0.0)

@@ -196,11 +196,11 @@ def hull_model(mass_kg: float, inertia_h_kgm2: float, inertia_v_kgm2: float,
 
 def natural_periods_s(mass_kg: float, inertia_h_kgm2: float, hull: HullConstants = HULL) -> dict[str, float]:
     """Undamped natural periods of heave, roll and pitch, 2 pi sqrt((M_RB + M_A) / stiffness)."""
-    md = hull_model(mass_kg, inertia_h_kgm2, inertia_h_kgm2, hull)
+    model = hull_model(mass_kg, inertia_h_kgm2, inertia_h_kgm2, hull)
     return {
-        "heave": 2.0 * math.pi * math.sqrt(md.m_total[2] / md.k_heave),
-        "roll": 2.0 * math.pi * math.sqrt(md.m_total[3] / md.k_roll),
-        "pitch": 2.0 * math.pi * math.sqrt(md.m_total[4] / md.k_pitch),
+        "heave": 2.0 * math.pi * math.sqrt(model.m_total[2] / model.k_heave),
+        "roll": 2.0 * math.pi * math.sqrt(model.m_total[3] / model.k_roll),
+        "pitch": 2.0 * math.pi * math.sqrt(model.m_total[4] / model.k_pitch),
     }
 
 
@@ -359,12 +359,12 @@ def _damping(nu_r, d_lin, d_quad):
 
 
 @numba.njit(cache=True)
-def _restoring(rot, down, phi, theta, md):
+def _restoring(rot, down, phi, theta, model):
     """g(eta): heave stiffness on D rotated into the body frame; roll GM_T sin(phi), pitch GM_L sin(theta)."""
-    fz = md.k_heave * down
+    fz = model.k_heave * down
     return (
         rot[6] * fz, rot[7] * fz, rot[8] * fz,
-        md.k_roll * math.sin(phi), md.k_pitch * math.sin(theta), 0.0,
+        model.k_roll * math.sin(phi), model.k_pitch * math.sin(theta), 0.0,
     )
 
 
@@ -384,28 +384,28 @@ def _wave_elevation(north, east, t, amp, omega, wavenumber, cos_dir, sin_dir, ph
 
 
 @numba.njit(cache=True)
-def _wave_force(rot, psi, zeta, d_north, d_east, md):
+def _wave_force(rot, psi, zeta, d_north, d_east, model):
     """First-order tau_waves: heave from the elevation, roll/pitch from the slope, small surge/sway."""
     fx, fy, fz = _ned_to_body(
-        rot, -md.k_wave_horizontal * d_north, -md.k_wave_horizontal * d_east, -md.k_heave * zeta
+        rot, -model.k_wave_horizontal * d_north, -model.k_wave_horizontal * d_east, -model.k_heave * zeta
     )
     slope_bow = d_north * math.cos(psi) + d_east * math.sin(psi)  # surface rises towards the bow
     slope_starboard = -d_north * math.sin(psi) + d_east * math.cos(psi)
     # The deck is pulled parallel to the surface: bow up (pitch > 0), starboard up (roll < 0).
-    return (fx, fy, fz, -md.k_roll * slope_starboard, md.k_pitch * slope_bow, 0.0)
+    return (fx, fy, fz, -model.k_roll * slope_starboard, model.k_pitch * slope_bow, 0.0)
 
 
 @numba.njit(cache=True)
-def _wind_force(rot, u, v, wind_north, wind_east, md):
+def _wind_force(rot, u, v, wind_north, wind_east, model):
     """tau_wind from the relative wind 0.5 rho_air C A V_rel |V_rel| (surge, sway, heel, yaw)."""
     wx, wy, _ = _ned_to_body(rot, wind_north, wind_east, 0.0)
     u_rel = wx - u
     v_rel = wy - v
-    fx = md.q_air_x * u_rel * abs(u_rel)
-    fy = md.q_air_y * v_rel * abs(v_rel)
+    fx = model.q_air_x * u_rel * abs(u_rel)
+    fy = model.q_air_y * v_rel * abs(v_rel)
     gamma = math.atan2(-v_rel, -u_rel)  # angle the relative wind comes from, off the bow
-    yaw = -md.q_air_n * (u_rel * u_rel + v_rel * v_rel) * math.sin(2.0 * gamma)
-    return (fx, fy, 0.0, md.heel_arm * fy, 0.0, yaw)
+    yaw = -model.q_air_n * (u_rel * u_rel + v_rel * v_rel) * math.sin(2.0 * gamma)
+    return (fx, fy, 0.0, model.heel_arm * fy, 0.0, yaw)
 
 
 @numba.njit(cache=True)
@@ -415,22 +415,22 @@ def _wrap(angle):
 
 
 @numba.njit(cache=True)
-def _autopilot(x, wp_north, wp_east, surge_speed, max_yaw_rate, md):
+def _autopilot(x, wp_north, wp_east, surge_speed, max_yaw_rate, model):
     """tau_thrust = (surge force, yaw moment): damping feed-forward + proportional, LOS heading."""
     u, r = x[6], x[11]
-    surge = (md.d_lin[0] + md.d_quad[0] * abs(surge_speed)) * surge_speed
-    surge += md.surge_gain * md.m_total[0] * (surge_speed - u)
+    surge = (model.d_lin[0] + model.d_quad[0] * abs(surge_speed)) * surge_speed
+    surge += model.surge_gain * model.m_total[0] * (surge_speed - u)
     heading = math.atan2(wp_east - x[1], wp_north - x[0])
-    rate_cmd = md.heading_gain * _wrap(heading - x[5])
+    rate_cmd = model.heading_gain * _wrap(heading - x[5])
     rate_cmd = min(max(rate_cmd, -max_yaw_rate), max_yaw_rate)
-    yaw = (md.d_lin[5] + md.d_quad[5] * abs(rate_cmd)) * rate_cmd
-    yaw += md.yaw_rate_gain * md.m_total[5] * (rate_cmd - r)
+    yaw = (model.d_lin[5] + model.d_quad[5] * abs(rate_cmd)) * rate_cmd
+    yaw += model.yaw_rate_gain * model.m_total[5] * (rate_cmd - r)
     return surge, yaw
 
 
 @numba.njit(cache=True)
 def _derivative(x, t, tau_surge, tau_yaw, wind_north, wind_east, cur_north, cur_east,
-                amp, omega, wavenumber, cos_dir, sin_dir, phase, md, out):
+                amp, omega, wavenumber, cos_dir, sin_dir, phase, model, out):
     """out = d/dt [eta, nu] for the state x = [eta, nu] (NED / body)."""
     phi, theta, psi = x[3], x[4], x[5]
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
@@ -440,22 +440,22 @@ def _derivative(x, t, tau_surge, tau_yaw, wind_north, wind_east, cur_north, cur_
     out[3], out[4], out[5] = _euler_rates(phi, theta, p, q, r)
     # Kinetics.
     nu = (u, v, w, p, q, r)
-    c_rb = _coriolis_rigid_body(nu, md.m_rb)
-    c_a = _coriolis_added_mass(nu, md.m_added)
+    c_rb = _coriolis_rigid_body(nu, model.m_rb)
+    c_a = _coriolis_added_mass(nu, model.m_added)
     cu, cv, cw = _ned_to_body(rot, cur_north, cur_east, 0.0)
-    damp = _damping((u - cu, v - cv, w - cw, p, q, r), md.d_lin, md.d_quad)
-    rest = _restoring(rot, x[2], phi, theta, md)
+    damp = _damping((u - cu, v - cv, w - cw, p, q, r), model.d_lin, model.d_quad)
+    rest = _restoring(rot, x[2], phi, theta, model)
     zeta, d_north, d_east = _wave_elevation(x[0], x[1], t, amp, omega, wavenumber, cos_dir, sin_dir, phase)
-    wave = _wave_force(rot, psi, zeta, d_north, d_east, md)
-    wind = _wind_force(rot, u, v, wind_north, wind_east, md)
+    wave = _wave_force(rot, psi, zeta, d_north, d_east, model)
+    wind = _wind_force(rot, u, v, wind_north, wind_east, model)
     thrust = (tau_surge, 0.0, 0.0, 0.0, 0.0, tau_yaw)
     for i in range(6):
         tau = wind[i] + wave[i] + thrust[i]
-        out[6 + i] = (tau - c_rb[i] - c_a[i] - damp[i] - rest[i]) / md.m_total[i]
+        out[6 + i] = (tau - c_rb[i] - c_a[i] - damp[i] - rest[i]) / model.m_total[i]
 
 
 @numba.njit(cache=True)
-def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, md, slots, substeps, dt,
+def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, model, slots, substeps, dt,
                   wind_speed, wind_direction, current_ne, amp, omega, wavenumber, direction, phase):
     """RK4-integrate one trajectory; returns (slots + 1, 12) [eta, nu] (NED / body) at slot boundaries.
 
@@ -471,7 +471,7 @@ def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, md
     cur_n, cur_e = current_ne[0], current_ne[1]
     n_wp = waypoints_ne.shape[0]
     wp = waypoint0
-    radius2 = md.acceptance_radius * md.acceptance_radius
+    radius2 = model.acceptance_radius * model.acceptance_radius
     step = 0
     for n in range(slots):
         for _ in range(substeps):
@@ -479,22 +479,22 @@ def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, md
             dn, de = waypoints_ne[wp, 0] - x[0], waypoints_ne[wp, 1] - x[1]
             if dn * dn + de * de < radius2:
                 wp = (wp + 1) % n_wp  # patrol: after the last waypoint, back to the first
-            tau_s, tau_y = _autopilot(x, waypoints_ne[wp, 0], waypoints_ne[wp, 1], surge_speed, max_yaw_rate, md)
+            tau_s, tau_y = _autopilot(x, waypoints_ne[wp, 0], waypoints_ne[wp, 1], surge_speed, max_yaw_rate, model)
             wn, we = wind_speed[step] * wind_cos, wind_speed[step] * wind_sin
             _derivative(x, t, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir, sin_dir,
-                        phase, md, k1)
+                        phase, model, k1)
             for i in range(12):
                 tmp[i] = x[i] + 0.5 * dt * k1[i]
             _derivative(tmp, t + 0.5 * dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, md, k2)
+                        sin_dir, phase, model, k2)
             for i in range(12):
                 tmp[i] = x[i] + 0.5 * dt * k2[i]
             _derivative(tmp, t + 0.5 * dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, md, k3)
+                        sin_dir, phase, model, k3)
             for i in range(12):
                 tmp[i] = x[i] + dt * k3[i]
             _derivative(tmp, t + dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, md, k4)
+                        sin_dir, phase, model, k4)
             for i in range(12):
                 x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             step += 1
@@ -549,7 +549,7 @@ def _substeps(slot_s: float, hull: HullConstants) -> int:
     return max(1, math.ceil(slot_s / hull.max_step_s - 1e-9))
 
 
-def _simulate(vessel, slots, slot_s, rng, md, state0, route_ne, wp0, hull):
+def _simulate(vessel, slots, slot_s, rng, model, state0, route_ne, wp0, hull):
     substeps = _substeps(slot_s, hull)
     dt = slot_s / substeps
     sea = vessel.sea_state
@@ -558,7 +558,7 @@ def _simulate(vessel, slots, slot_s, rng, md, state0, route_ne, wp0, hull):
         slots * substeps, dt, rng, hull,
     )
     states = integrate_ned(
-        state0, route_ne, wp0, float(vessel.surge_speed_mps), float(vessel.max_yaw_rate_rps), md,
+        state0, route_ne, wp0, float(vessel.surge_speed_mps), float(vessel.max_yaw_rate_rps), model,
         int(slots), substeps, dt, dist.wind_speed_mps, dist.wind_direction_rad,
         np.array(dist.current_ne_mps), dist.wave_amplitude_m, dist.wave_omega_rps, dist.wave_number_pm,
         dist.wave_direction_rad, dist.wave_phase_rad,
@@ -575,9 +575,9 @@ def simulate_vessel(vessel, slots: int, slot_s: float, rng: np.random.Generator,
     ``vessel`` is a VesselConfig-like object; every random number comes from
     ``rng`` (order in the module docstring).
     """
-    md = hull_model(vessel.mass_kg, vessel.inertia_h_kgm2, vessel.inertia_v_kgm2, hull)
+    model = hull_model(vessel.mass_kg, vessel.inertia_h_kgm2, vessel.inertia_v_kgm2, hull)
     state0, route_ne, wp0 = start_state(vessel.start, vessel.route, vessel.surge_speed_mps, hull)
-    return _simulate(vessel, slots, slot_s, rng, md, state0, route_ne, wp0, hull)
+    return _simulate(vessel, slots, slot_s, rng, model, state0, route_ne, wp0, hull)
 
 
 def bank_rng(seed: int, k: int) -> np.random.Generator:
@@ -588,9 +588,9 @@ def bank_rng(seed: int, k: int) -> np.random.Generator:
 def vessel_bank(vessel, slots: int, slot_s: float, size: int, seed: int,
                 hull: HullConstants = HULL) -> np.ndarray:
     """(size, slots + 1, 15) float64: trajectory k is ``simulate_vessel(vessel, slots, slot_s, bank_rng(seed, k))``."""
-    md = hull_model(vessel.mass_kg, vessel.inertia_h_kgm2, vessel.inertia_v_kgm2, hull)
+    model = hull_model(vessel.mass_kg, vessel.inertia_h_kgm2, vessel.inertia_v_kgm2, hull)
     state0, route_ne, wp0 = start_state(vessel.start, vessel.route, vessel.surge_speed_mps, hull)
     bank = np.empty((size, slots + 1, len(VESSEL_COLUMNS)))
     for k in range(size):
-        bank[k] = _simulate(vessel, slots, slot_s, bank_rng(seed, k), md, state0, route_ne, wp0, hull)
+        bank[k] = _simulate(vessel, slots, slot_s, bank_rng(seed, k), model, state0, route_ne, wp0, hull)
     return bank

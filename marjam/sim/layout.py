@@ -22,19 +22,68 @@ The global state (for centralised critics): ``slot_frac``; the vessel's pose
 ``mu.{x,y,z}_m, mu.{roll,pitch,yaw}_rad`` and body velocities
 ``mu.{u,v,w}_mps, mu.{p,q,r}_rps``; per UAV ``<uav>.{x,y,z}_m``,
 ``<uav>.budget_frac``, ``<uav>.power_frac``; then every Eve's history as
-in the observations.  `observation_names`, `state_names` and the bounds
-below are what the environment's spaces are built from; `marjam.sim.kernel`
-writes the vectors in this order (a test checks each name against its value).
+in the observations.  `observation_layout`, `state_layout` and the bounds
+below are what the environment's spaces are built from.  The offsets below
+are where every block starts; `marjam.sim.kernel` writes the vectors from
+them, and the layouts are built along them (each block checks its offset),
+so names and entries cannot part (a test reads each name's value back).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
-
-from .kernel import INTERFERENCE_EXCESS_OBS_DB, MAX_RATE_OBS, MAX_SPEED_OBS
+from numba import njit
 
 WORLD_MARGIN_M = 100.0
+# Bounds of the entries that are clipped, not bounded by the world box.
+MAX_RATE_OBS = 64.0  # feedback.rate_mu, bit/s/Hz
+INTERFERENCE_EXCESS_OBS_DB = 100.0  # feedback.interference_excess_db, +-
+MAX_SPEED_OBS = 20.0  # the MU's velocities, m/s, +-
 MAX_ANGULAR_RATE = MAX_SPEED_OBS  # body rates share the velocities' clip
+
+# A UAV agent's observation: a fixed head, then blocks whose size depends on U.
+OBS_SLOT_FRAC = 0
+OBS_SELF_POSITION = 1  # x, y, z
+OBS_SELF_BUDGET_FRAC = 4
+OBS_SELF_POWER_FRAC = 5
+OBS_MU_POSITION = 6  # x, y, z
+OBS_MU_VELOCITY = 9  # vx, vy, vz
+OBS_OTHER_UAVS = 12  # x, y, z of every other UAV, in agent order; then the feedback, then the Eves
+EVE_HISTORY_ENTRY = 4  # x, y, z, mask of one past observation of one Eve
+# The global state.
+STATE_SLOT_FRAC = 0
+STATE_MU_POSE = 1  # x, y, z, roll, pitch, yaw
+STATE_MU_BODY_VELOCITY = 7  # u, v, w, p, q, r
+STATE_UAVS = 13  # per UAV, in agent order: x, y, z, budget_frac, power_frac; then the Eves
+STATE_PER_UAV = 5
+
+
+@njit(cache=True)
+def obs_feedback_offset(n_uavs):
+    """Where an agent's feedback starts: Alice's ``feedback.rate_mu``; a jammer's
+    ``feedback.interference_excess_db``, then ``alice.power_frac``."""
+    return OBS_OTHER_UAVS + 3 * (n_uavs - 1)
+
+
+@njit(cache=True)
+def obs_eve_history_offset(n_uavs, alice):
+    """Where an agent's Eve histories start: after Alice's one feedback entry or a jammer's two."""
+    return obs_feedback_offset(n_uavs) + (1 if alice else 2)
+
+
+@njit(cache=True)
+def state_eve_history_offset(n_uavs):
+    """Where the state's Eve histories start."""
+    return STATE_UAVS + STATE_PER_UAV * n_uavs
+
+
+def vector_sizes(n_uavs, n_eves, history):
+    """(Alice's, a jammer's, the state's) vector lengths.  The kernel writes all UAVs'
+    observations into one array [B, U, D_jammer]; Alice's is one entry shorter and leaves
+    the last one 0."""
+    eves = n_eves * history * EVE_HISTORY_ENTRY
+    return (obs_eve_history_offset(n_uavs, True) + eves, obs_eve_history_offset(n_uavs, False) + eves,
+            state_eve_history_offset(n_uavs) + eves)
 
 
 def uav_names(scenario):
@@ -79,6 +128,10 @@ class _Builder:
         self.world_low, self.world_high = world_low, world_high
         self.names, self.low, self.high = [], [], []
 
+    def starts(self, offset):
+        """Check that the next entry is the block that starts at `offset`."""
+        assert len(self.names) == offset, (len(self.names), offset)
+
     def add(self, name, low, high):
         self.names.append(name)
         self.low.append(low)
@@ -105,21 +158,30 @@ def observation_layout(scenario, agent):
     if agent not in agents:
         raise KeyError(f"unknown agent {agent!r}; agents are {agents}")
     b = _Builder(*world_bounds(scenario))
+    b.starts(OBS_SLOT_FRAC)
     b.add("slot_frac", 0.0, 1.0)
+    b.starts(OBS_SELF_POSITION)
     b.position("self")
+    b.starts(OBS_SELF_BUDGET_FRAC)
     b.add("self.budget_frac", 0.0, 1.0)
+    b.starts(OBS_SELF_POWER_FRAC)
     b.add("self.power_frac", 0.0, 1.0)
+    b.starts(OBS_MU_POSITION)
     b.position("mu")
+    b.starts(OBS_MU_VELOCITY)
     for axis in "xyz":
         b.add(f"mu.v{axis}_mps", -MAX_SPEED_OBS, MAX_SPEED_OBS)
+    b.starts(OBS_OTHER_UAVS)
     for other in agents:
         if other != agent:
             b.position(other)
+    b.starts(obs_feedback_offset(len(agents)))
     if agent == "alice":
         b.add("feedback.rate_mu", 0.0, MAX_RATE_OBS)
     else:
         b.add("feedback.interference_excess_db", -INTERFERENCE_EXCESS_OBS_DB, INTERFERENCE_EXCESS_OBS_DB)
         b.add("alice.power_frac", 0.0, 1.0)
+    b.starts(obs_eve_history_offset(len(agents), agent == "alice"))
     b.eve_histories(scenario)
     return b.build()
 
@@ -127,17 +189,23 @@ def observation_layout(scenario, agent):
 def state_layout(scenario):
     """Layout of the global state returned by `state()`."""
     b = _Builder(*world_bounds(scenario))
+    b.starts(STATE_SLOT_FRAC)
     b.add("slot_frac", 0.0, 1.0)
+    b.starts(STATE_MU_POSE)
     b.position("mu")
     for angle in ("roll", "pitch", "yaw"):
         b.add(f"mu.{angle}_rad", -np.pi, np.pi)
+    b.starts(STATE_MU_BODY_VELOCITY)
     for axis in "uvw":
         b.add(f"mu.{axis}_mps", -MAX_SPEED_OBS, MAX_SPEED_OBS)
     for axis in "pqr":
         b.add(f"mu.{axis}_rps", -MAX_ANGULAR_RATE, MAX_ANGULAR_RATE)
-    for uav in uav_names(scenario):
+    uavs = uav_names(scenario)
+    for u, uav in enumerate(uavs):
+        b.starts(STATE_UAVS + STATE_PER_UAV * u)
         b.position(uav)
         b.add(f"{uav}.budget_frac", 0.0, 1.0)
         b.add(f"{uav}.power_frac", 0.0, 1.0)
+    b.starts(state_eve_history_offset(len(uavs)))
     b.eve_histories(scenario)
     return b.build()

@@ -33,6 +33,7 @@ import copy
 import functools
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import typed
 
@@ -41,7 +42,13 @@ from ..physics.vessel import simulate_vessel, vessel_bank
 from ..scenario import load_scenario
 from ..validation import integer
 from . import kernel
-from .layout import observation_layout, state_layout, uav_names, world_bounds
+from .layout import (
+    observation_layout,
+    state_layout,
+    uav_names,
+    vector_sizes,
+    world_bounds,
+)
 
 # Threads pay off from about this many copies (measured: at B = 64 the threaded
 # kernel is 2.7x the serial one on 2 cores; numba's parallel build also compiles
@@ -76,15 +83,36 @@ class StepResult:
     final_state: np.ndarray
 
 
-# Per-copy arrays (leading axis B), in the order the kernels take them.
-_PHYSICS_STATE = ("slot", "vessel_index", "uav_pos", "uav_flight_speed", "uav_budget", "uav_power", "eve_pos",
-                  "eve_speed", "eve_heading", "eve_fixed_heading", "eve_waypoint", "eve_hist", "eve_estimate",
-                  "eve_estimate_valid", "last_rate_mu", "last_interference_w")
-_METRICS = ("rate_mu", "rate_eve", "secrecy_eve", "secrecy", "secrecy_unclipped", "energy_j", "interference_w",
-            "violations", "reward_terms", "reward")
-_VECTORS = ("obs", "state")
-_DRAWS = ("start_uniforms", "uniforms", "normals")
-_PER_COPY = _PHYSICS_STATE + _METRICS + _VECTORS + _DRAWS + ("final_obs", "final_state")
+# The per-copy arrays (leading axis B) that a checkpoint keeps and a clone copies, each also an
+# attribute of the simulator (`sim.uav_pos`, `sim.obs`, ...): the fields of the kernel's named tuples.
+_ARRAY_NAMES = kernel.State._fields + kernel.Vectors._fields + kernel.Draws._fields
+
+
+def _type_key(value):
+    """What numba's type of an argument depends on, cheaply: equal keys, equal numba types."""
+    if isinstance(value, np.ndarray):
+        f = value.flags
+        return value.dtype.str, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned
+    if isinstance(value, tuple):
+        return type(value), tuple(_type_key(v) for v in value)
+    if isinstance(value, typed.List):
+        return type(value), value._numba_type_
+    return type(value)
+
+
+_ENTRY_POINTS = {}
+
+
+def _compiled(dispatcher, *args):
+    """The machine code of the numba `dispatcher` for these arguments' types (compiled, or
+    loaded from numba's cache, on first use).  Calling it directly skips numba's type
+    dispatch, which for named-tuple arguments costs more than a whole step at B = 1; its
+    arguments must then keep these types (the simulator's arrays do; actions and masks are
+    made C-contiguous float64 and bool)."""
+    key = (dispatcher, tuple(_type_key(a) for a in args))
+    if key not in _ENTRY_POINTS:
+        _ENTRY_POINTS[key] = dispatcher.compile(tuple(numba.typeof(a) for a in args))
+    return _ENTRY_POINTS[key]
 
 
 class BatchedSimulator:
@@ -109,50 +137,48 @@ class BatchedSimulator:
         self.observation_layouts = {a: observation_layout(s, a) for a in self.agents}
         self.state_layout = state_layout(s)
         bank_size = s.vessel.bank_size
-        (self._fp, self._ip, self._uav_box, self._uav_start, self._uav_start_random, self._eve_params,
-         self._eve_waypoints) = kernel.pack_parameters(s, *world_bounds(s), bank_size)
+        self._params = kernel.pack_parameters(s, *world_bounds(s), bank_size)
         if bank_size > 0:
             self._vessel_bank = _shared_vessel_bank(s.vessel, s.time.slots, s.time.slot_s, bank_size, s.seed)
         else:
             self._vessel_bank = np.zeros((self.num_envs, s.time.slots + 1, 15))
-        self._allocate()
+        self._d_alice, self._d_bob, d_state = vector_sizes(self.n_uavs, self.n_eves, s.observation.history)
+        assert (self._d_alice, d_state) == (len(self.observation_layouts["alice"]), len(self.state_layout))
+        self._bind(*kernel.allocate(self.num_envs, self._params))
         self._choose_kernels()
         self.seed(s.seed if seed is None else seed)
         self._needs_reset = True
+
+    def _bind(self, state, vectors, draws, links):
+        """Hold the kernels' named tuples, and each saved array as an attribute of its own name."""
+        attributes = self.__dict__
+        attributes.update(_state=state, _vectors=vectors, _draws=draws, _links=links)
+        for arrays in (state, vectors, draws):
+            attributes.update(zip(arrays._fields, arrays))
+
+    def __setattr__(self, name, value):
+        if name in _ARRAY_NAMES:
+            raise AttributeError(f"{name} is an array the kernels hold: write into it ({name}[...] = ...), "
+                                 "do not rebind it")
+        super().__setattr__(name, value)
 
     def _choose_kernels(self):
         parallel = self.num_envs >= PARALLEL_FROM_BATCH
         self._step_kernel = kernel.step_batch_parallel if parallel else kernel.step_batch
         self._reset_kernel = kernel.reset_batch_parallel if parallel else kernel.reset_batch
         self._draw_kernel = kernel.draw_episodes_parallel if parallel else kernel.draw_episodes
+        self._compiled_kernels = {}
 
-    def _allocate(self):
-        B, U, M, N = self.num_envs, self.n_uavs, self.n_eves, self.slots
-        Z = self.scenario.observation.history
-        d_alice, d_bob, d_state = kernel.observation_sizes(U, M, Z)
-        assert (d_alice, d_state) == (len(self.observation_layouts["alice"]), len(self.state_layout))
-        f64, f32 = np.float64, np.float32
-        shapes = {
-            "slot": ((B,), np.int64), "vessel_index": ((B,), np.int64), "uav_pos": ((B, U, 3), f64),
-            "uav_flight_speed": ((B, U), f64), "uav_budget": ((B, U), f64), "uav_power": ((B, U), f64),
-            "eve_pos": ((B, M, 3), f64), "eve_speed": ((B, M), f64), "eve_heading": ((B, M), f64),
-            "eve_fixed_heading": ((B, M), f64), "eve_waypoint": ((B, M), np.int64),
-            "eve_hist": ((B, M, Z, 4), f64), "eve_estimate": ((B, M, 3), f64),
-            "eve_estimate_valid": ((B, M), np.bool_), "last_rate_mu": ((B,), f64),
-            "last_interference_w": ((B,), f64),
-            "rate_mu": ((B,), f64), "rate_eve": ((B, M), f64), "secrecy_eve": ((B, M), f64),
-            "secrecy": ((B,), f64), "secrecy_unclipped": ((B,), f64), "energy_j": ((B, U), f64),
-            "interference_w": ((B,), f64), "violations": ((B, 2), np.bool_), "reward_terms": ((B, 4), f64),
-            "reward": ((B,), f64),
-            "obs": ((B, U, d_bob), f32), "state": ((B, d_state), f32),
-            "final_obs": ((B, U, d_bob), f32), "final_state": ((B, d_state), f32),
-            "start_uniforms": ((B, 3 * U + M + 1), f64), "uniforms": ((B, (N + 1) * M), f32),
-            "normals": ((B, (N + 1) * kernel.normal_offsets(U, M)[4]), f32),
-        }
-        for name, (shape, dtype) in shapes.items():
-            setattr(self, name, np.zeros(shape, dtype=dtype))
-        self._array_names = tuple(shapes)
-        self._d_alice, self._d_bob = d_alice, d_bob
+    def _call(self, dispatcher, *args):
+        """Run a kernel through its machine code for these argument types (see `_compiled`)."""
+        entry = self._compiled_kernels.get(dispatcher)
+        if entry is None:
+            entry = self._compiled_kernels[dispatcher] = _compiled(dispatcher, *args)
+        return entry(*args)
+
+    def _arrays(self):
+        """Every saved per-copy array, by name."""
+        return {name: self.__dict__[name] for name in _ARRAY_NAMES}
 
     # Alice's and the jammers' observations are views into one [B, U, D_jammer] array.
     @property
@@ -172,20 +198,21 @@ class BatchedSimulator:
         self._set_generators([np.random.default_rng(self.base_seed + i) for i in range(self.num_envs)])
         self._needs_reset = True
 
-    def __getstate__(self):  # numba's typed list does not pickle; it is rebuilt from the generators
+    def __getstate__(self):  # numba's typed list and machine code do not pickle: they are rebuilt
         state = self.__dict__.copy()
-        del state["_generators"]
+        del state["_generators"], state["_compiled_kernels"]
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._set_generators(self._rngs)
+        self._compiled_kernels = {}
 
     def state_dict(self):
         """Everything a copy's episode in progress depends on: the state arrays, each copy's
         generator state and (bank size 0) its vessel trajectory.  Plain data and arrays, as a
         checkpoint keeps them; `load_state_dict` continues exactly where this left off."""
-        state = {"arrays": {name: getattr(self, name).copy() for name in self._array_names},
+        state = {"arrays": {name: array.copy() for name, array in self._arrays().items()},
                  "generators": [rng.bit_generator.state for rng in self._rngs],
                  "needs_reset": self._needs_reset, "base_seed": self.base_seed}
         if self.scenario.vessel.bank_size == 0:
@@ -194,8 +221,8 @@ class BatchedSimulator:
 
     def load_state_dict(self, state):
         """Restore what `state_dict` returned (from a simulator of the same scenario and B)."""
-        for name in self._array_names:
-            current, saved = getattr(self, name), np.asarray(state["arrays"][name])
+        for name, current in self._arrays().items():
+            saved = np.asarray(state["arrays"][name])
             if saved.shape != current.shape:
                 raise ValueError(f"simulator state: {name} has shape {saved.shape}, expected {current.shape} "
                                  "(saved from another scenario or number of copies)")
@@ -226,21 +253,16 @@ class BatchedSimulator:
 
     def reset_envs(self, mask):
         """Start a new episode in each copy i with mask[i], from its own generator."""
-        mask = np.asarray(mask, dtype=bool)
-        self._draw_kernel(mask, self._generators, self.start_uniforms, self.normals, self.uniforms)
+        mask = np.ascontiguousarray(mask, dtype=bool)
+        if mask.shape != (self.num_envs,):
+            raise ValueError(f"the mask must have shape ({self.num_envs},), got {mask.shape}")
+        self._call(self._draw_kernel, mask, self._generators, self._draws)
         s = self.scenario
         if s.vessel.bank_size == 0:
             for b in np.flatnonzero(mask):
                 self._vessel_bank[b] = simulate_vessel(s.vessel, s.time.slots, s.time.slot_s, self._rngs[b])
-        self._reset_kernel(mask, self._fp, self._ip, self._uav_box, self._uav_start, self._uav_start_random,
-                           self._eve_params, self._eve_waypoints, self._vessel_bank, self.start_uniforms,
-                           self.uniforms, self.normals, *self._physics_state(), *self._vectors())
-
-    def _physics_state(self):
-        return tuple(getattr(self, name) for name in _PHYSICS_STATE)
-
-    def _vectors(self):
-        return tuple(getattr(self, name) for name in _VECTORS)
+        self._call(self._reset_kernel, mask, self._params, self._vessel_bank, self._draws, self._state,
+                   self._vectors)
 
     # --- stepping -----------------------------------------------------------
     def step(self, actions):
@@ -251,16 +273,15 @@ class BatchedSimulator:
         """
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
         expected = (self.num_envs, self.n_uavs, 4)
         if actions.shape != expected:
             raise ValueError(f"actions must have shape {expected} (copies, UAVs {self.agents}, "
                              f"[dx, dy, dz, p]), got {actions.shape}")
         if not self.autoreset and (self.slot >= self.slots).any():
             raise RuntimeError("an episode has ended: call reset() (or use autoreset=True)")
-        bad = self._step_kernel(actions, self._fp, self._ip, self._uav_box, self._eve_params, self._eve_waypoints,
-                                self._vessel_bank, self.uniforms, self.normals, *self._physics_state(),
-                                *(getattr(self, name) for name in _METRICS), *self._vectors())
+        bad = self._call(self._step_kernel, actions, self._params, self._vessel_bank, self._draws, self._state,
+                         self._vectors, self._links)
         if bad >= 0:
             copy_index, uav = divmod(bad, self.n_uavs)
             raise ValueError(f"action of agent {self.agents[uav]!r} (copy {copy_index}) is not finite: "
@@ -292,12 +313,13 @@ class BatchedSimulator:
         other = copy.copy(self)
         idx = np.arange(self.num_envs) if index is None else np.full(int(copies), int(index))
         other.num_envs = len(idx)
-        for name in _PER_COPY:
-            setattr(other, name, getattr(self, name)[idx].copy())
+        state, vectors, draws = (arrays._make(a[idx].copy() for a in arrays)
+                                 for arrays in (self._state, self._vectors, self._draws))
         other._set_generators([copy.deepcopy(self._rngs[i]) for i in idx])
         if self.scenario.vessel.bank_size == 0:
             other._vessel_bank = self._vessel_bank[idx].copy()
-            other.vessel_index = np.arange(other.num_envs)
+            state = state._replace(vessel_index=np.arange(other.num_envs))
+        other._bind(state, vectors, draws, kernel.allocate_links(other.num_envs, self._params))
         other._choose_kernels()
         return other
 
