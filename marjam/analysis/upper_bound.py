@@ -182,8 +182,8 @@ def _slot_terms(model, positions_m, powers_w, smoothing=0.0):
 
     positions_m [N + 1, U, 3] (row 0: the start), powers_w [N, U].  Returns a dict of
     tensors: ``reward`` [N], ``secrecy`` [N] (C_s, bit/s/Hz), ``energy_j`` [N, U],
-    ``rate_mu`` [N], ``rate_eve`` [N, M], ``interference_w`` [N], each as the kernel's
-    step computes it with fading and shadowing off.  A `smoothing` temperature > 0
+    ``rate_mu`` [N] and ``rate_eve`` [N, M], each as the kernel's step computes it with
+    fading and shadowing off.  A `smoothing` temperature > 0
     (bit/s/Hz) replaces C_s = max(0, min_m (R_M - R_Em)) by tau softplus(softmin_tau / tau),
     an upper approximation within about tau (log M + log 2) that passes a gradient
     everywhere; 0 gives the exact reward.
@@ -209,19 +209,22 @@ def _slot_terms(model, positions_m, powers_w, smoothing=0.0):
                                                   params.offset_db, 0.0))
     d_eve = _safe_norm(((uav[:, :, None, :] - eve[:, None, :, :]) ** 2).sum(-1))  # [N, U, M]
     u2u_gain = _free_space_gain(d_eve, params.carrier_hz)
-    rate_eve = torch.empty((model.slots, model.n_eves), dtype=uav.dtype)
-    secrecy_eve = torch.empty_like(rate_eve)  # R_M - R_Em
-    outcome = _slot_outcome(..., powers_w, u2v_gain, u2u_gain, energy_j.sum(-1), params, rate_eve, secrecy_eve)
-    # 7. penalties and reward (SPEC 7), the secrecy smoothed or exact
+    # The Eves ride along the batch axes: entry [n, m] of the outcome is slot n against Eve m alone
+    # (slot_outcome's own loop over the Eves runs once), so the smoothed rounds see every Eve's
+    # R_M - R_Em and autograd sums each link's gradient over the Eves in one reduction.
+    rate_eve = torch.empty((model.slots, model.n_eves, 1), dtype=uav.dtype)
+    outcome = _slot_outcome(..., powers_w[:, None, :], u2v_gain[:, None, :], u2u_gain.transpose(1, 2)[..., None],
+                            energy_j.sum(-1)[:, None], params, rate_eve, torch.empty_like(rate_eve))
+    # 7. penalties and reward (SPEC 7), the secrecy over the Eves smoothed or exact
     if smoothing > 0:
-        worst = -smoothing * torch.logsumexp(-secrecy_eve / smoothing, -1)
+        worst = -smoothing * torch.logsumexp(-outcome.secrecy_unclipped / smoothing, -1)
         secrecy = smoothing * torch.nn.functional.softplus(worst / smoothing)
-        reward = (params.w_secrecy * params.mu_secrecy * secrecy + outcome.energy_term + outcome.rate_term
-                  + outcome.interference_term)
     else:
-        secrecy, reward = outcome.secrecy, outcome.reward
-    return {"reward": reward, "secrecy": secrecy, "energy_j": energy_j, "rate_mu": outcome.rate_mu,
-            "rate_eve": rate_eve, "interference_w": outcome.interference_w}
+        secrecy = outcome.secrecy.amin(-1)  # C_s = min_m [R_M - R_Em]^+
+    reward = (params.w_secrecy * params.mu_secrecy * secrecy + outcome.energy_term.reshape(-1)
+              + outcome.rate_term.reshape(-1) + torch.as_tensor(outcome.interference_term).reshape(-1))
+    return {"reward": reward, "secrecy": secrecy, "energy_j": energy_j, "rate_mu": outcome.rate_mu[:, 0],
+            "rate_eve": rate_eve[..., 0]}
 
 
 def _totals(model, positions_m, powers_w):

@@ -56,7 +56,8 @@ def slot_outcome(at, power_w, u2v_gain, u2u_gain, energy_j, constants, rate_eve_
     """The rates, secrecy and reward of one slot from its transmit powers and link gains.
 
     ``at`` selects the slot(s) in every array: the kernel passes its copy's index, the upper
-    bound ``...`` (all slots at once).  ``power_w[at, u]``: W transmitted by UAV u (Alice is
+    bound ``...`` (every slot at once, and its Eves as a batch axis of their own, so that it
+    gets each Eve's secrecy).  ``power_w[at, u]``: W transmitted by UAV u (Alice is
     u = 0, the jammers follow); ``u2v_gain[at, u]``: |C|^2 from UAV u to the MU (path loss,
     shadowing and fading); ``u2u_gain[at, u, m]``: beta from UAV u to Eve m; ``energy_j``:
     every UAV's energy of the slot, summed, J; ``constants``: `SlotConstants`' fields.  Writes each

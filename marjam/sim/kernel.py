@@ -535,9 +535,9 @@ def _step_one(b, actions, params, vessel_bank, draws, state, vectors, links):
     _write_vectors(b, params, vessel_bank, state, vectors)
 
 
-# `_nrt=False` (numba's runtime off: no allocation possible, a compile error otherwise): reading
-# an array out of a named tuple otherwise costs an atomic reference count, increment and
-# decrement, at every use, which made a step 1.5x slower than with the arrays as arguments.
+# `_nrt=False`: numba's runtime off (no allocation possible in these loops: a compile error, not a
+# leak).  With it on, every read of an array out of a named tuple costs an atomic increment and
+# decrement of its reference count: measured 2.1 us a copy-step against 0.43 us (serial, B = 8192).
 @njit(cache=True, _nrt=False)
 def _step_copies(first, last, actions, params, vessel_bank, draws, state, vectors, links):
     """Steps 2-8 for copies first ... last - 1."""
