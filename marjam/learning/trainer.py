@@ -42,7 +42,7 @@ from ..policies import make_policy
 from ..scenario import Scenario, load_scenario
 from ..sim.layout import uav_names
 from ..sim.simulator import BatchedSimulator
-from ..validation import parse_config
+from ..validation import parse_config, shown
 from .actors import ACTOR_LAYOUTS
 from .algorithms import ALGORITHMS, algorithm
 from .callbacks import EvaluateAndCheckpoint, FineTunePredictor, ProgressBar
@@ -297,7 +297,7 @@ class Trainer:
 
 
 def _shown(value):
-    return f"{value.name!r} (as changed)" if isinstance(value, Scenario) else repr(value)
+    return f"{value.name!r} (as changed)" if isinstance(value, Scenario) else shown(value)
 
 
 def json_line(line):
