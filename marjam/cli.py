@@ -289,18 +289,22 @@ def _add_run(subparsers):
 _TRAIN_FLAGS = {"algo": "--algo", "envs": "--envs", "seed": "--seed", "actor": "--actor", "device": "--device",
                 "threads": "--threads", "eval_every": "--eval-every", "predictor": "--predictor",
                 "budget_share": "--budget-share", "buffer_size": "--buffer-size",
-                "replay_save_mib": "--replay-save-mib"}
+                "replay_save_mib": "--replay-save-mib", "final_policy": "--final-policy"}
 """TrainConfig fields `marjam train` sets, by flag; None in the parsed arguments: not given."""
 
 
 def _train(args):
     from .learning.defaults import algo_config_for
+    from .learning.presets import preset
     from .learning.trainer import TrainConfig, Trainer, evaluate_beside_baselines
 
     given = {field: getattr(args, field) for field in _TRAIN_FLAGS if getattr(args, field) is not None}
     if args.resume:
         if args.out is None:
             raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
+        if args.preset is not None:
+            raise _InvalidInput("--preset starts a run; --resume continues one with the settings it was started "
+                                "with: drop --preset")
         expect = {_TRAIN_FLAGS[k]: v for k, v in given.items()}
         if args.gamma is not None:
             expect["--gamma"] = args.gamma
@@ -316,18 +320,23 @@ def _train(args):
         if args.scenario is None:
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
         scenario = _changed_scenario(args.scenario, args)
-        config = TrainConfig(steps=args.steps or TrainConfig.steps, **given)
+        chosen = preset(args.preset)
+        config = TrainConfig(steps=args.steps or TrainConfig.steps, **{**chosen.train, **given})
         condition = "" if scenario.jamming else "-nojam"
         out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
         check_output_dir(out, "run folder")
-        trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, gamma=args.gamma))
+        trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, chosen.algorithm.get(config.algo),
+                                                                            gamma=args.gamma))
         resolved = trainer.config
         print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
               f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
               f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}); "
               f"run folder {out}", file=sys.stderr)
     result = trainer.train()
-    print(f"checkpoint: {trainer.out / 'checkpoint.pt'}", file=sys.stderr)
+    ends = result["policy_env_steps"]
+    print(f"checkpoint: {trainer.out / 'checkpoint.pt'} (latest)" + (
+        f"; the run ends with best.pt, from env step {ends:,} (its best evaluation on the validation seeds)"
+        if ends != trainer.env_steps else ""), file=sys.stderr)
     if args.no_compare:
         print(format_results(result))
     else:
@@ -336,6 +345,7 @@ def _train(args):
 
 
 def _add_train(subparsers):
+    from .learning.presets import PRESETS
     from .learning.trainer import ACTOR_LAYOUTS, ALGORITHMS, TrainConfig
 
     p = subparsers.add_parser(
@@ -385,6 +395,12 @@ def _add_train(subparsers):
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its latest checkpoint, exactly as if it had not stopped "
                         "(--steps may extend it; any other flag must agree with the run's settings)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="start from a named set of settings, under the other flags: paper = "
+                        f"{PRESETS['paper'].description} (default: the fast defaults, see the README)")
+    p.add_argument("--final-policy", choices=("best", "last"), default=None,
+                   help="the policy the run ends with: best = the highest evaluation on the validation seeds "
+                        "(best.pt), last = where training stopped (default best; checkpoint.pt is kept either way)")
     p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")
     p.set_defaults(func=_train)
 

@@ -6,6 +6,8 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
 .. code-block:: yaml
 
     name: smoke
+    preset: null                         # null: the defaults; paper: the paper's settings (under train
+                                         # and algo_config, which win), `marjam.learning.presets`
     scenarios: [approach, extended]      # shipped names or scenario files
     algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]   # learners, or planners (greedy, hover, random)
     jamming: [true, false]               # false: the non-jamming baseline (Alice trained alone)
@@ -92,7 +94,7 @@ PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
 _GRID_KEYS = ("scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
               "budget_share")
-_KEYS = ("name", *_GRID_KEYS, "train", "algo_config", "grids")
+_KEYS = ("name", "preset", *_GRID_KEYS, "train", "algo_config", "grids")
 GRID_TRAIN_FIELDS = {"algo": "algorithms", "steps": "budgets", "seed": "seeds", "predictor": "predictor",
                      "actor": "actors", "budget_share": "budget_share"}
 """`TrainConfig` fields an experiment sets per run, with the grid key that sets them."""
@@ -315,6 +317,20 @@ def _parse_algo_config(algo_config, source):
     return out
 
 
+def _with_preset(name, train, algo_config, source):
+    """(train, algo_config) with the named preset's fields (`marjam.learning.presets`) under the
+    file's own: the file's value wins where it gives one."""
+    from .learning.presets import preset
+
+    try:
+        chosen = preset(name)
+    except InvalidInput as exc:
+        raise ExperimentError(f"{source}: preset: {exc}") from None
+    algos = {**chosen.algorithm, **algo_config}
+    return ({**chosen.train, **train},
+            {algo: {**chosen.algorithm.get(algo, {}), **algo_config.get(algo, {})} for algo in algos})
+
+
 def _check_repeats(grid, origin, source):
     for key in _GRID_KEYS:
         seen = {}
@@ -418,8 +434,8 @@ def experiment_from_dict(data, source="<experiment>"):
     if not _SAFE_NAME.fullmatch(head.name):
         raise ExperimentError(f"{source}: name: {shown(head.name)}: must be a plain folder name (letters, digits, "
                               "'.', '_' and '-', not starting with '.'): it names the results folder results/NAME")
-    train = _parse_train(data.get("train"), source)
-    algo_config = _parse_algo_config(data.get("algo_config"), source)
+    train, algo_config = _with_preset(data.get("preset"), _parse_train(data.get("train"), source),
+                                      _parse_algo_config(data.get("algo_config"), source), source)
     top = grid_cls(**{key: getattr(head, key) for key in _GRID_KEYS})
     grids = data.get("grids")
     if grids is None:

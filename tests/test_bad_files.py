@@ -26,7 +26,8 @@ from marjam.learning.checkpoint import (
 from marjam.learning.trainer import TrainConfig, Trainer
 
 SHORT = {"name": "short", "time": {"slots": 12}}
-RUN = dict(algo="sac", steps=48, envs=2, eval_every=48, eval_episodes=1, learning_starts=24, predictor=False)
+RUN = dict(algo="sac", steps=48, envs=2, eval_every=48, eval_episodes=1, learning_starts=24, predictor=False,
+           final_policy="last")  # no best.pt: `marjam eval RUN` reads the checkpoint.pt these tests damage
 
 
 @pytest.fixture(scope="module")

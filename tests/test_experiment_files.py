@@ -111,7 +111,7 @@ def test_a_bad_scenario_file_is_named_with_the_experiment_entry(tmp_path, capsys
 
 
 def test_the_top_level_and_train_errors_name_what_is_allowed():
-    with pytest.raises(ExperimentError, match="known keys: name, scenarios"):
+    with pytest.raises(ExperimentError, match="known keys: name, preset, scenarios"):
         experiment_from_dict({"name": "x", "seed": [0]}, "exp.yaml")
     with pytest.raises(ExperimentError, match=r"`budgets` list"):
         experiment_from_dict({"name": "x", "train": {"steps": 10}}, "exp.yaml")

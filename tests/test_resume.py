@@ -19,7 +19,8 @@ RUN = dict(envs=2, eval_every=48, eval_episodes=2, learning_starts=24, predictor
 def _metrics_without_wall_clock(folder):
     lines = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
     for line in lines:
-        line.pop("wall_s")  # the one field that measures time rather than training
+        line.pop("wall_s")  # the two fields that measure time rather than training
+        line.pop("eval_s")
     return lines
 
 

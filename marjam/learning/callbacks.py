@@ -75,25 +75,47 @@ class FineTunePredictor(Callback):
 
 class EvaluateAndCheckpoint(Callback):
     """Every `every` env steps, and at the last: evaluate on the validation seeds, add the line
-    to the run's metrics and checkpoint the run (`Trainer.save`)."""
+    to the run's metrics and checkpoint the run (`Trainer.save`).  An evaluation above every
+    earlier one keeps the model as the run's best (`Trainer.keep_best`); with
+    ``final_policy='best'`` the run ends with that model (`Trainer.restore_best`)."""
 
     def __init__(self, every):
         self.every = every
         self.last = None
         """The latest evaluation (the progress bar shows it)."""
+        self.best = None
+        """{'env_steps', 'total_reward'} of the best evaluation so far (None before the first)."""
 
     def on_start(self, trainer):
         self.next = _next_multiple(trainer.env_steps, self.every)
-        self.started = time.perf_counter() - trainer.wall_s
 
     def on_step(self, trainer):
         if trainer.env_steps < self.next and trainer.env_steps < trainer.config.steps:
             return
+        begun = time.perf_counter()
         self.last = trainer.evaluate()
-        trainer.wall_s = time.perf_counter() - self.started
+        trainer.eval_s += time.perf_counter() - begun
+        trainer.wall_s = trainer.clock()
+        reward = self.last["metrics"]["total_reward"]["mean"]
+        if self.best is None or reward > self.best["total_reward"]:
+            self.best = {"env_steps": trainer.env_steps, "total_reward": reward}
+            if trainer.config.final_policy == "best":
+                trainer.keep_best()
         trainer.metrics.append(trainer.metrics_line(self.last))
         trainer.save(trainer.progress())
         self.next += self.every
+
+    def on_end(self, trainer):
+        if trainer.config.final_policy == "best" and self.best is not None:
+            trainer.ends_with = self.best["env_steps"]
+            if self.best["env_steps"] != trainer.env_steps:
+                trainer.restore_best()
+
+    def state_dict(self):
+        return {"best": self.best}
+
+    def load_state_dict(self, state):
+        self.best = state.get("best")
 
 
 class ProgressBar(Callback):

@@ -15,6 +15,9 @@ from ..errors import BadFile
 from ..files import UncheckedFile, is_tensor_file, read_tensors, write_tensors
 
 CHECKPOINT_NAME = "checkpoint.pt"
+"""The latest checkpoint of a run: what ``--resume`` continues from."""
+BEST_NAME = "best.pt"
+"""The model whose evaluation on the validation seeds was the run's highest (no loop state)."""
 REPLAY_NAME = "replay_buffer.safetensors"
 FORMAT = 3
 """Version of the training checkpoint's layout (3: safetensors; 2: a torch archive, still read)."""
@@ -27,11 +30,12 @@ def save_checkpoint(path, payload):
     write_tensors(path, payload)
 
 
-def checkpoint_path(path):
-    """A checkpoint file, or the latest checkpoint of a run folder."""
+def checkpoint_path(path, policy=False):
+    """A checkpoint file, or a run folder's latest checkpoint; with `policy`, a run folder's
+    ``best.pt`` where the run ends with its best policy (`TrainConfig.final_policy`) and has one."""
     path = Path(path)
     if path.is_dir():
-        path = path / CHECKPOINT_NAME
+        path = path / (BEST_NAME if policy and (path / BEST_NAME).is_file() else CHECKPOINT_NAME)
     if not path.is_file():
         raise BadFile(f"{path}: no checkpoint there (expected a checkpoint file or a run folder "
                       f"holding {CHECKPOINT_NAME})")
@@ -64,8 +68,10 @@ def load_checkpoint(path, device="cpu"):
     return saved
 
 
-def load_training_checkpoint(path, device="cpu"):
-    """A trainer's checkpoint (file or run folder), refused if its layout is not one this version reads."""
+def load_training_checkpoint(path, device="cpu", policy=False):
+    """A trainer's checkpoint (file or run folder, `checkpoint_path`), refused if its layout is not
+    one this version reads."""
+    path = checkpoint_path(path, policy)
     saved = load_checkpoint(path, device)
     found = saved.get("format") if isinstance(saved, dict) else None
     if found not in READS:

@@ -13,6 +13,7 @@ from .algorithms import ALGORITHMS
 
 AlgoName = Literal[tuple(ALGORITHMS)]
 ActorLayout = Literal[tuple(ACTOR_LAYOUTS)]
+FinalPolicy = Literal["best", "last"]
 
 
 @dataclass
@@ -61,6 +62,11 @@ class TrainConfig:
     """Passes over those episodes' histories."""
     predictor_finetune_every: int = setting(10_000, ge=1)
     """Fine-tune the predictor on histories collected during training every this many env steps."""
+    final_policy: FinalPolicy = "best"
+    """The policy a run ends with (its final evaluation, `marjam eval RUN`): 'best', the one whose
+    periodic evaluation on the validation seeds was highest (kept as ``best.pt``, as SB3's
+    ``EvalCallback`` keeps a best model), or 'last', the one training stopped at (``checkpoint.pt``,
+    kept either way: it is what ``--resume`` continues)."""
     replay_save_mib: float = setting(1024.0, ge=0)
     """Off-policy: save the replay buffer beside each checkpoint while it takes at most this many
     MiB (0: never).  Only with it is a resumed run exact (`Trainer.resume`)."""

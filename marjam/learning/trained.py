@@ -66,11 +66,18 @@ class Trained:
 
             predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
         model = cls.build(scenario, config, algo_config, predictor, device)
-        model.agent.load_checkpoint_state(saved["agent"])
-        for key, normaliser in model.normalisers.items():
-            normaliser.load_state_dict(saved["normalisers"][key])
-        model.saved = saved
+        model.restore(saved)
         return model
+
+    def restore(self, saved):
+        """Load a checkpoint's networks, optimiser, normaliser statistics and predictor weights
+        into this model (built for the same configs)."""
+        self.agent.load_checkpoint_state(saved["agent"])
+        for key, normaliser in self.normalisers.items():
+            normaliser.load_state_dict(saved["normalisers"][key])
+        if self.predictor is not None:
+            self.predictor.load_state_dict(saved["predictor"]["state_dict"])
+        self.saved = saved
 
     def checkpoint(self):
         """The model's part of a checkpoint (the trainer adds its step count and progress)."""
@@ -98,8 +105,10 @@ class Trained:
 
 
 def load_trained(path, device="cpu"):
-    """A `Trained` rebuilt from a checkpoint file or run folder, in evaluation mode."""
-    model = Trained.from_checkpoint(load_training_checkpoint(path, device), checkpoint_path(path), device)
+    """A `Trained` rebuilt from a checkpoint file or run folder, in evaluation mode; a run folder
+    gives the policy the run ended with (its ``best.pt`` where it has one, `TrainConfig.final_policy`)."""
+    model = Trained.from_checkpoint(load_training_checkpoint(path, device, policy=True),
+                                    checkpoint_path(path, policy=True), device)
     model.agent.eval()
     return model
 

@@ -27,8 +27,10 @@ and a loaded policy are built by one constructor, `Trained.build`
 (`marjam.learning.trained`).
 """
 
+import copy
 import dataclasses
 import json
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -47,6 +49,7 @@ from .actors import ACTOR_LAYOUTS
 from .algorithms import ALGORITHMS, algorithm
 from .callbacks import EvaluateAndCheckpoint, FineTunePredictor, ProgressBar
 from .checkpoint import (
+    BEST_NAME,
     CHECKPOINT_NAME,
     FORMAT,
     REPLAY_NAME,
@@ -68,6 +71,7 @@ class Trainer:
     `resume` passes to continue a run rather than start one."""
 
     def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True, model=None, resumed=None):
+        self._born = time.perf_counter()  # a fresh run's clock includes the predictor's fitting
         self.out = Path(out) if out is not None else None
         self.progress_bar = progress
         if model is None:
@@ -100,7 +104,8 @@ class Trainer:
         check_memory(self._buffer_bytes() + 4 * weights, self.config, self.device)  # weights, grads, Adam's two
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
         self.resume_note = None
-        self.stats, self.wall_s = {}, 0.0
+        self.stats, self.wall_s, self.eval_s = {}, 0.0, 0.0
+        self.best, self.ends_with = None, None
 
     def _buffer_bytes(self):
         """The replay buffer's bytes at full capacity (0 for an on-policy algorithm)."""
@@ -115,8 +120,12 @@ class Trainer:
     # --- checkpoints ------------------------------------------------------------
     def checkpoint(self, progress=None):
         """The checkpoint's content; `progress` is the loop's state (`progress()`), None before it runs."""
+        return {**self._model_checkpoint(), "metrics": self.metrics, "progress": progress}
+
+    def _model_checkpoint(self):
+        """The model's part of a checkpoint, with the step it is at: ``best.pt``'s content."""
         return {**self.model.checkpoint(), "format": FORMAT, "env_steps": self.env_steps,
-                "episodes": self.episodes, "recent": self.recent, "metrics": self.metrics, "progress": progress}
+                "episodes": self.episodes, "recent": self.recent}
 
     @classmethod
     def resume(cls, run_dir, steps=None, progress=True, expect=None):
@@ -214,6 +223,7 @@ class Trainer:
         self.sim = BatchedSimulator(self.scenario, c.envs, seed=c.seed + self.env_steps)
         saved = self._saved_progress
         if saved is None:
+            self._clock_origin = self._born
             self.sim.reset()
             self.episode_reward, self.episode_secrecy = np.zeros(c.envs), np.zeros(c.envs)
             return self.inputs.batch(self.sim.obs_alice, self.sim.obs_bobs, self.sim.state)
@@ -221,6 +231,8 @@ class Trainer:
         self.episode_reward = np.asarray(saved["episode_reward"], dtype=np.float64).copy()
         self.episode_secrecy = np.asarray(saved["episode_secrecy"], dtype=np.float64).copy()
         self.stats, self.wall_s = dict(saved["stats"]), float(saved["wall_s"])
+        self.eval_s = float(saved.get("eval_s", 0.0))
+        self._clock_origin = time.perf_counter() - self.wall_s
         self.learner.load_state_dict(saved["learner"])
         for callback in self.callbacks:
             callback.load_state_dict(saved["callbacks"].get(type(callback).__name__, {}))
@@ -230,7 +242,7 @@ class Trainer:
     def progress(self):
         """The loop's state at this step: what `resume` continues exactly from."""
         return {"sim": self.sim.state_dict(), "raw": self.raw, "episode_reward": self.episode_reward,
-                "episode_secrecy": self.episode_secrecy, "stats": self.stats, "wall_s": self.wall_s,
+                "episode_secrecy": self.episode_secrecy, "stats": self.stats, "wall_s": self.wall_s, "eval_s": self.eval_s,
                 "learner": self.learner.state_dict(), "torch_rng": torch.get_rng_state(),
                 "callbacks": {type(cb).__name__: cb.state_dict() for cb in self.callbacks}}
 
@@ -254,9 +266,10 @@ class Trainer:
             self.stats = self.learner.learn(self.env_steps) or self.stats
             for callback in self.callbacks:
                 callback.on_step(self)
+        self.ends_with = self.env_steps
         for callback in self.callbacks:
             callback.on_end(self)
-        final = self.evaluate(seed=c.test_seed)
+        final = {**self.evaluate(seed=c.test_seed), "policy_env_steps": self.ends_with}
         if self.out is not None:
             write_json(self.out / "eval.json", final)
         return final
@@ -286,10 +299,25 @@ class Trainer:
         self.episode_secrecy[done] = 0.0
         return next_raw
 
+    def clock(self):
+        """Seconds of this run so far: from the trainer's construction (a fresh run's predictor
+        fitting included), summed over its resumes."""
+        return time.perf_counter() - self._clock_origin
+
+    def keep_best(self):
+        """Keep the model as it is now as the run's best: in memory, and as ``best.pt``."""
+        self.best = copy.deepcopy(self._model_checkpoint())
+        if self.out is not None:
+            save_checkpoint(self.out / BEST_NAME, self.best)
+
+    def restore_best(self):
+        """Put the best model kept (`keep_best`; after a resume, the run folder's ``best.pt``) in place."""
+        self.model.restore(self.best if self.best is not None else load_training_checkpoint(self.out / BEST_NAME))
+
     def metrics_line(self, result):
         """The metrics.jsonl line of an evaluation `result` at this step."""
         return {"env_steps": self.env_steps, "updates": self.agent.updates, "episodes": self.episodes,
-                "wall_s": round(self.wall_s, 2),
+                "wall_s": round(self.wall_s, 2), "eval_s": round(self.eval_s, 2),
                 "train": {"episode_reward": _mean(self.recent["reward"]),
                           "episode_secrecy_rate": _mean(self.recent["secrecy"]),
                           **{k: float(v) for k, v in self.stats.items()}},

@@ -1,0 +1,107 @@
+"""The policy a run ends with: its best evaluation on the validation seeds (best.pt), or its last;
+and presets, which sit under a run's own settings."""
+
+import json
+
+import pytest
+import torch
+
+from marjam.cli import main
+from marjam.errors import InvalidInput
+from marjam.evaluation import evaluate
+from marjam.experiments import experiment_from_dict
+from marjam.learning.callbacks import Callback
+from marjam.learning.checkpoint import BEST_NAME, CHECKPOINT_NAME, load_checkpoint
+from marjam.learning.presets import PRESETS, preset
+from marjam.learning.trained import LearnedPolicy, load_trained
+from marjam.learning.trainer import TrainConfig, Trainer
+
+SHORT = {"name": "short", "time": {"slots": 12}}
+RUN = dict(algo="sac", steps=192, envs=2, eval_every=24, eval_episodes=2, learning_starts=24, predictor=False)
+
+
+def _lines(folder):
+    return [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+
+
+def _same_networks(a, b):
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
+class Sabotage(Callback):
+    """After the evaluation at env step 96, wrecks the networks: the later evaluations fall below
+    the earlier ones (this run's, unsabotaged, rise at every evaluation)."""
+
+    def on_step(self, trainer):
+        if trainer.env_steps == 96:
+            with torch.no_grad():
+                for parameter in trainer.agent.parameters():
+                    parameter.mul_(-3.0)
+
+
+@pytest.fixture(scope="module")
+def best_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("best")
+    trainer = Trainer(SHORT, TrainConfig(**RUN), out=folder, progress=False)
+    return folder, trainer, trainer.train(callbacks=[Sabotage()])
+
+
+def test_a_run_ends_with_its_best_validation_evaluation(best_run):
+    folder, trainer, final = best_run
+    lines = _lines(folder)
+    rewards = [line["eval"]["total_reward"]["mean"] for line in lines]
+    best_step = lines[rewards.index(max(rewards))]["env_steps"]  # the first of equal bests
+    assert final["policy_env_steps"] == best_step == 96
+    assert json.loads((folder / "eval.json").read_text())["policy_env_steps"] == best_step
+    best, latest = load_checkpoint(folder / BEST_NAME), load_checkpoint(folder / CHECKPOINT_NAME)
+    assert best["env_steps"] == best_step and latest["env_steps"] == RUN["steps"]
+    assert "progress" not in best and latest["progress"] is not None
+    # the trainer's model is now the best one, and so is what a run folder loads
+    assert _same_networks(trainer.agent.state_dict(), best["agent"]["networks"])
+    assert _same_networks(load_trained(folder).agent.state_dict(), best["agent"]["networks"])
+
+
+def test_the_final_evaluation_is_that_of_the_best_model_on_the_test_seeds(best_run):
+    folder, _, final = best_run
+    model = load_trained(folder)
+    again = evaluate(model.scenario, LearnedPolicy(model.agent, model.inputs(), model.normalisers), 2, 1000,
+                     progress=False)
+    assert again["metrics"] == final["metrics"] and final["seed"] == 1000
+
+
+def test_each_line_counts_its_evaluation_seconds_inside_the_wall_clock(best_run):
+    lines = _lines(best_run[0])
+    assert all(0 < line["eval_s"] <= line["wall_s"] for line in lines)
+    assert [line["eval_s"] for line in lines] == sorted(line["eval_s"] for line in lines)
+
+
+def test_final_policy_last_keeps_no_best_file_and_ends_where_training_stopped(tmp_path):
+    trainer = Trainer(SHORT, TrainConfig(**{**RUN, "steps": 96}, final_policy="last"), out=tmp_path, progress=False)
+    final = trainer.train()
+    assert final["policy_env_steps"] == 96 and not (tmp_path / BEST_NAME).exists()
+    assert _same_networks(load_trained(tmp_path).agent.state_dict(),
+                          load_checkpoint(tmp_path / CHECKPOINT_NAME)["agent"]["networks"])
+
+
+def test_the_paper_preset_is_the_papers_settings_under_a_runs_own(tmp_path):
+    paper = preset("paper")
+    assert paper.train["updates_per_step"] == 1.0 and paper.train["final_policy"] == "last"
+    assert all(paper.algorithm[a]["batch_size"] == 128 for a in ("sac-cvae", "sac", "ddpg", "td3"))
+    with pytest.raises(InvalidInput, match="unknown; the presets are paper"):
+        preset("fast")
+    experiment = experiment_from_dict({"name": "x", "preset": "paper", "scenarios": ["approach"], "algorithms": ["sac"], "budgets": [100],
+                                       "train": {"envs": 4}, "algo_config": {"sac": {"lr": 1e-3}}})
+    assert experiment.train == {**PRESETS["paper"].train, "envs": 4}  # the file's own value wins
+    assert experiment.algo_config["sac"] == {"batch_size": 128, "lr": 1e-3}
+    assert experiment.plans[0].algo_config.batch_size == 128
+
+
+def test_train_with_the_paper_preset_records_its_settings(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "approach", "--preset", "paper", "--algo", "sac", "--steps", "16", "--envs", "2",
+                 "--eval-every", "16", "--out", str(out), "--no-compare"]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["train"]["final_policy"] == "last" and config["train"]["updates_per_step"] == 1.0
+    assert config["train"]["envs"] == 2 and config["algorithm"]["batch_size"] == 128
+    assert main(["train", "--resume", "--out", str(out), "--preset", "paper"]) == 2
+    assert "drop --preset" in capsys.readouterr().err
