@@ -63,8 +63,6 @@ folders (without ``run.json``) the next run of the experiment redoes.
 """
 
 import dataclasses
-import hashlib
-import json
 import os
 import re
 import shutil
@@ -85,7 +83,7 @@ from ruamel.yaml import YAML
 from tqdm import tqdm
 
 from .errors import InvalidConfig, InvalidInput
-from .files import check_output_dir, path_safe
+from .files import check_output_dir, content_digest, path_safe
 from .validation import parse_config, setting, shown
 
 RUN_MARKER = "run.json"
@@ -352,8 +350,7 @@ def run_identity(run, scenario, train, algo_config):
     point = {k: v for k, v in asdict(run).items() if k != "scenario"}
     body = {"run": point, "scenario": scenario.to_dict(), "train": dict(sorted(train.items())),
             "algo_config": None if algo_config is None else asdict(algo_config)}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return content_digest(body)
 
 
 class _Planner:

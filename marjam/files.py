@@ -100,6 +100,11 @@ def _canonical(data):
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True).encode("utf-8")
 
 
+def content_digest(data):
+    """The SHA-256 (hex) of plain data in canonical form (sorted keys): an identity for its content."""
+    return hashlib.sha256(_canonical(data)).hexdigest()
+
+
 def array_digest(meta, arrays):
     """The SHA-256 of a JSON-able `meta` and named arrays (numpy or torch), in name order."""
     h = hashlib.sha256(_canonical(meta))

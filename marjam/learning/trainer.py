@@ -64,6 +64,10 @@ from .replay import ReplayBuffer
 from .trained import LearnedPolicy, Trained
 
 
+PREDICTOR_CACHE = ".predictors"
+"""Beside a run folder: the predictors fitted for its runs and its siblings' (`cached_predictor`)."""
+
+
 class Trainer:
     """Trains any algorithm of `ALGORITHMS` centrally on a scenario; see the module docstring
     for the run folder.  `algo_config` defaults to the algorithm's own defaults.  `model` (a
@@ -85,11 +89,13 @@ class Trainer:
             predictor = None
             if config.predictor:
                 from .predictor import (
-                    train_predictor,  # the LSTM's fitting, only for runs that use it
+                    cached_predictor,  # the LSTM's fitting, only for runs that use it
                 )
 
-                predictor = train_predictor(self.scenario, episodes=config.predictor_episodes,
-                                            epochs=config.predictor_epochs, seed=config.seed)
+                # fitted once per scenario content, shared by the runs beside this one (a seed grid)
+                cache = self.out.parent / PREDICTOR_CACHE if self.out is not None else None
+                predictor = cached_predictor(self.scenario, episodes=config.predictor_episodes,
+                                             epochs=config.predictor_epochs, cache=cache, threads=config.threads)
             model = Trained.build(self.scenario, config, self.algo_config, predictor, resolve_device(config.device))
         self.model = model
         self.scenario, self.config, self.algo_config = model.scenario, model.config, model.algo_config

@@ -15,9 +15,10 @@ estimate is a transform over the simulator's outputs, not a part of any policy:
   (`marjam.evaluation.evaluate`, from a learned policy's ``estimator``);
 - `wrapper`: `EveEstimateWrapper`, the same transform over the PettingZoo
   environment (`marjam.parallel_env`);
-- `fitting`: `collect_histories`, `train_predictor`, `fine_tune`: its training
-  data, drawn from the scenario's own Eve patterns under random UAV actions,
-  its first training and its periodic fine-tuning (the trainer's);
+- `fitting`: `collect_histories`, `train_predictor`, `cached_predictor`, `fine_tune`:
+  its training data, drawn from the scenario's own Eve patterns under random UAV
+  actions, its first training (once per scenario content, cached beside the run
+  folders) and its periodic fine-tuning (the trainer's);
 - `baselines`: `last_observed_estimate`, `kalman_estimate` and `rmse_report`,
   which compares the three per Eve pattern (``benchmarks/predictor_rmse.py``).
 
@@ -32,11 +33,11 @@ from .baselines import (
            rmse_report,
            static_variant,
 )
-from .fitting import CURRENT_DROP_PROB, collect_histories, fine_tune, train_predictor
+from .fitting import CURRENT_DROP_PROB, cached_predictor, collect_histories, fine_tune, train_predictor
 from .model import ROW_FEATURES, EvePredictor, default_offset_scale_m
 from .transform import EveEstimateTransform
 from .wrapper import EveEstimateWrapper
 
 __all__ = ["CURRENT_DROP_PROB", "ESTIMATORS", "ROW_FEATURES", "TEST_SEED_OFFSET", "EveEstimateTransform",
-           "EveEstimateWrapper", "EvePredictor", "collect_histories", "default_offset_scale_m", "fine_tune",
+           "EveEstimateWrapper", "EvePredictor", "cached_predictor", "collect_histories", "default_offset_scale_m", "fine_tune",
            "kalman_estimate", "last_observed_estimate", "rmse_report", "static_variant", "train_predictor"]

@@ -18,6 +18,8 @@ same seed would no longer give the same weights.
 
 import math
 import sys
+import warnings
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -170,3 +172,34 @@ def fine_tune(predictor, hist, target, steps=50, lr=3e-4, batch_size=256, seed=0
     if len(hist) == 0:
         raise ValueError("fine_tune needs at least one history")
     return _fit(predictor, hist, target, eve, int(steps), batch_size, lr, seed, threads=threads)
+
+
+CACHE_VERSION = 1
+"""Part of a cached predictor's key: raised when the fitting changes, so old fits are not reused."""
+
+
+def cached_predictor(scenario, episodes=200, epochs=20, cache=None, threads=1):
+    """`train_predictor` for `scenario`, fitted once per scenario content and fitting settings:
+    with a `cache` folder, a predictor fitted there before (by any run) is loaded instead.
+
+    The fit depends on the scenario's Eve patterns, never on a run's seed (it draws from seed 0),
+    so the runs of a seed grid share one.  A cached file that fails its checksum is fitted again."""
+    if cache is None:
+        return train_predictor(scenario, episodes=episodes, epochs=epochs, threads=threads)
+    from ...errors import BadFile
+    from ...files import content_digest, read_tensors, write_tensors
+
+    s = load_scenario(scenario)
+    key = content_digest({"scenario": {k: v for k, v in s.to_dict().items() if k != "name"}, "episodes": episodes,
+                        "epochs": epochs, "version": CACHE_VERSION})
+    path = Path(cache) / f"predictor-{key[:16]}.safetensors"
+    if path.is_file():
+        try:
+            saved = read_tensors(path, "cached predictor")
+            return EvePredictor.from_config(saved["config"], saved["state_dict"])
+        except BadFile as exc:
+            warnings.warn(f"{exc}; fitting it again", stacklevel=2)
+    predictor = train_predictor(s, episodes=episodes, epochs=epochs, threads=threads)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_tensors(path, {"config": predictor.config(), "state_dict": predictor.state_dict()})
+    return predictor

@@ -102,9 +102,10 @@ class EvePredictor(nn.Module):
     def from_config(cls, config, state_dict=None):
         """The predictor `config()` describes, with `state_dict` loaded when given; in eval mode, as
         training leaves it (the LSTM's CPU kernels differ in the last bits between the modes)."""
-        model = cls(None, hidden=config["hidden"], history=config["history"], n_eves=config["n_eves"],
-                    world_low_m=config["world_low_m"], world_high_m=config["world_high_m"],
-                    offset_scale_m=config["offset_scale_m"])
+        with torch.random.fork_rng(devices=[]):  # weights to be replaced draw nothing from the run's generator
+            model = cls(None, hidden=config["hidden"], history=config["history"], n_eves=config["n_eves"],
+                        world_low_m=config["world_low_m"], world_high_m=config["world_high_m"],
+                        offset_scale_m=config["offset_scale_m"])
         if state_dict is not None:
             model.load_state_dict(state_dict)
         return model.eval()
