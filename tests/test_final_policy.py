@@ -105,3 +105,20 @@ def test_train_with_the_paper_preset_records_its_settings(tmp_path, capsys):
     assert config["train"]["envs"] == 2 and config["algorithm"]["batch_size"] == 128
     assert main(["train", "--resume", "--out", str(out), "--preset", "paper"]) == 2
     assert "drop --preset" in capsys.readouterr().err
+
+
+class StopAt(Callback):
+    def __init__(self, step):
+        self.step = step
+
+    def on_step(self, trainer):
+        trainer.stop_requested = trainer.env_steps >= self.step
+
+
+def test_a_callback_can_end_a_run_early_with_its_closing_evaluations(tmp_path):
+    trainer = Trainer(SHORT, TrainConfig(**RUN), out=tmp_path, progress=False)
+    final = trainer.train(callbacks=[StopAt(50)])
+    lines = _lines(tmp_path)
+    assert trainer.env_steps == 50 and [line["env_steps"] for line in lines] == [24, 48, 50]
+    assert load_checkpoint(tmp_path / CHECKPOINT_NAME)["env_steps"] == 50  # checkpointed where it stopped
+    assert final["seed"] == 1000 and (tmp_path / "eval.json").is_file()

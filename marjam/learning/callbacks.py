@@ -90,8 +90,11 @@ class EvaluateAndCheckpoint(Callback):
         self.next = _next_multiple(trainer.env_steps, self.every)
 
     def on_step(self, trainer):
-        if trainer.env_steps < self.next and trainer.env_steps < trainer.config.steps:
-            return
+        if trainer.env_steps >= self.next or trainer.env_steps >= trainer.config.steps:
+            self._evaluate(trainer)
+            self.next += self.every
+
+    def _evaluate(self, trainer):
         begun = time.perf_counter()
         self.last = trainer.evaluate()
         trainer.eval_s += time.perf_counter() - begun
@@ -103,9 +106,10 @@ class EvaluateAndCheckpoint(Callback):
                 trainer.keep_best()
         trainer.metrics.append(trainer.metrics_line(self.last))
         trainer.save(trainer.progress())
-        self.next += self.every
 
     def on_end(self, trainer):
+        if not trainer.metrics or trainer.metrics[-1]["env_steps"] != trainer.env_steps:  # stopped early
+            self._evaluate(trainer)
         if trainer.config.final_policy == "best" and self.best is not None:
             trainer.ends_with = self.best["env_steps"]
             if self.best["env_steps"] != trainer.env_steps:

@@ -256,7 +256,8 @@ class Trainer:
         """Run to `config.steps` env steps; returns the final evaluation on the test seeds
         (`test_seed` on, SPEC 12's shape).  The periodic evaluations in `metrics.jsonl` use the
         validation seeds (`eval_seed` on).  `callbacks` (`marjam.learning.callbacks.Callback`s) are
-        called after the trainer's own, in order."""
+        called after the trainer's own, in order; one that sets ``trainer.stop_requested`` ends the
+        run after this step (as an SB3 callback returning False), with its closing evaluations."""
         c = self.config
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -266,7 +267,8 @@ class Trainer:
         self.raw = self._start()
         for callback in self.callbacks:
             callback.on_start(self)
-        while self.env_steps < c.steps:
+        self.stop_requested = False
+        while self.env_steps < c.steps and not self.stop_requested:
             self.raw = self._step(self.raw)
             self.env_steps += c.envs
             self.stats = self.learner.learn(self.env_steps) or self.stats
