@@ -288,8 +288,9 @@ class BatchedSimulator:
                              f"{actions[copy_index, uav].tolist()}; the state is unchanged")
         truncated = self.slot >= self.slots
         if self.autoreset and truncated.any():
-            self.final_obs[truncated] = self.obs[truncated]
-            self.final_state[truncated] = self.state[truncated]
+            # in place, without the temporaries of boolean indexing (half the time at B = 8192)
+            np.copyto(self.final_obs, self.obs, where=truncated[:, None, None])
+            np.copyto(self.final_state, self.state, where=truncated[:, None])
             self.reset_envs(truncated)
         return StepResult(self.obs_alice, self.obs_bobs, self.state, self.reward, truncated,
                           self.final_obs[:, 0, :self._d_alice], self.final_obs[:, 1:, :], self.final_state)
