@@ -40,7 +40,7 @@ import marjam
 MPE_CYCLES = 25  # simple_spread's usual episode length, used for MPE and VMAS alike
 N_ACTION_SETS = 16  # pre-generated (batched) action sets, cycled through
 N_ACTION_DICTS = 256  # pre-generated action dicts for the single envs
-TARGETS = {"parallel": 3.0, "batched": {64: 5.0, 8192: 1.5}}
+TARGETS = {"parallel": 3.0, "batched": {64: 5.0, 8192: 2.0}}
 
 
 def measure(fn, seconds, warmup_calls=0, repeat=1):
