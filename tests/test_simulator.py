@@ -384,3 +384,17 @@ def test_the_kernels_arrays_are_written_into_not_rebound():
         sim.uav_pos = np.zeros((2, 2, 3))
     sim.reset()
     assert sim.uav_pos is sim._state.uav_pos and sim.obs is sim._vectors.obs  # what the kernels write
+
+
+@pytest.mark.parametrize("scenario", ["approach", "extended"])
+def test_the_threaded_and_serial_kernels_step_the_same_numbers(scenario):
+    threaded, serial = (marjam.BatchedSimulator(scenario, 32, seed=5, parallel=p) for p in (True, False))
+    assert threaded._step_kernel is not serial._step_kernel
+    threaded.reset()
+    serial.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(120):  # past an episode's end: the resets and draws too
+        action = rng.uniform(-1, 1, (32, threaded.n_uavs, 4))
+        a, b = threaded.step(action), serial.step(action)
+        for field in ("obs_alice", "obs_bobs", "state", "reward", "final_state"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field

@@ -226,7 +226,7 @@ class Trainer:
         current network inputs (saved too: the predictor may have been fine-tuned since they were made)."""
         c = self.config
         # a resume without saved progress draws fresh episodes: its copies seeded past the steps taken
-        self.sim = BatchedSimulator(self.scenario, c.envs, seed=c.seed + self.env_steps)
+        self.sim = BatchedSimulator(self.scenario, c.envs, seed=c.seed + self.env_steps, parallel=False)
         saved = self._saved_progress
         if saved is None:
             self._clock_origin = self._born

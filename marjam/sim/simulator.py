@@ -124,13 +124,18 @@ class BatchedSimulator:
     num_envs: B, the number of copies.
     seed: copy i is seeded ``seed + i``; defaults to the scenario file's seed.
     autoreset: start a new episode in a copy as soon as its episode is truncated.
+    parallel: step the copies on numba's threads (the same numbers as serially); None: from
+        `PARALLEL_FROM_BATCH` copies on.  A trainer steps serially: its few copies take
+        microseconds beside its updates, and the threads, spinning between steps, took a core
+        from torch.
     """
 
-    def __init__(self, scenario, num_envs=1, seed=None, autoreset=True):
+    def __init__(self, scenario, num_envs=1, seed=None, autoreset=True, parallel=None):
         self.scenario = load_scenario(scenario)
         s = self.scenario
         self.num_envs = integer(num_envs, "num_envs", minimum=1)
         self.autoreset = autoreset
+        self._parallel = parallel
         self.agents = uav_names(s)
         self.n_uavs, self.n_eves = len(self.agents), s.n_eves
         self.slots = s.time.slots
@@ -163,7 +168,7 @@ class BatchedSimulator:
         super().__setattr__(name, value)
 
     def _choose_kernels(self):
-        parallel = self.num_envs >= PARALLEL_FROM_BATCH
+        parallel = self.num_envs >= PARALLEL_FROM_BATCH if self._parallel is None else bool(self._parallel)
         self._step_kernel = kernel.step_batch_parallel if parallel else kernel.step_batch
         self._reset_kernel = kernel.reset_batch_parallel if parallel else kernel.reset_batch
         self._draw_kernel = kernel.draw_episodes_parallel if parallel else kernel.draw_episodes
