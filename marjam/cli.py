@@ -305,6 +305,7 @@ def _train(args):
         if args.preset is not None:
             raise _InvalidInput("--preset starts a run; --resume continues one with the settings it was started "
                                 "with: drop --preset")
+        device = given.pop("device", None)  # where a run continues is not one of its settings
         expect = {_TRAIN_FLAGS[k]: v for k, v in given.items()}
         if args.gamma is not None:
             expect["--gamma"] = args.gamma
@@ -313,7 +314,7 @@ def _train(args):
         elif args.weights is not None or args.no_jamming:
             raise _InvalidInput("--weights and --no-jamming change the scenario, which --resume takes from the "
                                 "checkpoint: drop them (or give the SCENARIO they apply to, to check it agrees)")
-        trainer = Trainer.resume(args.out, steps=args.steps, expect=expect)
+        trainer = Trainer.resume(args.out, steps=args.steps, expect=expect, device=device)
         if trainer.resume_note:
             print(f"marjam: warning: {trainer.resume_note}", file=sys.stderr)
     else:
@@ -368,7 +369,9 @@ def _add_train(subparsers):
     p.add_argument("--actor", choices=ACTOR_LAYOUTS, default=None,
                    help="per-agent: each UAV's actor on its own observation (default); joint: one actor on "
                         "the global state (the paper's)")
-    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default=None, help="torch device (default cpu)")
+    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default=None,
+                   help="torch device (default cpu); with --resume, where the run continues (a run trained on a "
+                        "GPU continues on a CPU machine, and back)")
     p.add_argument("--threads", type=_int_at_least(1), default=None, metavar="T",
                    help=f"torch CPU threads (default {TrainConfig.threads})")
     p.add_argument("--eval-every", type=_int_at_least(1), default=None, metavar="N",

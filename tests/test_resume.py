@@ -147,3 +147,12 @@ def test_the_loop_calls_a_users_callbacks_after_its_own(tmp_path):
     assert ("step", 48, 1) in steps and ("step", 46, 0) in steps
     assert isinstance(trainer.callbacks[-2], Callback) and any(isinstance(c, EvaluateAndCheckpoint)
                                                                for c in trainer.callbacks)
+
+
+def test_resume_may_move_a_run_to_another_device_but_not_change_its_settings(tmp_path, capsys):
+    _train(tmp_path, "sac", 48, False)
+    assert main(["train", "--resume", "--out", str(tmp_path), "--steps", "72", "--device", "cpu", "--no-compare"]) == 0
+    assert Trainer.resume(tmp_path, progress=False).env_steps == 72
+    assert main(["train", "--resume", "--out", str(tmp_path), "--envs", "4"]) == 2
+    assert "--envs 4 (the run has 2)" in capsys.readouterr().err
+

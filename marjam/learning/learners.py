@@ -103,7 +103,8 @@ class OnPolicyLearner:
         return {"steps": [list(step) for step in self.steps], "next_state": self._next_state}
 
     def load_state_dict(self, state):
-        self.steps = [tuple(step) for step in state["steps"]]
+        """The rollout in progress, its tensors back on the agent's device (a checkpoint holds them on the CPU)."""
+        self.steps = [tuple(_on(self.agent.device, part) for part in step) for step in state["steps"]]
         self._next_state = state["next_state"]
 
     def learn(self, env_steps):
@@ -120,6 +121,13 @@ class OnPolicyLearner:
                        advantage=advantages.reshape(-1), **{"return": returns.reshape(-1)})
         self.steps.clear()
         return self.agent.update(rollout)
+
+
+def _on(device, value):
+    """`value` (a tensor, or a dict of them) on `device`."""
+    if isinstance(value, dict):
+        return {k: _on(device, v) for k, v in value.items()}
+    return value.to(device)
 
 
 def make_learner(agent, normalisers, dims, config, env_steps=0):

@@ -134,8 +134,9 @@ class Trainer:
                 "episodes": self.episodes, "recent": self.recent}
 
     @classmethod
-    def resume(cls, run_dir, steps=None, progress=True, expect=None):
-        """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all).
+    def resume(cls, run_dir, steps=None, progress=True, expect=None, device=None):
+        """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all),
+        on `device` if given (else the run's own).
 
         `expect` (what a command line gave beside ``--resume``, by flag: ``--algo``, ``--envs``, ...,
         ``--gamma``, and ``SCENARIO`` a `Scenario`) must agree with the run: a contradiction raises
@@ -153,6 +154,8 @@ class Trainer:
                                "into another --out")
         if steps is not None:
             config = dataclasses.replace(config, steps=steps)
+        if device is not None:
+            config = dataclasses.replace(config, device=device)
         torch.manual_seed(config.seed + saved["env_steps"])  # a checkpoint without progress: fresh draws
         torch.set_num_threads(config.threads)
         metrics = saved.get("metrics")
@@ -243,6 +246,8 @@ class Trainer:
         for callback in self.callbacks:
             callback.load_state_dict(saved["callbacks"].get(type(callback).__name__, {}))
         torch.set_rng_state(saved["torch_rng"])
+        if self.device.type == "cuda" and saved.get("cuda_rng") is not None:
+            torch.cuda.set_rng_state(saved["cuda_rng"], self.device)
         return {k: np.asarray(v) for k, v in saved["raw"].items()}
 
     def progress(self):
@@ -250,6 +255,7 @@ class Trainer:
         return {"sim": self.sim.state_dict(), "raw": self.raw, "episode_reward": self.episode_reward,
                 "episode_secrecy": self.episode_secrecy, "stats": self.stats, "wall_s": self.wall_s, "eval_s": self.eval_s,
                 "learner": self.learner.state_dict(), "torch_rng": torch.get_rng_state(),
+                "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
                 "callbacks": {type(cb).__name__: cb.state_dict() for cb in self.callbacks}}
 
     def train(self, callbacks=()):
