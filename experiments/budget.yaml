@@ -6,7 +6,9 @@
 # left null: the fair share on, gamma 0.9), beside hover, random, greedy and the heuristic.
 # README, "Pacing a budget that binds", has the tables.
 #   marjam experiment experiments/budget.yaml && marjam report results/budget
+# Trained before the fast defaults (issue 14): `preset: paper` keeps these runs' settings.
 name: budget
+preset: paper
 scenarios: [budget]
 algorithms: [sac-cvae]
 train: {envs: 8, eval_every: 2000, eval_episodes: 10}

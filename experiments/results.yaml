@@ -8,7 +8,11 @@
 # SAC-CVAE without it are the ablation.  Hover, random and the heuristic (examples/quickstart.py's
 # controller, `--policy heuristic`) are the floors in every table.
 #   marjam experiment experiments/results.yaml && marjam report results/results
+# Trained before the fast defaults (issue 14): `preset: paper` keeps these runs' settings (batch 128,
+# one update per env step, the last policy), so the records below are these runs and the 12 missing
+# ones train as they did.
 name: results
+preset: paper
 scenarios: [approach, retreat]
 algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, heuristic, hover, random]
 budgets: [10000]
