@@ -25,8 +25,9 @@ class TrainConfig:
     """'sac-cvae', 'sac', 'ddpg', 'td3' or 'ppo' (`marjam.learning.algorithms`)."""
     steps: int = setting(50_000, ge=1)
     """Budget in env steps, summed over all copies."""
-    envs: int = setting(8, ge=1, le=65_536)
-    """Copies stepped at once (B)."""
+    envs: int = setting(32, ge=1, le=65_536)
+    """Copies stepped at once (B).  32 (the paper preset: 8): data is nearly free, so many copies
+    and few updates per env step reach quality sooner (``benchmarks/time_to_quality.py``)."""
     seed: int = setting(0, ge=0)
     """Seeds the copies (seed + i), the networks and the replay sampling."""
     actor: ActorLayout = "per-agent"
@@ -36,8 +37,9 @@ class TrainConfig:
     threads: int = setting(1, ge=1, le=1024)
     """torch CPU threads.  One by default: the networks are small, and on a shared machine
     OpenMP's spinning threads turned a second process into a 30x slowdown here."""
-    eval_every: int = setting(5_000, ge=1)
-    """Evaluate (SPEC 12's protocol) and checkpoint every this many env steps (the paper: 80)."""
+    eval_every: int = setting(2_000, ge=1)
+    """Evaluate (SPEC 12's protocol, validation seeds) and checkpoint every this many env steps
+    (the paper: 80); often enough that the best policy kept (`final_policy`) is near the best met."""
     eval_episodes: int = setting(10, ge=1, le=100_000)
     """Episodes per evaluation, seeds eval_seed ... eval_seed + eval_episodes - 1."""
     eval_seed: int = setting(2000, ge=0)
@@ -46,8 +48,10 @@ class TrainConfig:
     """First seed of the final evaluation (the test seeds 1000-1009 of the evaluation protocol)."""
     learning_starts: int = setting(2_000, ge=0)
     """Off-policy: env steps of uniform random actions before the first update."""
-    updates_per_step: float = setting(1.0, gt=0, le=1000)
-    """Off-policy: gradient updates per env step."""
+    updates_per_step: float = setting(0.125, gt=0, le=1000)
+    """Off-policy: gradient updates per env step.  1/8 of a batch of 256 (the paper preset: one of
+    128): on approach SAC-CVAE reached greedy's reward in 13,000 env steps and 38 CPU-seconds of
+    training, against 5,000 steps and 64 s at the paper's settings (issue 14's screen, README)."""
     buffer_size: int = setting(200_000, ge=1)
     """Off-policy: replay capacity in transitions."""
     predictor: bool | None = None

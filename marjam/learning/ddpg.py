@@ -30,8 +30,9 @@ class DDPGConfig:
     """DDPG's hyper-parameters: Stable-Baselines3's defaults, except the problem's own batch,
     discount and networks, the same for every algorithm here (the paper's)."""
 
-    batch_size: int = setting(128, ge=1, le=65_536)
-    """Minibatch size (the paper's, for every algorithm)."""
+    batch_size: int = setting(256, ge=1, le=65_536)
+    """Minibatch size (the paper: 128, its preset `marjam.learning.presets`; 256 with 1/8 of an
+    update per env step reached quality sooner, measured)."""
     gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (the paper's)."""
     hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)

@@ -30,8 +30,9 @@ class SACConfig:
 
     use_cvae: bool = True
     """SAC-CVAE (True) or the conventional SAC (False)."""
-    batch_size: int = setting(128, ge=1, le=65_536)
-    """Minibatch size (paper)."""
+    batch_size: int = setting(256, ge=1, le=65_536)
+    """Minibatch size (the paper: 128, its preset `marjam.learning.presets`; 256 with 1/8 of an
+    update per env step reached quality sooner, measured)."""
     gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (paper)."""
     hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)

@@ -1,0 +1,19 @@
+# The subset of the paper's experiments that decides its claims (issue 14), on the fast defaults:
+# approach, retreat and extended; SAC-CVAE, SAC, DDPG, TD3 and PPO against greedy, hover, random
+# and the non-jamming approach; 5 seeds (the claims need at least 3).
+#
+# The budget is where the convergence curves flatten (the mean evaluation over a run's last
+# quarter improves by less than 5% on the quarter before): SAC-CVAE on approach at the defaults
+# (seed 0, validation seeds) rose to 188 by 17,000 env steps and drifted down after, so 40,000
+# steps holds its whole rise and a flat tail; the run ends with its best validation policy.
+# 90 trained runs and 30 planner runs: `marjam experiment` prints its estimate before it starts.
+#   marjam experiment experiments/claims.yaml && marjam report results/claims
+name: claims
+scenarios: [approach, retreat, extended]
+algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, hover, random]
+budgets: [40000]
+seeds: [0, 1, 2, 3, 4]
+train: {eval_episodes: 10}
+grids:
+  - {}
+  - {algorithms: [sac-cvae], jamming: [false]}      # the non-jamming approach (Figs. 3 and 11)
