@@ -2,10 +2,11 @@
 # paper's "4 x 10^5 training iterations" as env steps), 5 seeds, the weight study w1 = 0.4 ... 0.8
 # with w1 + w2 = 1, the appendix's ablation, and the actor-layout comparison.
 #
-# A cluster-sized job: 195 runs, 7.4e7 env steps of training.  On the 2-core machine this
-# project is developed on, one thread per run, the measured training throughput (approach:
-# SAC-CVAE 78, SAC 150, DDPG 172, TD3 184, PPO 1534 env steps/s; extended SAC-CVAE 45;
-# benchmarks/README.md) puts it at about 156 hours of CPU time: 3.3 days on 2 cores.  On Ray:
+# 190 runs, 7.2e7 env steps of training (the planners are not trained).  On the fast defaults (32 copies, 1/8 of an update of
+# batch 256 per env step; issue 14) `marjam experiment` estimates it, before it starts, at about
+# 32 CPU-hours: 16 hours on the 2-core machine this project is developed on, a job of one day.
+# `preset: paper` below (one update of batch 128 per env step, 8 copies) reproduces the paper's
+# protocol exactly, at about four times the cost.  On Ray:
 #   marjam experiment experiments/paper.yaml --ray auto      # on a running cluster
 # The results folder must be on storage every node sees.  A stopped run resumes where it stopped.
 name: paper
@@ -13,7 +14,8 @@ scenarios: [approach, retreat]
 algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]
 budgets: [400000]
 seeds: [0, 1, 2, 3, 4]
-train: {envs: 8, eval_every: 10000, eval_episodes: 10}
+# preset: paper
+train: {eval_every: 10000, eval_episodes: 10}
 grids:
   - {}                                                                          # Figs. 4-7
   - {algorithms: [sac-cvae], jamming: [false]}                                  # Fig. 3

@@ -529,6 +529,8 @@ def _add_replay(subparsers):
 def _experiment(args):
     from .experiments import (
         check_output,
+        estimate_line,
+        is_finished,
         load_experiment,
         read_run_record,
         run_experiment,
@@ -539,6 +541,9 @@ def _experiment(args):
     check_output(out)  # a folder, creatable and writable, before the first run starts
     where = "on a process pool" if args.ray is None else f"on Ray ({args.ray or 'a local Ray'})"
     print(f"experiment {experiment.name}: {len(experiment.plans)} runs {where} into {out}", file=sys.stderr)
+    left = [plan for plan in experiment.plans if not is_finished(Path(out) / plan.folder)]
+    print(estimate_line(experiment, left, args.workers or min(os.cpu_count() or 1, max(len(left), 1))),
+          file=sys.stderr)
     status = run_experiment(experiment, out, workers=args.workers, use_ray=args.ray is not None,
                             ray_address=args.ray or None)
     width = max(len(name) for name in status)

@@ -494,6 +494,44 @@ def load_experiment(path):
 # --- run folders ----------------------------------------------------------------
 
 
+# --- how long an experiment takes ---------------------------------------------------
+
+TRAIN_RATES = {"sac-cvae": 358, "sac": 712, "ddpg": 947, "td3": 931, "ppo": 1702}
+"""Env steps of training per CPU-second at the defaults on approach (2 UAVs, 1 Eve): the 2-core
+development machine, one thread, 2026-12-16 (issue 14; benchmarks/README.md).  A scenario with U
+UAVs runs at about 2 / U of it (extended, 4 UAVs: 0.59 measured for SAC-CVAE, 0.65 for SAC)."""
+DEFAULT_SAMPLES_PER_STEP = 0.125 * 256
+"""Replay samples per env step at the off-policy defaults (updates per step x batch), at TRAIN_RATES."""
+FIT_S_PER_EVE = 16.0
+"""The predictor's fitting, once per scenario content (approach, 1 Eve: 16 s; extended, 3 Eves: 40 s)."""
+PLANNER_S_PER_EPISODE = {"greedy": 1.0, "heuristic": 0.05, "hover": 0.02, "random": 0.02}
+
+
+def estimated_seconds(plan, train):
+    """CPU-seconds one planned run takes to train and evaluate, from `TRAIN_RATES`: an estimate."""
+    from .learning.config import TrainConfig
+    from .sim.layout import uav_names
+
+    episodes = train.get("eval_episodes", TrainConfig.eval_episodes)
+    run, scenario = plan.run, plan.scenario
+    if not run.trained:
+        return PLANNER_S_PER_EPISODE[run.algo] * episodes
+    rate = TRAIN_RATES[run.algo] * 2 / len(uav_names(scenario))
+    if run.algo != "ppo":  # the update's share scales with the replay samples per env step
+        samples = train.get("updates_per_step", TrainConfig.updates_per_step) * plan.algo_config.batch_size
+        rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
+    return run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
+
+
+def estimate_line(experiment, plans, workers):
+    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
+    fits = {(p.run.scenario, p.run.weights, p.run.jamming): p.scenario.n_eves for p in plans if p.run.predictor}
+    cpu_s = sum(estimated_seconds(p, experiment.train) for p in plans) + FIT_S_PER_EVE * sum(fits.values())
+    return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} runs left, so about "
+            f"{cpu_s / 3600 / workers:,.1f} hours on {workers} workers (from training rates measured on a 2-core "
+            "machine at the defaults; a faster machine takes less)")
+
+
 def is_finished(folder):
     """Whether `folder` holds a finished run (its ``run.json``)."""
     return (Path(folder) / RUN_MARKER).is_file()

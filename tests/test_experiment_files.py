@@ -234,3 +234,23 @@ def test_a_corrupt_finished_run_is_refused_not_redone(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{folder / 'run.json'}: corrupt: checksum mismatch" in err
     assert _files(tmp_path) == before
+
+
+def test_the_estimate_scales_with_budget_replay_samples_and_scenario_size():
+    from marjam.experiments import estimate_line, estimated_seconds
+
+    def plans(preset=None, steps=40_000, scenarios=("approach",), algorithms=("sac-cvae",)):
+        data = {"name": "x", "scenarios": list(scenarios), "algorithms": list(algorithms), "budgets": [steps]}
+        experiment = experiment_from_dict({**data, "preset": preset} if preset else data)
+        return experiment, [estimated_seconds(p, experiment.train) for p in experiment.plans]
+
+    _, (base,) = plans()
+    _, (double,) = plans(steps=80_000)
+    _, (paper,) = plans(preset="paper")  # 128 replay samples per env step against 32
+    _, (extended,) = plans(scenarios=("extended",))
+    assert 1.9 < double / base < 2.1 and 3.5 < paper / base < 4.5 and extended > 1.5 * base
+    _, (sac, ppo) = plans(algorithms=("sac", "ppo"))
+    assert ppo < sac < base
+    experiment, _ = plans(scenarios=("approach", "extended"), algorithms=("sac-cvae", "greedy"))
+    line = estimate_line(experiment, experiment.plans, 2)
+    assert line.startswith("estimate: about ") and "for the 4 runs left" in line and "on 2 workers" in line
