@@ -290,7 +290,7 @@ def _cell(times, cap_s):
     median = ordered[len(ordered) // 2] if len(ordered) % 2 else 0.5 * (ordered[len(ordered) // 2 - 1] +
                                                                         ordered[len(ordered) // 2])
     high = f">{cap_s / 60:.0f}" if len(reached) < len(times) else f"{reached[-1] / 60:.1f}"
-    return f"{median / 60:.1f} ({reached[0] / 60:.1f}-{high})"
+    return f"{median / 60:.1f} ({reached[0] / 60:.1f} to {high})"
 
 
 def report(args):
