@@ -111,7 +111,10 @@ class Trainer:
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
         self.resume_note = None
         self.stats, self.wall_s, self.eval_s = {}, 0.0, 0.0
-        self.best, self.ends_with = None, None
+        self.best_model = None
+        """The checkpoint content of the best model kept (`keep_best`), in memory."""
+        self.ends_with = None
+        """The env step of the policy the run ends with (`TrainConfig.final_policy`)."""
 
     def _buffer_bytes(self):
         """The replay buffer's bytes at full capacity (0 for an on-policy algorithm)."""
@@ -320,13 +323,14 @@ class Trainer:
 
     def keep_best(self):
         """Keep the model as it is now as the run's best: in memory, and as ``best.pt``."""
-        self.best = copy.deepcopy(self._model_checkpoint())
+        self.best_model = copy.deepcopy(self._model_checkpoint())
         if self.out is not None:
-            save_checkpoint(self.out / BEST_NAME, self.best)
+            save_checkpoint(self.out / BEST_NAME, self.best_model)
 
     def restore_best(self):
         """Put the best model kept (`keep_best`; after a resume, the run folder's ``best.pt``) in place."""
-        self.model.restore(self.best if self.best is not None else load_training_checkpoint(self.out / BEST_NAME))
+        saved = self.best_model if self.best_model is not None else load_training_checkpoint(self.out / BEST_NAME)
+        self.model.restore(saved)
 
     def metrics_line(self, result):
         """The metrics.jsonl line of an evaluation `result` at this step."""
