@@ -17,7 +17,8 @@ from marjam.learning.trained import LearnedPolicy, load_trained
 from marjam.learning.trainer import TrainConfig, Trainer
 
 SHORT = {"name": "short", "time": {"slots": 12}}
-RUN = dict(algo="sac", steps=192, envs=2, eval_every=24, eval_episodes=2, learning_starts=24, predictor=False)
+RUN = dict(algo="sac", steps=192, envs=2, eval_every=24, eval_episodes=2, learning_starts=24, predictor=False,
+           updates_per_step=1.0)
 
 
 def _lines(folder):
