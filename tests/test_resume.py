@@ -13,7 +13,7 @@ from marjam.learning.trainer import TrainConfig, Trainer
 
 SHORT = {"time": {"slots": 12}}  # episodes end inside the run, so some are in progress at the stop
 RUN = dict(envs=2, eval_every=48, eval_episodes=2, learning_starts=24, predictor_episodes=2, predictor_epochs=1,
-           predictor_finetune_every=48)
+           predictor_finetune_every=48, updates_per_step=1.0)
 
 
 def _metrics_without_wall_clock(folder):
