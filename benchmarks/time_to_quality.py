@@ -342,7 +342,7 @@ def figure(by):
                         fontsize=8, color="0.3")
         ax.set(title=f"{scenario}: evaluation (validation seeds) against wall-clock", xlabel="wall-clock (min)",
                ylabel="mean total reward (no unit)")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="center right")
     write_figure(fig, FIGURE)
     print(f"\nfigure: {FIGURE}")
 
