@@ -19,7 +19,8 @@ from marjam.learning.sac import SAC, SACConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
 
-TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False)
+TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False,
+            updates_per_step=1.0)  # one update per env step: the counts below
 TINY_PPO = dict(rollout_steps=48, batch_size=16, epochs=2)  # 2 rollouts of 12 slots x 4 copies, 3 minibatches each
 
 
