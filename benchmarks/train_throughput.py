@@ -6,8 +6,10 @@
 
 Default mode: env steps per second of each algorithm in a real
 `marjam.learning.Trainer` run (the per-agent actor layout, the LSTM Eve
-predictor on, its own training before the timer not counted), one update per
-env step for the off-policy algorithms.  The trainer first collects its
+predictor on, its own training before the timer not counted), one update of
+batch 128 per env step for the off-policy algorithms: the paper's settings, not
+the fast defaults (whose rates are in `marjam.experiments.TRAIN_RATES` and
+benchmarks/README.md, "Time to quality").  The trainer first collects its
 random warm-up transitions (not timed), then runs `--steps` env steps with
 updates; the time of the closing evaluation is measured separately and
 subtracted.
@@ -41,10 +43,18 @@ import torch
 
 from marjam.learning import TrainConfig, Trainer
 from marjam.learning.algorithms import ALGORITHMS
+from marjam.learning.defaults import algo_config_for
+from marjam.learning.presets import preset
 from marjam.learning.ppo import PPOConfig
 
 WARMUP = 512
 EVAL_EPISODES = 10
+
+
+def paper_config(algo):
+    """The algorithm's config at the paper's batch of 128 (this benchmark's shared settings, not the
+    fast defaults': `marjam.learning.presets`)."""
+    return algo_config_for(algo, preset("paper").algorithm.get(algo))
 
 
 def measure(scenario, algo, steps, envs, actor, threads):
@@ -57,8 +67,8 @@ def measure(scenario, algo, steps, envs, actor, threads):
         steps = -(-steps // warmup) * warmup
     config = TrainConfig(algo=algo, steps=warmup, envs=envs, actor=actor, threads=threads, learning_starts=warmup,
                          eval_every=10**9, eval_episodes=2, predictor=True, predictor_episodes=20,
-                         predictor_epochs=5)  # every algorithm with the LSTM, as the table was measured
-    trainer = Trainer(scenario, config, progress=False)
+                         predictor_epochs=5, updates_per_step=1.0)  # every algorithm with the LSTM, as the table was measured
+    trainer = Trainer(scenario, config, algo_config=paper_config(algo), progress=False)
     trainer.train()
     start = time.perf_counter()
     trainer.evaluate(episodes=2)
@@ -73,8 +83,9 @@ def measure(scenario, algo, steps, envs, actor, threads):
 def train_ours(algo, scenario, steps, warmup, envs, seed, threads, actor):
     """(env steps/s after the warm-up, final evaluation) of one marjam training run."""
     config = TrainConfig(algo=algo, steps=warmup, envs=envs, seed=seed, actor=actor, threads=threads,
-                         learning_starts=warmup, eval_every=10**9, eval_episodes=EVAL_EPISODES, predictor=False)
-    trainer = Trainer(scenario, config, progress=False)
+                         learning_starts=warmup, eval_every=10**9, eval_episodes=EVAL_EPISODES, predictor=False,
+                         updates_per_step=1.0)
+    trainer = Trainer(scenario, config, algo_config=paper_config(algo), progress=False)
     trainer.train()  # random actions only, no update
     start = time.perf_counter()
     trainer.evaluate()
