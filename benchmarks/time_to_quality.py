@@ -301,6 +301,8 @@ def report(args):
     from marjam.files import read_json
 
     for scenario, subjects in by.items():
+        subjects = {name: subjects[name] for name in SUBJECTS if name in subjects}  # the subjects' order
+        by[scenario] = subjects
         limits = read_json(RECORDS / f"thresholds-{scenario}.json", "thresholds")
         marks = levels(limits)
         print(f"\n**{scenario}**: thresholds " + ", ".join(f"{name} {value:.1f}" for name, value in marks)
