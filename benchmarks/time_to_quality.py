@@ -330,7 +330,7 @@ def figure(by):
 
     from marjam.files import read_json, write_figure
 
-    fig, axes = plt.subplots(1, len(by), figsize=(6.5 * len(by), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(by), figsize=(6.5 * len(by), 5.5), squeeze=False)
     colours = dict(zip(SUBJECTS, plt.get_cmap("tab10").colors))
     for ax, (scenario, subjects) in zip(axes[0], by.items()):
         for name, runs in subjects.items():
@@ -344,8 +344,8 @@ def figure(by):
                         fontsize=8, color="0.3")
         ax.set(title=f"{scenario}: evaluation (validation seeds) against wall-clock", xlabel="wall-clock (min)",
                ylabel="mean total reward (no unit)")
-        ax.legend(fontsize=7, loc="center right")
-    write_figure(fig, FIGURE)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+    write_figure(fig, FIGURE, bbox_inches="tight")  # the legend sits under the axes
     print(f"\nfigure: {FIGURE}")
 
 
