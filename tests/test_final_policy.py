@@ -123,3 +123,12 @@ def test_a_callback_can_end_a_run_early_with_its_closing_evaluations(tmp_path):
     assert trainer.env_steps == 50 and [line["env_steps"] for line in lines] == [24, 48, 50]
     assert load_checkpoint(tmp_path / CHECKPOINT_NAME)["env_steps"] == 50  # checkpointed where it stopped
     assert final["seed"] == 1000 and (tmp_path / "eval.json").is_file()
+
+
+def test_train_warns_where_a_budget_binds_and_no_preset_is_named(tmp_path, capsys):
+    flags = ["--algo", "sac", "--steps", "16", "--envs", "2", "--eval-every", "16", "--no-compare"]
+    assert main(["train", "budget", *flags, "--out", str(tmp_path / "a")]) == 0
+    assert "consider --preset paper" in capsys.readouterr().err
+    assert main(["train", "budget", *flags, "--preset", "paper", "--out", str(tmp_path / "b")]) == 0
+    assert main(["train", "approach", *flags, "--out", str(tmp_path / "c")]) == 0
+    assert "consider --preset paper" not in capsys.readouterr().err
