@@ -64,7 +64,7 @@ class Trained:
                 EvePredictor,  # torch's LSTM only for runs that have one
             )
 
-            predictor = EvePredictor.from_config(saved["predictor"]["config"], saved["predictor"]["state_dict"])
+            predictor = EvePredictor.from_config(saved["predictor"]["config"])  # its weights: `restore`
         model = cls.build(scenario, config, algo_config, predictor, device)
         model.restore(saved)
         return model
