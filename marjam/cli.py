@@ -293,18 +293,35 @@ _TRAIN_FLAGS = {"algo": "--algo", "envs": "--envs", "seed": "--seed", "actor": "
 """TrainConfig fields `marjam train` sets, by flag; None in the parsed arguments: not given."""
 
 
+def _starting_settings(args, given):
+    """The `Preset` a new run starts from: --preset's, or --config's file (whose one algorithm,
+    where it names one, is the run's when --algo is not given: `given` gains it)."""
+    from .experiments import load_training_config
+    from .learning.presets import Preset, preset
+
+    if args.config is None:
+        return preset(args.preset)
+    if args.preset is not None:
+        raise _InvalidInput("--config and --preset both set the run's settings: name the preset in the config "
+                            "file (its `preset:` key), or drop one")
+    train, algo_config = load_training_config(args.config)
+    if "algo" not in given and len(algo_config) == 1:
+        given["algo"] = next(iter(algo_config))
+    return Preset(f"the config file {args.config}", train, algo_config)
+
+
 def _train(args):
     from .learning.defaults import algo_config_for
-    from .learning.presets import preset
     from .learning.trainer import TrainConfig, Trainer, evaluate_beside_baselines
 
     given = {field: getattr(args, field) for field in _TRAIN_FLAGS if getattr(args, field) is not None}
     if args.resume:
         if args.out is None:
             raise _InvalidInput("--resume needs --out DIR, the run folder to continue")
-        if args.preset is not None:
-            raise _InvalidInput("--preset starts a run; --resume continues one with the settings it was started "
-                                "with: drop --preset")
+        for flag in ("preset", "config"):
+            if getattr(args, flag) is not None:
+                raise _InvalidInput(f"--{flag} starts a run; --resume continues one with the settings it was "
+                                    f"started with: drop --{flag}")
         device = given.pop("device", None)  # where a run continues is not one of its settings
         expect = {_TRAIN_FLAGS[k]: v for k, v in given.items()}
         if args.gamma is not None:
@@ -321,8 +338,8 @@ def _train(args):
         if args.scenario is None:
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
         scenario = _changed_scenario(args.scenario, args)
-        chosen = preset(args.preset)
-        if scenario.budget_binds and args.preset is None:
+        chosen = _starting_settings(args, given)
+        if scenario.budget_binds and args.preset is None and args.config is None:
             print(f"marjam: warning: the power budget binds on {scenario.name}, where the fast defaults trained "
                   "below hover in 50,000 env steps (mean -104.3, 17.1 violation slots, 3 seeds) and the paper's "
                   "settings above it (57.4, 4.9 slots): consider --preset paper (README, 'Pacing a budget that binds')", file=sys.stderr)
@@ -405,6 +422,10 @@ def _add_train(subparsers):
     p.add_argument("--preset", choices=sorted(PRESETS), default=None,
                    help="start from a named set of settings, under the other flags: paper = "
                         f"{PRESETS['paper'].description} (default: the fast defaults, see the README)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="start from a training config file (YAML: train: TrainConfig fields, algo_config: "
+                        "{algorithm: its fields}, optional preset:), under the other flags; `marjam tune` "
+                        "writes one. Where it configures one algorithm and --algo is not given, that one")
     p.add_argument("--final-policy", choices=("best", "last"), default=None,
                    help="the policy the run ends with: best = the highest evaluation on the validation seeds "
                         "(best.pt), last = where training stopped (default best; checkpoint.pt is kept either way)")
@@ -530,6 +551,55 @@ def _add_replay(subparsers):
 # --- experiment ----------------------------------------------------------------
 
 
+def _tune(args):
+    from .learning.config import TrainConfig
+    from .tuning import Tuning
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out or os.path.join("runs", f"tune-{path_safe(scenario.name)}-{args.algo}"))
+    check_output_dir(out, "tuning folder")
+    tuning = Tuning(scenario, args.algo, trials=args.trials, budget=args.budget, out=out, storage=args.storage,
+                    study=args.study, seed=args.seed, eval_every=args.eval_every or min(TrainConfig.eval_every, args.budget))
+    print(f"tuning {args.algo} on {scenario.name}: study {tuning.study!r} in {tuning.storage}, {args.trials} trials "
+          f"of {args.budget:,} env steps, judged on the validation seeds (2000 on)", file=sys.stderr)
+    study = tuning.run()
+    best = study.best_trial
+    print(f"best: trial {best.number}, validation total reward {best.value:.2f}; its settings in "
+          f"{out / 'best.yaml'}\n  marjam train {args.scenario} --config {out / 'best.yaml'} --steps {args.budget}")
+    return EXIT_OK
+
+
+def _add_tune(subparsers):
+    from .learning.config import TrainConfig
+    from .tuning import SEARCH_SPACES
+
+    p = subparsers.add_parser(
+        "tune", help="tune a learner's settings with Optuna; writes the best as a config file",
+        description="Search the algorithm's config fields (ranges in the README, 'Tuning') with Optuna: each "
+                    "trial trains BUDGET env steps, is judged and pruned on its periodic evaluations on the "
+                    "validation seeds (never the test seeds 1000-1009), and the best trial's settings are "
+                    "written to best.yaml, which `marjam train --config` and experiment files (config:) take. "
+                    "The study lives in a database (SQLite in the tuning folder by default), so a killed "
+                    "tuning run resumes and several machines can share one study.")
+    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario name or a scenario YAML file")
+    p.add_argument("--algo", choices=list(SEARCH_SPACES), default="sac-cvae", help="the learner (default sac-cvae)")
+    p.add_argument("--trials", type=_int_at_least(1), default=20, metavar="N",
+                   help="finished (complete or pruned) trials the study ends with, over every machine and "
+                        "restart (default 20)")
+    p.add_argument("--budget", type=_int_at_least(1), default=20_000, metavar="STEPS",
+                   help="env steps per trial (default 20,000)")
+    p.add_argument("--eval-every", type=_int_at_least(1), default=None, metavar="N",
+                   help=f"evaluate (and report to the pruner) every N env steps (default {TrainConfig.eval_every:,}, or BUDGET if less)")
+    p.add_argument("--seed", type=_int_at_least(0), default=0, metavar="S", help="every trial's seed (default 0)")
+    p.add_argument("--storage", metavar="URL", default=None,
+                   help="the study database, any SQLAlchemy URL, e.g. postgresql://user:password@host/db "
+                        "(default sqlite:///OUT/study.db)")
+    p.add_argument("--study", metavar="NAME", default=None, help="the study's name (default SCENARIO-ALGO)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="tuning folder: trial run folders and best.yaml (default runs/tune-SCENARIO-ALGO)")
+    p.set_defaults(func=_tune)
+
+
 def _experiment(args):
     from .experiments import (
         check_output,
@@ -613,7 +683,8 @@ def _add_report(subparsers):
     p.set_defaults(func=_report)
 
 
-COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay, _add_experiment, _add_report]
+COMMANDS = [_add_scenarios, _add_check, _add_run, _add_train, _add_eval, _add_replay, _add_experiment, _add_report,
+            _add_tune]
 
 
 def build_parser():

@@ -8,6 +8,8 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     name: smoke
     preset: null                         # null: the defaults; paper: the paper's settings (under train
                                          # and algo_config, which win), `marjam.learning.presets`
+    config: null                         # or a training config file (`marjam tune` writes one): its
+                                         # train and algo_config under the file's own; not with preset
     scenarios: [approach, extended]      # shipped names or scenario files
     algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]   # learners, or planners (greedy, hover, random)
     jamming: [true, false]               # false: the non-jamming baseline (Alice trained alone)
@@ -83,7 +85,7 @@ from ruamel.yaml import YAML
 from tqdm import tqdm
 
 from .errors import InvalidConfig, InvalidInput
-from .files import check_output_dir, content_digest, path_safe
+from .files import atomic_write, check_output_dir, content_digest, path_safe
 from .validation import parse_config, setting, shown
 
 RUN_MARKER = "run.json"
@@ -92,7 +94,7 @@ PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
 _GRID_KEYS = ("scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
               "budget_share")
-_KEYS = ("name", "preset", *_GRID_KEYS, "train", "algo_config", "grids")
+_KEYS = ("name", "preset", "config", *_GRID_KEYS, "train", "algo_config", "grids")
 GRID_TRAIN_FIELDS = {"algo": "algorithms", "steps": "budgets", "seed": "seeds", "predictor": "predictor",
                      "actor": "actors", "budget_share": "budget_share"}
 """`TrainConfig` fields an experiment sets per run, with the grid key that sets them."""
@@ -315,6 +317,12 @@ def _parse_algo_config(algo_config, source):
     return out
 
 
+def _merged(under, over):
+    """Two (train, algo_config) pairs as one, `over`'s value winning wherever both give one."""
+    algos = {**under[1], **over[1]}
+    return ({**under[0], **over[0]}, {algo: {**under[1].get(algo, {}), **over[1].get(algo, {})} for algo in algos})
+
+
 def _with_preset(name, train, algo_config, source):
     """(train, algo_config) with the named preset's fields (`marjam.learning.presets`) under the
     file's own: the file's value wins where it gives one."""
@@ -324,9 +332,7 @@ def _with_preset(name, train, algo_config, source):
         chosen = preset(name)
     except InvalidInput as exc:
         raise ExperimentError(f"{source}: preset: {exc}") from None
-    algos = {**chosen.algorithm, **algo_config}
-    return ({**chosen.train, **train},
-            {algo: {**chosen.algorithm.get(algo, {}), **algo_config.get(algo, {})} for algo in algos})
+    return _merged((chosen.train, chosen.algorithm), (train, algo_config))
 
 
 def _check_repeats(grid, origin, source):
@@ -433,6 +439,14 @@ def experiment_from_dict(data, source="<experiment>"):
                               "'.', '_' and '-', not starting with '.'): it names the results folder results/NAME")
     train, algo_config = _with_preset(data.get("preset"), _parse_train(data.get("train"), source),
                                       _parse_algo_config(data.get("algo_config"), source), source)
+    if data.get("config") is not None:
+        if data.get("preset") is not None:
+            raise ExperimentError(f"{source}: config: {shown(data['config'])}: a config file and a preset both "
+                                  "set the runs' settings: name the preset in the config file, or drop one")
+        if not isinstance(data["config"], str):
+            raise ExperimentError(f"{source}: config: {shown(data['config'])}: expected the path of a training "
+                                  "config file")
+        train, algo_config = _merged(load_training_config(data["config"]), (train, algo_config))
     top = grid_cls(**{key: getattr(head, key) for key in _GRID_KEYS})
     grids = data.get("grids")
     if grids is None:
@@ -467,20 +481,21 @@ def experiment_from_dict(data, source="<experiment>"):
     return Experiment(head.name, plans, train, algo_config, source)
 
 
-def load_experiment(path):
-    """The experiment file at `path`, checked whole (`experiment_from_dict`)."""
+def _read_yaml(path, what):
+    """The plain data of the YAML file at `path` (a safe load: no tags, no code), or an
+    `ExperimentError` naming the file and, for a syntax error, the line."""
     from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
     path = Path(path)
     if not path.is_file():
-        raise ExperimentError(f"{path}: no such experiment file" + (" (a folder)" if path.is_dir() else ""))
+        raise ExperimentError(f"{path}: no such {what}" + (" (a folder)" if path.is_dir() else ""))
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise ExperimentError(f"{path}: cannot read the experiment file: {getattr(exc, 'strerror', None) or exc}") \
+        raise ExperimentError(f"{path}: cannot read the {what}: {getattr(exc, 'strerror', None) or exc}") \
             from None
     try:
-        data = YAML(typ="safe").load(text)
+        return YAML(typ="safe").load(text)
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -488,7 +503,60 @@ def load_experiment(path):
             from None
     except (YAMLError, ValueError, TypeError, RecursionError) as exc:  # ruamel's errors have many types
         raise ExperimentError(f"{path}: not valid YAML: {shown(str(exc))}") from None
-    return experiment_from_dict(data, source=str(path))
+
+
+def load_experiment(path):
+    """The experiment file at `path`, checked whole (`experiment_from_dict`)."""
+    return experiment_from_dict(_read_yaml(path, "experiment file"), source=str(path))
+
+
+# --- training config files ------------------------------------------------------
+
+TRAINING_CONFIG_KEYS = ("preset", "train", "algo_config")
+
+
+def training_config_from_dict(data, source="<config>"):
+    """(train, algo_config) of a training config file's data, validated as an experiment file's
+    keys of the same names: a preset's fields (``preset``, optional) under the file's ``train``
+    (`TrainConfig` fields) and ``algo_config`` ({algorithm: its config fields})."""
+    if not isinstance(data, dict):
+        raise ExperimentError(f"{source}: expected a mapping with keys {', '.join(TRAINING_CONFIG_KEYS)}, got "
+                              f"{'an empty file' if data is None else type(data).__name__}")
+    for key in data:
+        if key not in TRAINING_CONFIG_KEYS:
+            raise ExperimentError(f"{source}: {key}: {shown(data[key])}: unknown key; a training config file "
+                                  f"takes {', '.join(TRAINING_CONFIG_KEYS)}")
+    return _with_preset(data.get("preset"), _parse_train(data.get("train"), source),
+                        _parse_algo_config(data.get("algo_config"), source), source)
+
+
+def load_training_config(path):
+    """(train, algo_config) of the training config file at `path` (`training_config_from_dict`):
+    what ``marjam train --config FILE`` and an experiment file's ``config: FILE`` start from, and
+    what ``marjam tune`` writes."""
+    return training_config_from_dict(_read_yaml(path, "training config file"), source=str(path))
+
+
+def write_training_config(path, train, algo_config, comment):
+    """Write a training config file (`load_training_config` reads it back), `comment` (lines)
+    at its head saying where it came from."""
+    from io import StringIO
+
+    yaml = YAML(typ="safe", pure=True)
+    yaml.default_flow_style = False
+    text = StringIO()
+    yaml.dump({"train": _plain(train), "algo_config": _plain(algo_config)}, text)
+    head = "".join(f"# {line}\n" if line else "#\n" for line in comment.splitlines())
+    atomic_write(path, (head + text.getvalue()).encode("utf-8"))
+
+
+def _plain(value):
+    """`value` with tuples as lists and NumPy scalars as Python's, as YAML's safe dumper takes them."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value.item() if hasattr(value, "item") else value
 
 
 # --- run folders ----------------------------------------------------------------

@@ -1,0 +1,283 @@
+"""Hyper-parameter tuning (``marjam tune``): an Optuna study over a learner's settings, in a real
+study database, ending with the best settings as a training config file.
+
+**What is searched.**  `SEARCH_SPACES` holds, per algorithm, the ranges of its config fields
+(``algo_config``) and of the `TrainConfig` fields that pace its training (``train``); the README
+lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into its own folder
+``trial-NNNN`` under the tuning folder.
+
+**What it is judged on.**  Each periodic evaluation (SPEC 12's protocol on the validation seeds,
+2000 on) is reported to the trial as an intermediate value at its env step, and Optuna's
+`MedianPruner` stops a trial whose evaluation falls below the median of the earlier trials' at
+the same step.  The trial's value is its best periodic evaluation, the one a run with
+``final_policy: best`` ends with.  A trial's closing evaluation is moved onto those validation
+seeds too (``test_seed = eval_seed``), so tuning never evaluates on the test seeds 1000-1009:
+they are left to judge what tuning bought.
+
+**The study database.**  The study lives in any SQLAlchemy URL (``--storage``): by default a
+SQLite file, ``study.db``, in the tuning folder; a PostgreSQL URL
+(``postgresql://user:password@host/db``, with ``pip install psycopg2-binary``) lets several
+machines work on one study, each running ``marjam tune`` with the same ``--storage`` and
+``--study``.  ``--trials N`` is the study's total of finished (complete or pruned) trials: a
+second ``marjam tune`` with the same study runs only what is missing.
+
+**A killed tuning run resumes.**  Each trial records its machine and process.  A trial left
+running by a process of this machine that no longer exists (a killed ``marjam tune``) is marked
+failed at the next start and queued again with the same settings, and its retry continues the
+killed trial's run folder from its last checkpoint (`Trainer.resume`).  A trial of another
+machine that stops sending its heartbeat is failed and retried the same way, by Optuna's own
+heartbeat (`HEARTBEAT_S`, `GRACE_S`).
+
+**The result.**  After every finished trial that is the best so far, ``best.yaml`` in the
+tuning folder holds its settings as a training config file (`marjam.experiments.
+write_training_config`): ``marjam train SCENARIO --config best.yaml`` trains with them, and an
+experiment file takes them as ``config: best.yaml``.
+"""
+
+import os
+import shutil
+import socket
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import psutil
+from tqdm import tqdm
+
+from .errors import InvalidInput
+from .experiments import write_training_config
+from .learning.callbacks import Callback
+from .learning.checkpoint import CHECKPOINT_NAME
+from .learning.config import TrainConfig
+from .learning.defaults import algo_config_for
+from .learning.trainer import Trainer
+
+HEARTBEAT_S = 30
+"""Seconds between a running trial's heartbeats in the study database."""
+GRACE_S = 120
+"""A running trial without a heartbeat for this long is failed (and retried) by the next trial to start."""
+BEST_NAME = "best.yaml"
+STUDY_DB = "study.db"
+
+
+@dataclass(frozen=True)
+class Range:
+    """One searched setting: a float range (log-uniform where `log`), or a choice of `choices`."""
+
+    low: float = 0.0
+    high: float = 0.0
+    log: bool = False
+    choices: tuple = ()
+    train: bool = False
+    """A `TrainConfig` field (else a field of the algorithm's config)."""
+
+    def suggest(self, trial, name):
+        if self.choices:
+            return trial.suggest_categorical(name, list(self.choices))
+        return trial.suggest_float(name, self.low, self.high, log=self.log)
+
+    def shown(self):
+        if self.choices:
+            return "{" + ", ".join(f"{c:g}" if isinstance(c, float) else str(c) for c in self.choices) + "}"
+        return f"[{self.low:g}, {self.high:g}]" + (" log" if self.log else "")
+
+
+_PACE = {"updates_per_step": Range(1 / 32, 1.0, log=True, train=True),
+         "envs": Range(choices=(8, 16, 32, 64), train=True)}
+_OFF_POLICY = {"lr": Range(1e-4, 3e-3, log=True), "batch_size": Range(choices=(128, 256, 512)),
+               "tau": Range(1e-3, 5e-2, log=True), **_PACE}
+_SAC = {**_OFF_POLICY, "initial_alpha": Range(1e-2, 1.0, log=True)}
+
+SEARCH_SPACES = {
+    "sac-cvae": {**_SAC, "kl_weight": Range(1e-2, 1.0, log=True), "q_scale": Range(0.5, 5.0)},
+    "sac": _SAC,
+    "ddpg": {**_OFF_POLICY, "exploration_noise": Range(0.05, 0.5, log=True)},
+    "td3": {**_OFF_POLICY, "exploration_noise": Range(0.05, 0.5, log=True), "policy_noise": Range(0.05, 0.5)},
+    "ppo": {"lr": Range(3e-5, 3e-3, log=True), "rollout_steps": Range(choices=(256, 512, 1024, 2048)),
+            "batch_size": Range(choices=(64, 128, 256)), "epochs": Range(choices=(3, 5, 10)),
+            "clip_range": Range(0.1, 0.3), "entropy_coef": Range(1e-5, 1e-2, log=True),
+            "gae_lambda": Range(0.8, 0.99), "envs": _PACE["envs"]},
+}
+"""{algorithm: {field: its `Range`}}: the algorithm's config fields and the `TrainConfig`
+fields (``train``) that pace it, around the defaults."""
+
+
+def _optuna():
+    try:
+        import optuna
+    except ImportError:
+        raise InvalidInput("marjam tune needs Optuna: pip install 'marjam[tune]'") from None
+    return optuna
+
+
+def suggested(trial, algo):
+    """(train, algo_config) fields of `trial`'s point of `algo`'s search space."""
+    train, fields = {}, {}
+    for name, searched in SEARCH_SPACES[algo].items():
+        (train if searched.train else fields)[name] = searched.suggest(trial, name)
+    return train, fields
+
+
+class _ReportEvaluations(Callback):
+    """Reports each periodic evaluation to the trial and stops a run Optuna's pruner prunes."""
+
+    def __init__(self, trial):
+        self.trial, self.reported, self.pruned_at = trial, 0, None
+
+    def on_step(self, trainer):
+        while self.reported < len(trainer.metrics):
+            line = trainer.metrics[self.reported]
+            self.reported += 1
+            self.trial.report(line["eval"]["total_reward"]["mean"], step=line["env_steps"])
+            if self.pruned_at is None and self.trial.should_prune():
+                self.pruned_at = line["env_steps"]
+                trainer.stop_requested = True
+
+
+@dataclass
+class Tuning:
+    """One ``marjam tune``: `scenario` (a `Scenario`), `algo`, `trials` finished trials in all,
+    `budget` env steps per trial, in the tuning folder `out`."""
+
+    scenario: object
+    algo: str
+    trials: int
+    budget: int
+    out: Path
+    storage: str | None = None
+    study: str | None = None
+    seed: int = 0
+    eval_every: int = TrainConfig.eval_every
+    progress: bool = True
+    pruner: object = None
+    """An Optuna pruner; None: `MedianPruner` after 5 trials, from a quarter of the budget on."""
+
+    def __post_init__(self):
+        if self.algo not in SEARCH_SPACES:
+            raise InvalidInput(f"--algo {self.algo!r}: not a learner; tune takes {', '.join(SEARCH_SPACES)}")
+        self.out = Path(self.out)
+        self.storage = self.storage or f"sqlite:///{(self.out / STUDY_DB).resolve()}"
+        self.study = self.study or f"{self.scenario.name}-{self.algo}"
+
+    def run(self):
+        """Run the study to `trials` finished trials; returns the Optuna study."""
+        optuna = _optuna()
+        from optuna.trial import TrialState
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        with warnings.catch_warnings():  # the heartbeat is 'experimental' in Optuna 5
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=3)
+            storage = optuna.storages.RDBStorage(self.storage, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                                                 heartbeat_stale_trial_callback=retry)
+        study = optuna.create_study(
+            study_name=self.study, storage=storage, direction="maximize", load_if_exists=True,
+            sampler=optuna.samplers.TPESampler(seed=self.seed),
+            pruner=self.pruner or optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=self.budget // 4))
+        self._check_same_task(study)
+        self._retry_orphans(study, retry)
+        finished = (TrialState.COMPLETE, TrialState.PRUNED)
+        done = len(study.get_trials(deepcopy=False, states=finished))
+        bar = tqdm(total=self.trials, initial=min(done, self.trials), unit="trial", disable=not self.progress,
+                   desc=f"tune {self.algo} on {self.scenario.name}", dynamic_ncols=True)
+        try:
+            if done < self.trials:
+                study.optimize(self._objective, n_trials=self.trials - done, catch=(),
+                               callbacks=[optuna.study.MaxTrialsCallback(self.trials, states=finished),
+                                          lambda study, trial: self._after_trial(study, trial, bar)])
+        finally:
+            bar.close()
+        if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+            raise InvalidInput(f"study {self.study!r}: no trial completed, so no best config")
+        self._write_best(study)
+        return study
+
+    def _check_same_task(self, study):
+        task = {"scenario": self.scenario.name, "algo": self.algo, "budget": self.budget, "seed": self.seed}
+        known = {k: study.user_attrs[k] for k in task if k in study.user_attrs}
+        if known and known != task:
+            raise InvalidInput(f"study {self.study!r} in {self.storage} tunes {known}, not {task}: give another "
+                               "--study (or --out)")
+        for key, value in task.items():
+            study.set_user_attr(key, value)
+
+    def _retry_orphans(self, study, retry):
+        """Fail the trials a killed process of this machine left running, and queue them again
+        (`retry`, as Optuna's heartbeat does for a silent machine)."""
+        from optuna.trial import TrialState
+
+        host = socket.gethostname()
+        for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            pid = trial.user_attrs.get("pid")
+            if trial.user_attrs.get("host") == host and pid is not None and not psutil.pid_exists(pid):
+                # Optuna's own fail_stale_trials goes through the storage in the same way
+                study._storage.set_trial_state_values(trial._trial_id, state=TrialState.FAIL)
+                retry(study, study._storage.get_trial(trial._trial_id))
+
+    def _objective(self, trial):
+        optuna = _optuna()
+        trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("pid", os.getpid())
+        folder = trial.user_attrs.get("folder") or f"trial-{trial.number:04d}"  # a retry keeps its folder
+        trial.set_user_attr("folder", folder)
+        train, fields = suggested(trial, self.algo)
+        trainer = self._trainer(self.out / folder, train, fields)
+        report = _ReportEvaluations(trial)
+        trainer.train(callbacks=[report])
+        best = max(line["eval"]["total_reward"]["mean"] for line in trainer.metrics)
+        trial.set_user_attr("best_env_steps", max(trainer.metrics, key=lambda line: line["eval"]["total_reward"]
+                                                  ["mean"])["env_steps"])
+        if report.pruned_at is not None:
+            trial.set_user_attr("pruned_at", report.pruned_at)
+            raise optuna.TrialPruned(f"pruned at {report.pruned_at:,} env steps (validation reward {best:.1f})")
+        return best
+
+    def _trainer(self, folder, train, fields):
+        """The trial's trainer: a fresh run, or the run a killed trial left, from its checkpoint."""
+        if (folder / CHECKPOINT_NAME).is_file():
+            return Trainer.resume(folder, progress=False)
+        shutil.rmtree(folder, ignore_errors=True)
+        config = TrainConfig(algo=self.algo, steps=self.budget, seed=self.seed, eval_every=self.eval_every,
+                             test_seed=TrainConfig.eval_seed, **train)
+        return Trainer(self.scenario, config, out=folder, progress=False,
+                       algo_config=algo_config_for(self.algo, fields))
+
+    def _after_trial(self, study, trial, bar):
+        from optuna.trial import TrialState
+
+        bar.update(trial.state in (TrialState.COMPLETE, TrialState.PRUNED))
+        if trial.state == TrialState.COMPLETE:
+            what = f"{trial.value:.1f}"
+            if study.best_trial.number == trial.number:
+                self._write_best(study)
+                what += " (the best so far)"
+        elif trial.state == TrialState.PRUNED:
+            what = f"pruned at {trial.user_attrs.get('pruned_at', 0):,} env steps"
+        else:
+            what = trial.state.name.lower()
+        settings = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in trial.params.items())
+        bar.write(f"trial {trial.number}: {what}; {settings}")
+
+    def _write_best(self, study):
+        best = study.best_trial
+        train = {k: v for k, v in best.params.items() if SEARCH_SPACES[self.algo][k].train}
+        fields = {k: v for k, v in best.params.items() if not SEARCH_SPACES[self.algo][k].train}
+        write_training_config(
+            self.out / BEST_NAME, train, {self.algo: fields},
+            f"marjam tune {self.algo} on {self.scenario.name}: study {self.study!r}, trial {best.number} of "
+            f"{len(study.trials)},\nbest validation total reward {best.value:.2f} (seeds 2000 on, "
+            f"{self.budget:,} env steps, seed {self.seed}).\nThe test seeds 1000-1009 were never evaluated.\n"
+            f"Use: marjam train {self.scenario.name} --config {self.out / BEST_NAME} --steps {self.budget}")
+
+
+def search_space_table():
+    """The search spaces as Markdown table rows (the README's)."""
+    rows = ["| algorithm | searched (train: a TrainConfig field) |", "|---|---|"]
+    for algo, space in SEARCH_SPACES.items():
+        rows.append(f"| {algo} | " + "; ".join(f"{'train.' if r.train else ''}{name} {r.shown()}"
+                                              for name, r in space.items()) + " |")
+    return "\n".join(rows)
+
+
+__all__ = ["SEARCH_SPACES", "Range", "Tuning", "search_space_table", "suggested"]
