@@ -13,7 +13,9 @@ from marjam.experiments import (
     ExperimentError,
     experiment_from_dict,
     load_experiment,
+    load_training_config,
     run_identity,
+    write_training_config,
 )
 from marjam.files import path_safe
 
@@ -111,12 +113,39 @@ def test_a_bad_scenario_file_is_named_with_the_experiment_entry(tmp_path, capsys
 
 
 def test_the_top_level_and_train_errors_name_what_is_allowed():
-    with pytest.raises(ExperimentError, match="known keys: name, preset, scenarios"):
+    with pytest.raises(ExperimentError, match="known keys: name, preset, config, scenarios"):
         experiment_from_dict({"name": "x", "seed": [0]}, "exp.yaml")
     with pytest.raises(ExperimentError, match=r"`budgets` list"):
         experiment_from_dict({"name": "x", "train": {"steps": 10}}, "exp.yaml")
     with pytest.raises(ExperimentError, match="train takes envs, device"):
         experiment_from_dict({"name": "x", "train": {"stepz": 10}}, "exp.yaml")
+
+
+def test_a_training_config_file_sits_under_the_experiments_own_settings(tmp_path):
+    config = tmp_path / "tuned.yaml"
+    write_training_config(config, {"envs": 16, "updates_per_step": 0.25},
+                          {"sac": {"lr": 1e-3, "hidden": (64, 64)}}, "from a test")
+    assert config.read_text().startswith("# from a test\n")
+    assert load_training_config(config) == ({"envs": 16, "updates_per_step": 0.25},
+                                            {"sac": {"lr": 1e-3, "hidden": (64, 64)}})
+    base = {"name": "x", "algorithms": ["sac"], "config": str(config)}
+    experiment = experiment_from_dict({**base, "train": {"envs": 4}, "algo_config": {"sac": {"tau": 0.01}}})
+    assert experiment.train == {"envs": 4, "updates_per_step": 0.25}
+    assert experiment.algo_config == {"sac": {"lr": 1e-3, "hidden": (64, 64), "tau": 0.01}}
+    # a preset the config file names sits under the file's own fields
+    config.write_text("preset: paper\ntrain: {envs: 2}\n")
+    assert experiment_from_dict(base).train == {"envs": 2, "updates_per_step": 1.0, "final_policy": "last"}
+    with pytest.raises(ExperimentError, match="a config file and a preset both"):
+        experiment_from_dict({**base, "preset": "paper"})
+    for text, why in (("train: {lr: 0.1}\n", "not a TrainConfig field"),
+                      ("algo_config: {sac: {lr: -1}}\n", r"algo_config\.sac\.lr"),
+                      ("algo_config: {greedy: {}}\n", "a planner"), ("seeds: [1]\n", "unknown key"),
+                      ("- 1\n", "expected a mapping"), ("train: {envs: [1\n", "line 2, column 1: not valid YAML")):
+        config.write_text(text)
+        with pytest.raises(ExperimentError, match=why):
+            load_training_config(config)
+    with pytest.raises(ExperimentError, match="no such training config file"):
+        load_training_config(tmp_path / "missing.yaml")
 
 
 def _scenario_file(path, name, slots):
