@@ -5,9 +5,10 @@
     marjam run SCENARIO --policy NAME     evaluate an untrained policy (table, or --json)
     marjam train SCENARIO --algo ALGO     train sac-cvae, sac, ddpg, td3 or ppo, then compare with random and hover
     marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
-    marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png)
+    marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png, --video)
     marjam experiment FILE                run a grid of training runs, resuming where it stopped
     marjam report RESULTS_DIR             tables and figures from an experiment's runs
+    marjam tune SCENARIO --algo ALGO      tune a learner's settings with Optuna into a config file (train --config)
 
 Exit status: 0 success; 2 invalid input (a bad scenario, experiment or config
 value, a bad or corrupt file, a bad flag: any `marjam.errors.InvalidInput`, a
@@ -504,6 +505,11 @@ def _replay(args):
     _replay_input(args.path)
     if args.png:
         check_output_file(args.png, "--png")
+    if args.video:
+        from .episode_video import check_video_file
+
+        check_output_file(args.video, "--video")
+        check_video_file(args.video, "--video")  # a suffix it writes, and for .mp4 the video extra
     if args.rerun:
         _rerun_sink(args)  # a bad sink is refused before the episodes are read
         if args.rerun[0] == "save" and len(args.rerun) > 1:
@@ -516,8 +522,8 @@ def _replay(args):
         episodes = [e for e in episodes if e.seed == args.seed]
         if not episodes:
             raise _InvalidInput(f"{args.path}: no episode with seed {args.seed}")
-    if not args.rerun and not args.png:
-        raise _InvalidInput("replay needs --rerun SINK (a viewer or a file) and/or --png FILE")
+    if not args.rerun and not args.png and not args.video:
+        raise _InvalidInput("replay needs --rerun SINK (a viewer or a file), --png FILE and/or --video FILE")
     if args.png:
         from .episode_figure import DPI, FIGURE_SIZE_IN, episode_figure
 
@@ -526,6 +532,13 @@ def _replay(args):
         others = f"; the first of {len(episodes)}, --seed S draws another" if len(episodes) > 1 else ""
         print(f"marjam: wrote the figure of episode seed {episodes[0].seed} to {args.png} "
               f"({width} x {height} pixels{others})", file=sys.stderr)
+    if args.video:
+        from .episode_video import episode_video
+
+        episode_video(episodes[0], args.video, fps=args.fps)
+        others = f"; the first of {len(episodes)}, --seed S animates another" if len(episodes) > 1 else ""
+        print(f"marjam: wrote the animation of episode seed {episodes[0].seed} to {args.video} "
+              f"({episodes[0].slots} frames, one per slot, at {args.fps} a second{others})", file=sys.stderr)
     if args.rerun:
         output = _EpisodeOutput(args)
         for index, episode in enumerate(episodes):
@@ -536,14 +549,20 @@ def _replay(args):
 
 def _add_replay(subparsers):
     p = subparsers.add_parser(
-        "replay", help="log stored episodes to rerun, or draw one as a PNG",
+        "replay", help="log stored episodes to rerun, or draw one as a PNG or an animation",
         description="Log episodes stored by `marjam eval --save-episodes DIR` (or `marjam run`) to rerun without "
                     "recomputing them, each in its own tab (entities under episode_<seed>/), and/or draw the "
-                    "first as a static figure: 3D trajectories beside the secrecy rate per slot.")
+                    "first as a static figure (3D trajectories beside the secrecy rate per slot) or animate "
+                    "that figure slot by slot.")
     p.add_argument("path", metavar="FILE_OR_DIR",
                    help="an episode_<seed>.npz file, or a folder of them (not an .rrd: open that with `rerun FILE`)")
     p.add_argument("--seed", type=_int_at_least(0), metavar="S", help="only the episode of seed S")
     p.add_argument("--png", metavar="FILE", help="draw the (first) episode to FILE (1200 x 500 pixels)")
+    p.add_argument("--video", metavar="FILE",
+                   help="animate the (first) episode to FILE.mp4 (needs pip install 'marjam[video]') or FILE.gif: "
+                        "the --png figure after each slot, one frame per slot (1200 x 500 pixels)")
+    p.add_argument("--fps", type=_int_at_least(1), default=10, metavar="F",  # episode_video.FPS (not imported here)
+                   help="--video: frames, that is slots, a second (default 10: a 100-slot episode lasts 10 s)")
     _add_rerun(p)
     p.set_defaults(func=_replay)
 
