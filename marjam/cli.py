@@ -385,7 +385,7 @@ def _add_train(subparsers):
     p.add_argument("--steps", type=_int_at_least(1), default=None, metavar="N",
                    help=f"budget in env steps over all copies (default {TrainConfig.steps:,})")
     p.add_argument("--envs", type=_int_at_least(1), default=None, metavar="B",
-                   help=f"episodes simulated at once (default {TrainConfig.envs})")
+                   help="episodes simulated at once (default 32; 8 where the scenario's power budget binds)")
     p.add_argument("--seed", type=_int_at_least(0), default=None, metavar="S", help="seed (default 0)")
     _add_scenario_changes(p)
     p.add_argument("--actor", choices=ACTOR_LAYOUTS, default=None,

@@ -578,6 +578,7 @@ PLANNER_S_PER_EPISODE = {"greedy": 1.0, "heuristic": 0.05, "hover": 0.02, "rando
 def estimated_seconds(plan, train):
     """CPU-seconds one planned run takes to train and evaluate, from `TRAIN_RATES`: an estimate."""
     from .learning.config import TrainConfig
+    from .learning.defaults import pace
     from .sim.layout import uav_names
 
     episodes = train.get("eval_episodes", TrainConfig.eval_episodes)
@@ -586,7 +587,7 @@ def estimated_seconds(plan, train):
         return PLANNER_S_PER_EPISODE[run.algo] * episodes
     rate = TRAIN_RATES[run.algo] * 2 / len(uav_names(scenario))
     if run.algo != "ppo":  # the update's share scales with the replay samples per env step
-        samples = train.get("updates_per_step", TrainConfig.updates_per_step) * plan.algo_config.batch_size
+        samples = (train.get("updates_per_step") or pace(scenario)["updates_per_step"]) * plan.algo_config.batch_size
         rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
     return run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
 

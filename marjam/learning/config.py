@@ -25,9 +25,11 @@ class TrainConfig:
     """'sac-cvae', 'sac', 'ddpg', 'td3' or 'ppo' (`marjam.learning.algorithms`)."""
     steps: int = setting(50_000, ge=1)
     """Budget in env steps, summed over all copies."""
-    envs: int = setting(32, ge=1, le=65_536)
-    """Copies stepped at once (B).  32 (the paper preset: 8): data is nearly free, so many copies
-    and few updates per env step reach quality sooner (``benchmarks/time_to_quality.py``)."""
+    envs: int | None = setting(None, ge=1, le=65_536)
+    """Copies stepped at once (B).  None: the scenario's pace (`marjam.learning.defaults.PACE`),
+    32 where the power budget cannot bind and 8 where it binds (the paper preset: 8): data is
+    nearly free, so many copies and few updates per env step reach quality sooner
+    (``benchmarks/time_to_quality.py``), but not where power must be paced over the episode."""
     seed: int = setting(0, ge=0)
     """Seeds the copies (seed + i), the networks and the replay sampling."""
     actor: ActorLayout = "per-agent"
@@ -48,10 +50,12 @@ class TrainConfig:
     """First seed of the final evaluation (the test seeds 1000-1009 of the evaluation protocol)."""
     learning_starts: int = setting(2_000, ge=0)
     """Off-policy: env steps of uniform random actions before the first update."""
-    updates_per_step: float = setting(0.125, gt=0, le=1000)
-    """Off-policy: gradient updates per env step.  1/8 of a batch of 256 (the paper preset: one of
-    128): on approach SAC-CVAE reached greedy's reward in 13,000 env steps and 38 CPU-seconds of
-    training, against 5,000 steps and 64 s at the paper's settings (issue 14's screen, README)."""
+    updates_per_step: float | None = setting(None, gt=0, le=1000)
+    """Off-policy: gradient updates per env step.  None: the scenario's pace
+    (`marjam.learning.defaults.PACE`): 1/8 of a batch of 256 where the budget cannot bind (the
+    paper preset: one of 128; on approach SAC-CVAE reached greedy's reward in 13,000 env steps and
+    38 CPU-seconds of training, against 5,000 steps and 64 s at the paper's settings: issue 14's
+    screen, README), and 1/2 of one, the paper's 128 replay samples per env step, where it binds."""
     buffer_size: int = setting(200_000, ge=1)
     """Off-policy: replay capacity in transitions."""
     predictor: bool | None = None

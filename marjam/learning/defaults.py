@@ -10,6 +10,14 @@
   discount was screened beside it and lost (the README's "Pacing a budget that binds": at
   20,000 env steps, gamma 0.97 and 0.99 ended below the paper's 0.9 with the fair share, 0.99
   below hover), so every algorithm keeps the paper's gamma = 0.9 unless ``--gamma`` says otherwise.
+- **The pace** (`PACE`): the copies stepped at once and the updates per env step.  The fast
+  defaults (32 copies, 1/8 of an update of batch 256 per env step: 32 replay samples per env step)
+  reach quality on approach in a fraction of the paper's time (``benchmarks/time_to_quality.py``),
+  but where the budget binds they trained below hover in 50,000 env steps (3 seeds: mean -104.3
+  total reward, 17.1 slots of violation), while the paper's pace (8 copies, 128 samples per env
+  step) rose above it (57.4, 4.9 slots).  So where the budget binds the pace is the paper's: 8
+  copies and half an update of batch 256, 128 samples per env step (README, "Pacing a budget that
+  binds").
 """
 
 import dataclasses
@@ -22,9 +30,19 @@ def predictor_default(algo):
     return algo == "sac-cvae"
 
 
+PACE = {False: {"envs": 32, "updates_per_step": 0.125}, True: {"envs": 8, "updates_per_step": 0.5}}
+"""{the scenario's budget binds: the copies and the updates per env step}: the defaults of
+`TrainConfig.envs` and `TrainConfig.updates_per_step`."""
+
+
+def pace(scenario):
+    """The default copies and updates per env step on `scenario` (`PACE`)."""
+    return PACE[bool(scenario.budget_binds)]
+
+
 def resolve_train_config(config, scenario):
     """`config` with its scenario- and algorithm-dependent fields (None: the default) filled in."""
-    changes = {}
+    changes = {key: value for key, value in pace(scenario).items() if getattr(config, key) is None}
     if config.predictor is None:
         changes["predictor"] = predictor_default(config.algo)
     if config.budget_share is None:
