@@ -28,9 +28,9 @@ import traceback
 import warnings
 from pathlib import Path
 
-from .errors import InvalidInput
+from .errors import InvalidInput, Notice
 from .evaluation import evaluate, format_comparison, format_results
-from .files import UncheckedFile, check_output_dir, check_output_file, path_safe
+from .files import check_output_dir, check_output_file, path_safe
 from .policies import POLICIES, make_policy
 from .scenario import budget_note, describe, load_scenario, shipped_scenarios
 
@@ -720,8 +720,9 @@ def _one_paragraph(message):
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    """marjam's own warnings (a file read without a checksum) as one line, not a source location."""
-    if issubclass(category, UncheckedFile):
+    """marjam's own warnings (`marjam.errors.Notice`: a file read without a checksum, a missing
+    optional extra) as one line, not a source location."""
+    if issubclass(category, Notice):
         print(f"marjam: warning: {_one_paragraph(message)}", file=sys.stderr)
     else:
         _default_show_warning(message, category, filename, lineno, file, line)

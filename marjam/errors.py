@@ -18,3 +18,8 @@ class InvalidConfig(InvalidInput):
 class BadFile(InvalidInput):
     """A file marjam wrote (or should have) that cannot be read back: missing, empty, truncated,
     corrupt (its checksum fails), of another format, or with contents that disagree."""
+
+
+class Notice(UserWarning):
+    """A warning of marjam's own (not a bug's): the command line shows it as one line,
+    ``marjam: warning: ...``, without a source location."""

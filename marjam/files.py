@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BadFile, InvalidInput
+from .errors import BadFile, InvalidInput, Notice
 
 CHECKSUM_KEY = "sha256"
 _TENSOR_REF, _ITEMS = "__tensor__", "__items__"
 
 
-class UncheckedFile(UserWarning):
+class UncheckedFile(Notice):
     """A file written before marjam kept checksums: read, but its content cannot be verified."""
 
 

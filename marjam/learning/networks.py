@@ -107,11 +107,16 @@ class CVAE(nn.Module):
     def decode(self, latent, condition):
         return torch.tanh(self.decoder(torch.cat([latent, condition], dim=-1)))
 
-    def loss(self, action, condition, kl_weight):
-        """J_C (Eq. 27) summed over the members: reconstruction error + kl_weight * KL(q(z | a, c) || N(0, I)),
-        each a mean over the batch; returns (J_C, reconstruction error)."""
+    def terms(self, action, condition):
+        """The two terms of J_C (Eq. 27), each summed over the members and a mean over the batch:
+        (reconstruction error, KL(q(z | a, c) || N(0, I)) in nats)."""
         mean, log_std = self.encode(action, condition)
         latent = mean + log_std.exp() * torch.randn_like(mean)
         reconstruction = ((self.decode(latent, condition) - action) ** 2).sum(-1).mean(-1).sum()
         kl = 0.5 * (mean ** 2 + (2 * log_std).exp() - 2 * log_std - 1.0).sum(-1).mean(-1).sum()
+        return reconstruction, kl
+
+    def loss(self, action, condition, kl_weight):
+        """J_C (Eq. 27): reconstruction error + kl_weight * KL (`terms`); returns (J_C, reconstruction error)."""
+        reconstruction, kl = self.terms(action, condition)
         return reconstruction + kl_weight * kl, reconstruction

@@ -162,10 +162,10 @@ class SAC(Agent):
         stats = {}
         if cfg.use_cvae and self.updates < cfg.cvae_updates:  # Algorithm 2: J_C (Eq. 27) for the first K
             # summed over the actors' CVAEs, each on c = its own input || zeta
-            cvae_loss, reconstruction = self.cvae.loss(self.split_action(action), self._condition(x, zeta),
-                                                       cfg.kl_weight)
+            reconstruction, kl = self.cvae.terms(self.split_action(action), self._condition(x, zeta))
+            cvae_loss = reconstruction + cfg.kl_weight * kl
             total = total + cvae_loss
-            stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item())
+            stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
 
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()

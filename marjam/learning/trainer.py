@@ -5,8 +5,9 @@ Budgets are env steps summed over the copies stepped at once (SPEC 11):
 ``updates_per_step=1`` as many gradient updates.  A run folder holds
 ``config.json``, ``metrics.jsonl`` (one line per evaluation), ``checkpoint.pt``
 (the latest, written atomically; `marjam.learning.checkpoint`), beside it
-``replay_buffer.safetensors`` (off-policy, while it fits `replay_save_mib`) and
-``eval.json`` (the final evaluation).
+``replay_buffer.safetensors`` (off-policy, while it fits `replay_save_mib`),
+``eval.json`` (the final evaluation) and ``tensorboard/`` (the curves as a TensorBoard log, where
+the `tensorboard` package is installed: `marjam.learning.callbacks.TensorBoardLog`).
 
 **Resume is exact.**  A checkpoint holds everything the run continues from: the
 networks and optimiser, the normalisers, the predictor and its history pool, every
@@ -47,7 +48,7 @@ from ..sim.simulator import BatchedSimulator
 from ..validation import parse_config, shown
 from .actors import ACTOR_LAYOUTS
 from .algorithms import ALGORITHMS, algorithm
-from .callbacks import EvaluateAndCheckpoint, FineTunePredictor, ProgressBar
+from .callbacks import TENSORBOARD_FOLDER, EvaluateAndCheckpoint, FineTunePredictor, ProgressBar, TensorBoardLog
 from .checkpoint import (
     BEST_NAME,
     CHECKPOINT_NAME,
@@ -72,12 +73,14 @@ class Trainer:
     """Trains any algorithm of `ALGORITHMS` centrally on a scenario; see the module docstring
     for the run folder.  `algo_config` defaults to the algorithm's own defaults.  `model` (a
     `Trained`) and `resumed` (the step count, metrics and loop state of its checkpoint) are what
-    `resume` passes to continue a run rather than start one."""
+    `resume` passes to continue a run rather than start one.  `tensorboard`: write the run's
+    TensorBoard log into its folder (`TensorBoardLog`)."""
 
-    def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True, model=None, resumed=None):
+    def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True, model=None, resumed=None,
+                 tensorboard=True):
         self._born = time.perf_counter()  # a fresh run's clock includes the predictor's fitting
         self.out = Path(out) if out is not None else None
-        self.progress_bar = progress
+        self.progress_bar, self.tensorboard = progress, tensorboard
         if model is None:
             self.scenario = load_scenario(scenario)
             config = parse_config(TrainConfig, asdict(config or TrainConfig()), "training config")
@@ -137,9 +140,9 @@ class Trainer:
                 "episodes": self.episodes, "recent": self.recent}
 
     @classmethod
-    def resume(cls, run_dir, steps=None, progress=True, expect=None, device=None):
+    def resume(cls, run_dir, steps=None, progress=True, expect=None, device=None, tensorboard=True):
         """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all),
-        on `device` if given (else the run's own).
+        on `device` if given (else the run's own), its TensorBoard log too (`tensorboard`).
 
         `expect` (what a command line gave beside ``--resume``, by flag: ``--algo``, ``--envs``, ...,
         ``--gamma``, and ``SCENARIO`` a `Scenario`) must agree with the run: a contradiction raises
@@ -167,7 +170,7 @@ class Trainer:
             metrics = read_jsonl(path, "metrics file", required=("env_steps",)) if path.is_file() else []
         model = Trained.from_checkpoint(saved, Path(run_dir) / CHECKPOINT_NAME, resolve_device(config.device),
                                         configs=(config, algo_config, scenario))
-        trainer = cls(scenario, out=run_dir, progress=progress, model=model, resumed={
+        trainer = cls(scenario, out=run_dir, progress=progress, model=model, tensorboard=tensorboard, resumed={
             "env_steps": saved["env_steps"], "episodes": saved["episodes"], "recent": saved.get("recent"),
             "metrics": [line for line in metrics if line["env_steps"] <= saved["env_steps"]],
             "progress": saved.get("progress")})
@@ -225,7 +228,10 @@ class Trainer:
     def _callbacks(self):
         evaluations = EvaluateAndCheckpoint(self.config.eval_every)
         fine_tuning = [FineTunePredictor(self.config.predictor_finetune_every)] if self.predictor is not None else []
-        return fine_tuning + [evaluations, ProgressBar(evaluations, self.progress_bar)]
+        # ten points of the learner's statistics per evaluation interval
+        board = ([TensorBoardLog(self.out / TENSORBOARD_FOLDER, max(1, self.config.eval_every // 10))]
+                 if self.tensorboard and self.out is not None else [])
+        return fine_tuning + [evaluations, ProgressBar(evaluations, self.progress_bar)] + board
 
     def _start(self):
         """The copies, fresh or restored exactly from the checkpoint resumed from; returns the
