@@ -340,7 +340,7 @@ def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_b
         assert resolve_train_config(TrainConfig(algo=algo), budget).budget_share  # only where it binds
         assert (config.envs, config.updates_per_step) == (32, 0.125)  # the fast pace where it cannot bind
         paced = resolve_train_config(TrainConfig(algo=algo), budget)
-        assert (paced.envs, paced.updates_per_step) == (8, 0.5)  # the paper's 128 samples per env step
+        assert (paced.envs, paced.updates_per_step) == (8, 1.0)  # the paper's pace
         assert algo_config_for(algo).gamma == 0.9  # the paper's everywhere: a longer one lost the screen
     # what a user sets wins: a flag, an experiment's algo_config, --gamma last
     assert not resolve_train_config(TrainConfig(algo="sac-cvae", predictor=False, budget_share=False), budget).budget_share

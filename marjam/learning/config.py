@@ -55,7 +55,7 @@ class TrainConfig:
     (`marjam.learning.defaults.PACE`): 1/8 of a batch of 256 where the budget cannot bind (the
     paper preset: one of 128; on approach SAC-CVAE reached greedy's reward in 13,000 env steps and
     38 CPU-seconds of training, against 5,000 steps and 64 s at the paper's settings: issue 14's
-    screen, README), and 1/2 of one, the paper's 128 replay samples per env step, where it binds."""
+    screen, README), and one, as the paper, where it binds."""
     buffer_size: int = setting(200_000, ge=1)
     """Off-policy: replay capacity in transitions."""
     predictor: bool | None = None

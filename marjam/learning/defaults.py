@@ -16,8 +16,10 @@
   but where the budget binds they trained below hover in 50,000 env steps (3 seeds: mean -104.3
   total reward, 17.1 slots of violation), while the paper's pace (8 copies, 128 samples per env
   step) rose above it (57.4, 4.9 slots).  So where the budget binds the pace is the paper's: 8
-  copies and half an update of batch 256, 128 samples per env step (README, "Pacing a budget that
-  binds").
+  copies and one update per env step (of the default batch, 256).  Half an update of 256 (the
+  paper's 128 samples per env step, half its gradient steps) was tried first and lost: seed 0
+  was at -224.2 after 24,000 env steps, where the paper's settings had been at 70.3 (README,
+  "Pacing a budget that binds").
 """
 
 import dataclasses
@@ -30,7 +32,7 @@ def predictor_default(algo):
     return algo == "sac-cvae"
 
 
-PACE = {False: {"envs": 32, "updates_per_step": 0.125}, True: {"envs": 8, "updates_per_step": 0.5}}
+PACE = {False: {"envs": 32, "updates_per_step": 0.125}, True: {"envs": 8, "updates_per_step": 1.0}}
 """{the scenario's budget binds: the copies and the updates per env step}: the defaults of
 `TrainConfig.envs` and `TrainConfig.updates_per_step`."""
 
