@@ -11,7 +11,8 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     config: null                         # or a training config file (`marjam tune` writes one): its
                                          # train and algo_config under the file's own; not with preset
     scenarios: [approach, extended]      # shipped names or scenario files
-    algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]   # learners, or planners (greedy, hover, random)
+    algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy]   # learners, or planners (greedy, hover, random);
+                                         # torchrl-mappo, torchrl-masac: TorchRL's (`marjam.torchrl`)
     jamming: [true, false]               # false: the non-jamming baseline (Alice trained alone)
     weights: [null, [0.4, 0.6]]          # null: the scenario's own; else [w_secrecy, w_energy]
     budgets: [2000]                      # env steps per run (planners are not trained: no budget)
@@ -92,6 +93,10 @@ RUN_MARKER = "run.json"
 EVAL_FILE = "eval.json"
 PLANNERS = ("greedy", "heuristic", "hover", "random")
 """Policies that need no training: evaluated as they are, beside the learners."""
+EXTERNAL_LEARNERS = ("torchrl-mappo", "torchrl-masac")
+"""Learners of other libraries, trained through `marjam.torchrl` into the same run folders
+(``pip install 'marjam[torchrl]'``); they read the raw observations and the state (no LSTM
+predictor, joint actor or fair-share input)."""
 _GRID_KEYS = ("scenarios", "algorithms", "jamming", "weights", "budgets", "seeds", "predictor", "actors", "gammas",
               "budget_share")
 _KEYS = ("name", "preset", "config", *_GRID_KEYS, "train", "algo_config", "grids")
@@ -227,7 +232,7 @@ def schema():
     from .learning.algorithms import ALGORITHMS
     from .learning.trainer import TrainConfig
 
-    algo_name = Literal[(*ALGORITHMS, *PLANNERS)]
+    algo_name = Literal[(*ALGORITHMS, *EXTERNAL_LEARNERS, *PLANNERS)]
     actor_layout = Literal[ACTOR_LAYOUTS]
 
     @dataclass(frozen=True, kw_only=True)
@@ -303,16 +308,18 @@ def _parse_algo_config(algo_config, source):
     out = {}
     for algo, changes in algo_config.items():
         path = f"algo_config.{algo}"
-        if algo not in ALGORITHMS:
+        if algo not in ALGORITHMS and algo not in EXTERNAL_LEARNERS:
             why = "a planner, which has no config" if algo in PLANNERS else "not a learning algorithm"
             raise ExperimentError(f"{source}: {path}: {shown(changes)}: {why}; algo_config takes "
-                                  f"{', '.join(ALGORITHMS)}")
+                                  f"{', '.join((*ALGORITHMS, *EXTERNAL_LEARNERS))}")
         changes = {} if changes is None else changes
         if not isinstance(changes, dict):
             raise ExperimentError(f"{source}: {path}: {shown(changes)}: expected a mapping of {algo}'s config fields")
-        algorithm = ALGORITHMS[algo]
-        parsed = parse_config(algorithm.agent_class.config_class, {**algorithm.defaults, **changes}, source,
-                              error=ExperimentError, path=path)
+        if algo in EXTERNAL_LEARNERS:
+            config_class, defaults = _external(algo, f"{source}: {path}").config_class, {}
+        else:
+            config_class, defaults = ALGORITHMS[algo].agent_class.config_class, ALGORITHMS[algo].defaults
+        parsed = parse_config(config_class, {**defaults, **changes}, source, error=ExperimentError, path=path)
         out[algo] = {key: getattr(parsed, key) for key in changes}
     return out
 
@@ -321,6 +328,16 @@ def _merged(under, over):
     """Two (train, algo_config) pairs as one, `over`'s value winning wherever both give one."""
     algos = {**under[1], **over[1]}
     return ({**under[0], **over[0]}, {algo: {**under[1].get(algo, {}), **over[1].get(algo, {})} for algo in algos})
+
+
+def _external(algo, where):
+    """The `marjam.torchrl` learner named `algo`; refused (`ExperimentError`, naming `where`) when
+    TorchRL is not installed."""
+    try:
+        from .torchrl.algorithms import EXTERNAL_ALGORITHMS
+    except ImportError as exc:
+        raise ExperimentError(f"{where}: {algo}: {exc}") from None
+    return EXTERNAL_ALGORITHMS[algo]
 
 
 def _with_preset(name, train, algo_config, source):
@@ -391,10 +408,30 @@ class _Planner:
 
         if not run.trained:
             return None
+        if run.algo in EXTERNAL_LEARNERS:
+            return self.external_config(run)
         key = (run.algo, run.gamma)
         if key not in self.configs:
             try:
                 self.configs[key] = algo_config_for(run.algo, self.algo_config.get(run.algo), gamma=run.gamma)
+            except InvalidConfig as exc:
+                raise ExperimentError(f"{self.source}: algo_config.{run.algo} (gamma {run.gamma}): {exc}") from None
+        return self.configs[key]
+
+    def external_config(self, run):
+        """A `marjam.torchrl` learner's config; a run asking it for what only marjam's trainer has is refused."""
+        asked = [f"{key} {shown(value)}" for key, value, default in (
+            ("predictor", run.predictor, False), ("actors", run.actor, "per-agent"),
+            ("budget_share", run.budget_share, None)) if value != default]
+        if asked:
+            raise ExperimentError(f"{self.source}: run {run.name}: {run.algo} reads each agent's raw observation "
+                                  f"and the state, without the LSTM predictor, a joint actor or the fair-share "
+                                  f"input: {', '.join(asked)} cannot apply; leave them at their defaults for it")
+        key = (run.algo, run.gamma)
+        if key not in self.configs:
+            fields = {**self.algo_config.get(run.algo, {}), **({} if run.gamma is None else {"gamma": run.gamma})}
+            try:
+                self.configs[key] = _external(run.algo, self.source).config(self.source, **fields)
             except InvalidConfig as exc:
                 raise ExperimentError(f"{self.source}: algo_config.{run.algo} (gamma {run.gamma}): {exc}") from None
         return self.configs[key]
@@ -564,10 +601,12 @@ def _plain(value):
 
 # --- how long an experiment takes ---------------------------------------------------
 
-TRAIN_RATES = {"sac-cvae": 358, "sac": 712, "ddpg": 947, "td3": 931, "ppo": 1702}
+TRAIN_RATES = {"sac-cvae": 358, "sac": 712, "ddpg": 947, "td3": 931, "ppo": 1702,
+               "torchrl-mappo": 1144, "torchrl-masac": 225}
 """Env steps of training per CPU-second at the defaults on approach (2 UAVs, 1 Eve): the 2-core
-development machine, one thread, 2026-12-16 (issue 14; benchmarks/README.md).  A scenario with U
-UAVs runs at about 2 / U of it (extended, 4 UAVs: 0.59 measured for SAC-CVAE, 0.65 for SAC)."""
+development machine, one thread, 2026-12-16 (issue 14; benchmarks/README.md; TorchRL's learners:
+issue 15, 8,192 env steps each, evaluations excluded).  A scenario with U UAVs runs at about 2 / U
+of it (extended, 4 UAVs: 0.59 measured for SAC-CVAE, 0.65 for SAC)."""
 DEFAULT_SAMPLES_PER_STEP = 0.125 * 256
 """Replay samples per env step at the off-policy defaults (updates per step x batch), at TRAIN_RATES."""
 FIT_S_PER_EVE = 16.0
@@ -586,7 +625,7 @@ def estimated_seconds(plan, train):
     if not run.trained:
         return PLANNER_S_PER_EPISODE[run.algo] * episodes
     rate = TRAIN_RATES[run.algo] * 2 / len(uav_names(scenario))
-    if run.algo != "ppo":  # the update's share scales with the replay samples per env step
+    if run.algo not in ("ppo", "torchrl-mappo"):  # the update's share scales with the replay samples per env step
         samples = (train.get("updates_per_step") or pace(scenario)["updates_per_step"]) * plan.algo_config.batch_size
         rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
     return run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
@@ -674,7 +713,11 @@ def train_run(plan, folder, train):
                             "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
-    if run.trained:
+    if run.algo in EXTERNAL_LEARNERS:
+        from .torchrl.algorithms import train_external
+
+        policy = train_external(run.algo, scenario, config, plan.algo_config, out=folder)
+    elif run.trained:
         trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
         trainer.train()
         policy = trainer.policy()

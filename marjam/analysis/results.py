@@ -32,6 +32,7 @@ UPPER_BOUND_FILE = "upper_bound.json"
 """A run's cached offline upper bound (`bound_run`)."""
 
 ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
+               "torchrl-mappo": "TorchRL MAPPO", "torchrl-masac": "TorchRL MASAC",
                "greedy": "Greedy", "heuristic": "Heuristic", "hover": "Hover",
                "random": "Random"}
 FLOORS = ("heuristic", "hover", "random")

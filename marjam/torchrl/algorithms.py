@@ -1,0 +1,69 @@
+"""TorchRL's learners by the names experiment files use, and their run folders read back.
+
+=============== ================================= ==============================================
+name            trainer (config)                  what
+=============== ================================= ==============================================
+torchrl-mappo   `train_mappo` (`MAPPOConfig`)     TorchRL's MAPPO: `ClipPPOLoss`, centralised V(s)
+torchrl-masac   `train_masac` (`MASACConfig`)     TorchRL's multi-agent SAC: `SACLoss` per group
+=============== ================================= ==============================================
+
+`marjam.experiments` trains them into run folders like every other learner (`train_external`),
+and `marjam report` reads their folders like any other.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from ..errors import BadFile, InvalidConfig
+from ..scenario import scenario_from_dict
+from ..validation import parse_config
+from .mappo import MAPPOConfig, mappo_actor, train_mappo
+from .masac import MASACConfig, masac_actor, train_masac
+from .policy import TorchRLPolicy
+from .training import POLICY_FILE
+
+
+@dataclass(frozen=True)
+class ExternalAlgorithm:
+    name: str
+    config_class: type
+    train: object
+    """``train(scenario, config, train, out, progress) -> (TorchRLPolicy, final evaluation)``."""
+    actor: object
+    """``actor(scenario, config, device) -> module``: the untrained actor, to load weights into."""
+
+    def config(self, source=None, **changes):
+        """This algorithm's typed config with `changes` validated (`marjam.validation`); a refusal
+        (`InvalidConfig`) names `source` and the field."""
+        return parse_config(self.config_class, changes, source or f"algorithm {self.name}", error=InvalidConfig)
+
+
+EXTERNAL_ALGORITHMS = {a.name: a for a in (
+    ExternalAlgorithm("torchrl-mappo", MAPPOConfig, train_mappo, mappo_actor),
+    ExternalAlgorithm("torchrl-masac", MASACConfig, train_masac, masac_actor),
+)}
+
+
+def train_external(name, scenario, train, algo_config, out=None, progress=False):
+    """Train the TorchRL learner `name` into the run folder `out`; returns its `TorchRLPolicy`."""
+    policy, _ = EXTERNAL_ALGORITHMS[name].train(scenario, algo_config, train, out=out, progress=progress)
+    return policy
+
+
+def load_torchrl_policy(folder, device="cpu"):
+    """The policy a TorchRL learner's run folder ended with (its ``torchrl_policy.pt``), as a
+    `TorchRLPolicy` for `marjam.evaluation.evaluate`."""
+    path = Path(folder) / POLICY_FILE
+    if not path.is_file():
+        raise BadFile(f"{path}: no such file: not the folder of a finished TorchRL run")
+    saved = torch.load(path, map_location=device, weights_only=True)
+    algorithm = EXTERNAL_ALGORITHMS[saved["algorithm"]["name"]]
+    config = algorithm.config(str(path), **{k: v for k, v in saved["algorithm"].items() if k != "name"})
+    actor = algorithm.actor(scenario_from_dict(saved["scenario"], str(path)), config, device)
+    actor.load_state_dict(saved["actor"])
+    return TorchRLPolicy(actor, name=algorithm.name)
+
+
+__all__ = ["EXTERNAL_ALGORITHMS", "ExternalAlgorithm", "load_torchrl_policy", "train_external"]
