@@ -440,7 +440,12 @@ def _add_train(subparsers):
 def _eval(args):
     if (args.checkpoint is None) == (args.policy is None):
         raise _InvalidInput("give either a CHECKPOINT (file or run folder) or --policy NAME")
-    if args.checkpoint is not None:
+    if args.checkpoint is not None and (Path(args.checkpoint) / "torchrl_policy.pt").is_file():
+        from .torchrl import load_torchrl_run  # a run of TorchRL's learners (marjam.torchrl.training's POLICY_FILE)
+
+        policy, trained_on = load_torchrl_run(args.checkpoint)
+        scenario = _changed_scenario(args.scenario or trained_on, args)
+    elif args.checkpoint is not None:
         from .learning.trained import LearnedPolicy, load_trained
 
         try:

@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("torchrl")
 
 from marjam.analysis.report import summary_rows, write_report
+from marjam.cli import main
 from marjam.analysis.results import load_results
 from marjam.evaluation import evaluate
 from marjam.experiments import ExperimentError, experiment_from_dict, train_run
@@ -38,7 +39,7 @@ def metrics_lines(folder):
 
 @pytest.mark.parametrize("train, config", [(train_mappo, TINY_MAPPO), (train_masac, TINY_MASAC)],
                          ids=["mappo", "masac"])
-def test_a_tiny_run_writes_marjams_run_folder_and_evaluates_under_its_protocol(tmp_path, train, config):
+def test_a_tiny_run_writes_marjams_run_folder_and_evaluates_under_its_protocol(tmp_path, capsys, train, config):
     policy, final = train("approach", config, TINY, out=tmp_path, progress=False)
     assert isinstance(policy, TorchRLPolicy)
     lines = metrics_lines(tmp_path)
@@ -53,6 +54,10 @@ def test_a_tiny_run_writes_marjams_run_folder_and_evaluates_under_its_protocol(t
     # and the policy read back from the folder plays the same episodes
     loaded = load_torchrl_policy(tmp_path)
     assert evaluate("approach", loaded, episodes=2, seed=1000, progress=False)["metrics"] == final["metrics"]
+    # and `marjam eval RUN` reads the folder too
+    capsys.readouterr()
+    assert main(["eval", str(tmp_path), "--episodes", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["metrics"] == final["metrics"]
     assert json.loads((tmp_path / "config.json").read_text())["algorithm"]["name"].startswith("torchrl-")
 
 

@@ -16,11 +16,11 @@ try:
 except ImportError as exc:  # pragma: no cover - the message is the point
     raise ImportError(f"marjam.torchrl needs TorchRL and tensordict ({exc}): pip install 'marjam[torchrl]'") from None
 
-from .algorithms import EXTERNAL_ALGORITHMS, load_torchrl_policy, train_external
+from .algorithms import EXTERNAL_ALGORITHMS, load_torchrl_policy, load_torchrl_run, train_external
 from .env import ALICE_GROUP, JAMMER_GROUP, MarjamTorchEnv
 from .mappo import MAPPOConfig, train_mappo
 from .masac import MASACConfig, train_masac
 from .policy import TorchRLPolicy
 
 __all__ = ["ALICE_GROUP", "EXTERNAL_ALGORITHMS", "JAMMER_GROUP", "MAPPOConfig", "MASACConfig", "MarjamTorchEnv",
-           "TorchRLPolicy", "load_torchrl_policy", "train_external", "train_mappo", "train_masac"]
+           "TorchRLPolicy", "load_torchrl_policy", "load_torchrl_run", "train_external", "train_mappo", "train_masac"]

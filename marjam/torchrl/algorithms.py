@@ -52,18 +52,26 @@ def train_external(name, scenario, train, algo_config, out=None, progress=False)
     return policy
 
 
-def load_torchrl_policy(folder, device="cpu"):
-    """The policy a TorchRL learner's run folder ended with (its ``torchrl_policy.pt``), as a
-    `TorchRLPolicy` for `marjam.evaluation.evaluate`."""
+def load_torchrl_run(folder, device="cpu"):
+    """(policy, scenario) of a TorchRL learner's run folder: the policy it ended with (its
+    ``torchrl_policy.pt``), as a `TorchRLPolicy` for `marjam.evaluation.evaluate`, and the
+    scenario it was trained on."""
     path = Path(folder) / POLICY_FILE
     if not path.is_file():
         raise BadFile(f"{path}: no such file: not the folder of a finished TorchRL run")
     saved = torch.load(path, map_location=device, weights_only=True)
     algorithm = EXTERNAL_ALGORITHMS[saved["algorithm"]["name"]]
     config = algorithm.config(str(path), **{k: v for k, v in saved["algorithm"].items() if k != "name"})
-    actor = algorithm.actor(scenario_from_dict(saved["scenario"], str(path)), config, device)
+    scenario = scenario_from_dict(saved["scenario"], str(path))
+    actor = algorithm.actor(scenario, config, device)
     actor.load_state_dict(saved["actor"])
-    return TorchRLPolicy(actor, name=algorithm.name)
+    return TorchRLPolicy(actor, name=algorithm.name), scenario
 
 
-__all__ = ["EXTERNAL_ALGORITHMS", "ExternalAlgorithm", "load_torchrl_policy", "train_external"]
+def load_torchrl_policy(folder, device="cpu"):
+    """The policy a TorchRL learner's run folder ended with (`load_torchrl_run`)."""
+    return load_torchrl_run(folder, device)[0]
+
+
+__all__ = ["EXTERNAL_ALGORITHMS", "ExternalAlgorithm", "load_torchrl_policy", "load_torchrl_run",
+           "train_external"]
