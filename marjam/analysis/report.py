@@ -242,6 +242,7 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     """`write_report`, returning the whole `Report`."""
     from . import figures as report_figures
     from .claims import check_claims, claims_markdown
+    from .convergence import convergence_markdown, convergence_rows
 
     copies = {}
     results = load_results(results_dir, copies)
@@ -257,6 +258,10 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     if claims:
         sections["The paper's claims"] = claims_markdown(claims)
         _write_table(out, "claims", claims, sections["The paper's claims"], written)
+    convergence = convergence_rows(results)
+    if convergence:
+        sections["Have the curves flattened?"] = convergence_markdown(convergence)
+        _write_table(out, "convergence", convergence, sections["Have the curves flattened?"], written)
     pareto = pareto_rows(results)
     if pareto:
         flat = [{k: v for k, v in row.items() if k != "front"} | {"front_points": len(row["front"])} for row in pareto]

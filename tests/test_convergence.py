@@ -1,0 +1,32 @@
+"""The flattening rule a budget is chosen by (`marjam.analysis.convergence`)."""
+
+from types import SimpleNamespace
+
+import pytest
+
+from marjam.analysis import convergence
+
+
+def _curve(values, budget):
+    step = budget // len(values)
+    return [{"env_steps": step * (i + 1), "eval": {"total_reward": {"mean": v}}} for i, v in enumerate(values)]
+
+
+def test_the_quarters_are_the_evaluations_in_the_third_and_last_quarter_of_the_budget():
+    curve = _curve([0, 10, 20, 30, 100, 110, 200, 210], 8000)  # evaluations at 1000 ... 8000
+    assert convergence.quarter_means(curve, 8000) == (105.0, 205.0)  # (4000, 6000] and (6000, 8000]
+    assert convergence.quarter_means(curve[:5], 8000) == (100.0, None)
+
+
+@pytest.mark.parametrize("third, last, flattened", [(100, 104.9, True), (100, 105.1, False), (100, 50, True),
+                                                    (-100, -96, True), (-100, -94, False)])
+def test_a_group_has_flattened_where_its_last_quarter_gains_under_five_percent(monkeypatch, third, last, flattened):
+    runs = [SimpleNamespace(curve=_curve([0, 0, third, last], 4000)) for _ in range(3)]
+    planner = [SimpleNamespace(curve=[])]
+    monkeypatch.setattr(convergence, "groups", lambda results: {("approach", "SAC", 0.6, 0.4, 4000): runs,
+                                                                ("approach", "Hover", 0.6, 0.4, None): planner})
+    (row,) = convergence.convergence_rows([])
+    assert (row["third_quarter"], row["last_quarter"], row["seeds"]) == pytest.approx((third, last, 3))
+    assert row["change"] == pytest.approx((last - third) / abs(third))
+    assert row["flattened"] is flattened
+    assert ("yes" if flattened else "**no**") in convergence.convergence_markdown([row])
