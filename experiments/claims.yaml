@@ -6,7 +6,7 @@
 # quarter improves by less than 5% on the quarter before): SAC-CVAE on approach at the defaults
 # (seed 0, validation seeds) rose to 188 by 17,000 env steps and drifted down after, so 40,000
 # steps holds its whole rise and a flat tail; the run ends with its best validation policy.
-# 90 trained runs and 30 planner runs: `marjam experiment` prints its estimate before it starts.
+# 90 trained runs, 30 planner runs and 12 TorchRL runs: `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
 scenarios: [approach, retreat, extended]
@@ -17,3 +17,6 @@ train: {eval_episodes: 10}
 grids:
   - {}
   - {algorithms: [sac-cvae], jamming: [false]}      # the non-jamming approach (Figs. 3 and 11)
+  # learners nobody in this project wrote (issue 15): TorchRL's MAPPO and multi-agent SAC, the
+  # same env steps, beside SAC-CVAE and SAC (the runs above), 3 seeds
+  - {scenarios: [approach, extended], algorithms: [torchrl-mappo, torchrl-masac], seeds: [0, 1, 2]}
