@@ -692,7 +692,9 @@ def _add_report(subparsers):
                     "layouts) and RESULTS.md, all of it on one page with a caption per figure.  Prints a short "
                     "summary: the runs read, each scenario's best method and floors, the claims counted, and "
                     "the files written.")
-    p.add_argument("results", metavar="RESULTS_DIR", help="a folder `marjam experiment` wrote")
+    p.add_argument("results", metavar="RESULTS_DIR", nargs="+",
+                   help="a folder `marjam experiment` wrote; several are read as one (a run two hold is "
+                        "counted once), the report written into the first")
     p.add_argument("--no-upper-bound", action="store_true",
                    help="skip computing the offline upper bounds the runs lack (those already computed are kept)")
     p.add_argument("--workers", type=_int_at_least(1), metavar="W",

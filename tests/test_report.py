@@ -343,3 +343,34 @@ def test_the_report_command_prints_a_short_summary_naming_the_files(tmp_path, ca
     for name in ("summary.csv", "summary.md", "claims.csv", "claims.md", "fig04_05_objectives_approach.png"):
         assert name in printed.out and (report / name).is_file()
     assert "(no fig10 figure: needs a method run at two or more reward weightings)" in printed.err
+
+
+def test_several_results_folders_read_as_one_count_a_planner_run_once(tmp_path):
+    # a planner's evaluation depends on its grid point only: two experiments' copies are one run
+    for folder in ("claims", "results"):
+        _write_run(tmp_path / folder, Run("approach", "hover", True, None, 0, 0), {"total_reward": 38.0})
+    _write_run(tmp_path / "claims", Run("approach", "sac", True, None, 40_000, 0), {"total_reward": 220.0})
+    _write_run(tmp_path / "results", Run("approach", "sac", True, None, 10_000, 0), {"total_reward": 200.0})
+    copies = {}
+    results = load_results([tmp_path / "claims", tmp_path / "results"], copies)
+    assert sorted((r.run.algo, r.run.steps) for r in results) == [("hover", 0), ("sac", 10_000), ("sac", 40_000)]
+    assert list(copies.values()) == [tmp_path / "claims" / "approach-hover-seed0"]
+    rows = {(row["method"], row["steps"]): row["seeds"] for row in summary_rows(results)}
+    assert rows == {("SAC", 10_000): 1, ("SAC", 40_000): 1, ("Hover", 0): 1}
+    written, _ = write_report([tmp_path / "claims", tmp_path / "results"], upper_bounds=False, progress=False)
+    assert written["RESULTS.md"] == tmp_path / "claims" / "report" / "RESULTS.md"
+
+
+def test_the_ablation_compares_its_variants_at_one_budget_never_across_budgets(tmp_path, drawn):
+    from marjam.analysis.figures import ablation
+
+    # SAC and SAC-CVAE at 40,000 env steps; all four variants at 10,000: the figure takes 10,000
+    for seed in range(2):
+        for algo, predictor in (("sac", None), ("sac-cvae", None)):
+            _write_run(tmp_path, Run("approach", algo, True, None, 40_000, seed, predictor=predictor), {})
+        for algo, predictor in (("sac", None), ("sac", True), ("sac-cvae", None), ("sac-cvae", False)):
+            _write_run(tmp_path, Run("approach", algo, True, None, 10_000, seed, predictor=predictor), {})
+    ablation(load_results(tmp_path), tmp_path)
+    axes = drawn["ablation.png"].axes[0]
+    assert axes.get_title() == "approach, 10,000 env steps: ablation"
+    assert [t.get_text() for t in axes.get_xticklabels()] == ["SAC", "SAC + LSTM", "SAC + CVAE", "SAC-CVAE"]

@@ -58,6 +58,7 @@ from .results import (  # noqa: E402
     mean_ci95,
     scenario_name,
     scenarios_of,
+    shared_budget,
 )
 
 DPI = 110
@@ -559,13 +560,19 @@ def ablation(results, out):
     """The appendix ablation: SAC and SAC-CVAE with and without the LSTM predictor."""
     panels = []
     for scenario in scenarios_of(results):
+        def variant(algo, predictor):
+            return lambda budget: [r for r in default_point(results, scenario, True, predictor=predictor, budget=budget)
+                                   if r.run.algo == algo and r.run.trained]
+
+        chosen = {label: variant(*key) for key, label in ABLATION.items()}
+        budget = shared_budget(results, scenario, chosen.values())
         variants, absent = [], []
-        for (algo, predictor), label in ABLATION.items():
-            runs = [r for r in default_point(results, scenario, True, predictor=predictor)
-                    if r.run.algo == algo and r.run.trained]
+        for label, runs_at in chosen.items():
+            runs = runs_at(budget)
             (variants if runs else absent).append((label, runs) if runs else label)
         if len(variants) >= 2:
-            panels.append((scenario, variants, [f"no bar for {', '.join(absent)}: not run."] if absent else []))
+            panels.append((f"{scenario}, {budget:,} env steps", variants,
+                           [f"no bar for {', '.join(absent)}: not run at {budget:,} env steps."] if absent else []))
     if not panels:
         raise NoData("needs two or more of SAC / SAC-CVAE with and without the predictor (grid key predictor)")
     return [_reward_and_secrecy(panels, "ablation", out / "ablation.png")]
@@ -675,10 +682,16 @@ def layouts(results, out):
     for scenario in scenarios_of(results):
         pairs = []
         for algo in dict.fromkeys(r.run.algo for r in results if r.run.trained):
-            sides = [[r for r in default_point(results, scenario, True, actor=a) if r.run.algo == algo and r.run.trained]
-                     for a in ("per-agent", "joint")]
+            def side(actor, algo=algo):
+                return lambda budget: [r for r in default_point(results, scenario, True, actor=actor, budget=budget)
+                                       if r.run.algo == algo and r.run.trained]
+
+            layouts_at = [side(a) for a in ("per-agent", "joint")]
+            budget = shared_budget(results, scenario, layouts_at)
+            sides = [runs_at(budget) for runs_at in layouts_at]
             if all(sides):
-                pairs += [(f"{ALGO_LABELS.get(algo, algo)}\n{a}", s) for a, s in zip(("per-agent", "joint"), sides)]
+                pairs += [(f"{ALGO_LABELS.get(algo, algo)}\n{a}\n{budget:,} steps", s)
+                          for a, s in zip(("per-agent", "joint"), sides)]
         if pairs:
             panels.append((scenario, pairs, []))
     if not panels:

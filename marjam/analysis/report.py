@@ -207,9 +207,10 @@ def _write_table(out, name, rows, markdown, written):
 class Report:
     """What `build_report` read and wrote."""
 
-    results_dir: Path
+    results_dirs: list
+    """The results folders read, in order."""
     out: Path
-    """The folder written into: ``results_dir/report``."""
+    """The folder written into: ``report`` in the first of them."""
     results: list
     rows: list
     """`summary_rows`."""
@@ -228,7 +229,8 @@ class Report:
 
 def write_report(results_dir, upper_bounds=True, workers=None, progress=True, page=None, bound_iterations=None,
                  notes=None):
-    """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``,
+    """Write the tables, figures and a results page (``RESULTS.md``) into ``results_dir/report/``
+    (`results_dir` several folders, a list: read as one, written into the first's),
     first computing the offline upper bounds the runs lack (unless not `upper_bounds`); with
     `page` a path, the page is also written there, its figures copied into a folder beside it
     named after it (``docs/RESULTS.md``: ``docs/results/``); `notes`, a Markdown file, ends the page.  Returns {what: path} of every
@@ -248,7 +250,8 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     results = load_results(results_dir, copies)
     if upper_bounds:
         compute_upper_bounds(results, workers, progress, bound_iterations)
-    out = Path(results_dir) / REPORT_DIR
+    results_dir = [Path(d) for d in (results_dir if isinstance(results_dir, (list, tuple)) else [results_dir])]
+    out = results_dir[0] / REPORT_DIR
     out.mkdir(exist_ok=True)
     written, sections = {}, {}
     rows = summary_rows(results)
@@ -285,7 +288,7 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
         atomic_write(page, results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
                                         claims))
         written[str(page)] = page
-    return Report(Path(results_dir), out, results, rows, claims, written, skipped, captions, page, copies)
+    return Report(results_dir, out, results, rows, claims, written, skipped, captions, page, copies)
 
 
 def _seed_list(seeds):
@@ -373,7 +376,7 @@ def summary_lines(report):
 
     results = report.results
     scenarios = len(scenarios_of(results))
-    lines = [f"read {len(results)} finished run{'s' if len(results) > 1 else ''} under {report.results_dir}: "
+    lines = [f"read {len(results)} finished run{'s' if len(results) > 1 else ''} under {', '.join(map(str, report.results_dirs))}: "
              f"{scenarios} scenario{'s' if scenarios > 1 else ''}, {_budget_text(_budgets(results))}, "
              f"seeds {_seed_list({r.run.seed for r in results})}"]
     if report.copies:

@@ -203,25 +203,31 @@ def _read_run(folder, scenarios):
     identity = saved.get("identity")
     if identity is not None and not isinstance(identity, str):
         raise _bad(marker, "identity", identity, "expected the run's identity, a hex string")
-    same = ("identity", identity) if identity is not None else \
-        ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
+    if not run.trained:  # a planner's evaluation depends on its grid point alone, not on a file's train fields
+        same = ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
+    else:
+        same = ("identity", identity) if identity is not None else \
+            ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
     result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound)
     return result, same
 
 
 def load_results(results_dir, copies=None):
-    """Every finished run under `results_dir` (folders holding ``run.json``), sorted.
+    """Every finished run under `results_dir` (folders holding ``run.json``), sorted; several
+    results folders (a list) are read as one, in the order given.
 
     Every file read is checked (`marjam.files`: checksum, shape): a bad one raises `BadFile`
     naming it and the key.  A run folder that records the same run as another (the same
-    recorded identity; for records older than identities, the same grid point and the same
-    evaluation) is a copy and is counted once: the first folder by name is kept, and `copies`,
+    recorded identity; for a planner, or records older than identities, the same grid point and
+    the same evaluation) is a copy and is counted once: the first folder is kept, and `copies`,
     a dict if given, receives {copy folder: kept folder}."""
-    results_dir = Path(results_dir)
-    if not results_dir.is_dir():
-        raise ReportError(f"{results_dir}: no such results folder")
+    folders = [Path(d) for d in (results_dir if isinstance(results_dir, (list, tuple)) else [results_dir])]
+    for folder in folders:
+        if not folder.is_dir():
+            raise ReportError(f"{folder}: no such results folder")
+    results_dir = ", ".join(map(str, folders))
     results, scenarios, kept = [], {}, {}
-    for marker in sorted(results_dir.glob(f"*/{RUN_MARKER}")):
+    for marker in [m for folder in folders for m in sorted(folder.glob(f"*/{RUN_MARKER}"))]:
         result, same = _read_run(marker.parent, scenarios)
         if same in kept:
             if copies is not None:
@@ -276,17 +282,27 @@ def default_weights(results, scenario):
     return max(set(pool), key=pool.count)
 
 
-def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent"):
+def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent", budget=None):
     """The scenario's runs at its default point: the scenario's own reward weights, the
     predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
-    the actor layout asked (default per-agent), the default discount, and the largest training
-    budget run, planners beside them; jamming as asked."""
+    the actor layout asked (default per-agent), the default discount, and the training budget
+    asked (default None: the largest run), planners beside them; jamming as asked."""
     weights = default_weights(results, scenario)
     pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
             and r.run.jamming == jamming]
     trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
                and r.run.budget_share is None
                and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
-    budget = max((r.run.steps for r in trained), default=None)
+    if budget is None:
+        budget = max((r.run.steps for r in trained), default=None)
     return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
+
+
+def shared_budget(results, scenario, variants):
+    """The training budget at which the most of `variants` (functions from a budget to that
+    variant's runs) have runs, the largest such: a comparison of variants at one budget, never
+    across budgets (None when the scenario has no trained run)."""
+    budgets = sorted({r.run.steps for r in results if r.run.trained and scenario_name(r.run) == scenario},
+                     reverse=True)
+    return max(budgets, key=lambda budget: sum(bool(variant(budget)) for variant in variants), default=None)
 
