@@ -340,10 +340,6 @@ def _train(args):
             raise _InvalidInput("train needs a SCENARIO (a shipped name or a YAML file)")
         scenario = _changed_scenario(args.scenario, args)
         chosen = _starting_settings(args, given)
-        if scenario.budget_binds and args.preset is None and args.config is None:
-            print(f"marjam: warning: the power budget binds on {scenario.name}, where the fast defaults trained "
-                  "below hover in 50,000 env steps (mean -104.3, 17.1 violation slots, 3 seeds) and the paper's "
-                  "settings above it (57.4, 4.9 slots): consider --preset paper (README, 'Pacing a budget that binds')", file=sys.stderr)
         config = TrainConfig(steps=args.steps or TrainConfig.steps, **{**chosen.train, **given})
         condition = "" if scenario.jamming else "-nojam"
         out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")

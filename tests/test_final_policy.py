@@ -125,10 +125,12 @@ def test_a_callback_can_end_a_run_early_with_its_closing_evaluations(tmp_path):
     assert final["seed"] == 1000 and (tmp_path / "eval.json").is_file()
 
 
-def test_train_warns_where_a_budget_binds_and_no_preset_is_named(tmp_path, capsys):
-    flags = ["--algo", "sac", "--steps", "16", "--envs", "2", "--eval-every", "16", "--no-compare"]
-    assert main(["train", "budget", *flags, "--out", str(tmp_path / "a")]) == 0
-    assert "consider --preset paper" in capsys.readouterr().err
-    assert main(["train", "budget", *flags, "--preset", "paper", "--out", str(tmp_path / "b")]) == 0
-    assert main(["train", "approach", *flags, "--out", str(tmp_path / "c")]) == 0
-    assert "consider --preset paper" not in capsys.readouterr().err
+def test_train_paces_a_binding_budget_as_the_paper_unless_told_otherwise(tmp_path):
+    flags = ["--algo", "sac", "--steps", "16", "--eval-every", "16", "--no-compare"]
+    paces = {}
+    for name, extra in (("budget", []), ("approach", []), ("budget-mine", ["--envs", "2"])):
+        scenario = name.split("-")[0]
+        assert main(["train", scenario, *flags, *extra, "--out", str(tmp_path / name)]) == 0
+        train = json.loads((tmp_path / name / "config.json").read_text())["train"]
+        paces[name] = (train["envs"], train["updates_per_step"])
+    assert paces == {"budget": (8, 1.0), "approach": (32, 0.125), "budget-mine": (2, 1.0)}

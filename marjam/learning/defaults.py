@@ -18,8 +18,9 @@
   step) rose above it (57.4, 4.9 slots).  So where the budget binds the pace is the paper's: 8
   copies and one update per env step (of the default batch, 256).  Half an update of 256 (the
   paper's 128 samples per env step, half its gradient steps) was tried first and lost: seed 0
-  was at -224.2 after 24,000 env steps, where the paper's settings had been at 70.3 (README,
-  "Pacing a budget that binds").
+  was at -224.2 after 24,000 env steps, where the paper's settings had been at 70.3.  At the
+  resolved pace SAC-CVAE ended at 32.0, 83.4 and 165.3 after 50,000 env steps (seeds 0-2: mean
+  93.6, 4.9 slots of violation), above hover (README, "Pacing a budget that binds").
 """
 
 import dataclasses
