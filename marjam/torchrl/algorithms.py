@@ -19,8 +19,9 @@ import torch
 from ..errors import BadFile, InvalidConfig
 from ..scenario import scenario_from_dict
 from ..validation import parse_config
-from .mappo import MAPPOConfig, mappo_actor, train_mappo
-from .masac import MASACConfig, masac_actor, train_masac
+from .mappo import MAPPOConfig, train_mappo
+from .masac import MASACConfig, train_masac
+from .networks import untrained_actor
 from .policy import TorchRLPolicy
 from .training import POLICY_FILE
 
@@ -41,8 +42,8 @@ class ExternalAlgorithm:
 
 
 EXTERNAL_ALGORITHMS = {a.name: a for a in (
-    ExternalAlgorithm("torchrl-mappo", MAPPOConfig, train_mappo, mappo_actor),
-    ExternalAlgorithm("torchrl-masac", MASACConfig, train_masac, masac_actor),
+    ExternalAlgorithm("torchrl-mappo", MAPPOConfig, train_mappo, untrained_actor),
+    ExternalAlgorithm("torchrl-masac", MASACConfig, train_masac, untrained_actor),
 )}
 
 

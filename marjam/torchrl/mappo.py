@@ -153,10 +153,4 @@ def train_mappo(scenario, config=None, train=None, out=None, progress=True):
     return log.policy(), final
 
 
-def mappo_actor(scenario, config, device="cpu"):
-    """The untrained actor module of `train_mappo` for `scenario` (load trained weights into it)."""
-    env = MarjamTorchEnv(scenario, num_envs=1, seed=0, device=device)
-    return build_actor(env, config, device)[0]
-
-
-__all__ = ["MAPPOConfig", "mappo_actor", "train_mappo"]
+__all__ = ["MAPPOConfig", "train_mappo"]

@@ -157,10 +157,4 @@ def train_masac(scenario, config=None, train=None, out=None, progress=True):
     return log.policy(), final
 
 
-def masac_actor(scenario, config, device="cpu"):
-    """The untrained actor module of `train_masac` for `scenario` (load trained weights into it)."""
-    env = MarjamTorchEnv(scenario, num_envs=1, seed=0, device=device)
-    return build_actor(env, config, device)[0]
-
-
-__all__ = ["MASACConfig", "masac_actor", "train_masac"]
+__all__ = ["MASACConfig", "train_masac"]

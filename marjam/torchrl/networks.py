@@ -6,6 +6,8 @@ from tensordict.nn.distributions import NormalParamExtractor
 from torch import nn
 from torchrl.modules import MultiAgentMLP, ProbabilisticActor, TanhNormal
 
+from .env import MarjamTorchEnv
+
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 """A config's ``activation`` names one of these."""
 
@@ -48,3 +50,10 @@ class GroupValue(nn.Module):
         inputs = torch.cat([state, *(a.flatten(-2) for a in actions)], dim=-1) if actions else state
         value = self.critic(inputs).unsqueeze(-2)
         return value.expand(*value.shape[:-2], self.n_agents, 1)
+
+
+def untrained_actor(scenario, config, device="cpu"):
+    """The untrained actor module `build_actor` makes for `scenario` under `config` (a MAPPO or
+    MASAC config): what a trained run's weights are loaded into."""
+    env = MarjamTorchEnv(scenario, num_envs=1, seed=0, device=device)
+    return build_actor(env, config, device)[0]
