@@ -213,6 +213,18 @@ def _start(tmp_path):
     return process, workers
 
 
+STOPPED_WITHIN_S = 60
+
+
+def _process_tree(pid):
+    """The process `pid` and its descendants, to name what is still alive when a test fails."""
+    try:
+        root = psutil.Process(pid)
+        return [root, *root.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
 def _alive(processes):
     alive = []
     for p in processes:
@@ -246,11 +258,15 @@ def test_the_workers_die_when_the_experiment_is_killed(tmp_path):
 def test_ctrl_c_cancels_the_queue_and_stops_the_running_runs(tmp_path):
     process, workers = _start(tmp_path)
     try:
-        started = time.monotonic()
         process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=20)
+        # each run would train for minutes: ending within a minute means they were stopped, not
+        # waited for (a generous limit, since a cold clone's workers may still be compiling)
+        try:
+            _, err = process.communicate(timeout=STOPPED_WITHIN_S)
+        except subprocess.TimeoutExpired:
+            tree = [" ".join(p.cmdline()[-3:]) for p in _alive(_process_tree(process.pid))]
+            pytest.fail(f"the experiment did not end within {STOPPED_WITHIN_S} s of Ctrl-C; alive: {tree}")
         assert process.returncode == 130 and "marjam: interrupted" in err.decode()
-        assert time.monotonic() - started < 20
         assert _gone_within(workers, 5) == []
     finally:
         if process.poll() is None:
