@@ -20,13 +20,13 @@ from marjam.files import write_json
 from marjam.tables import table
 
 
-def _write_run(root, run, values, curve=()):
+def _write_run(root, run, values, curve=(), train_s=1.0):
     """A finished run folder whose evaluation has `values` as metric means (the rest 0), and whose
     training curve (metrics.jsonl) has one evaluation line per total reward in `curve`."""
     folder = root / run.name
     folder.mkdir(parents=True)
     metrics = {m: {"mean": float(values.get(m, 0.0)), "std": 0.0, "min": 0.0, "max": 0.0} for m in METRICS}
-    write_json(folder / RUN_MARKER, {"run": asdict(run), "name": run.name, "train_s": 1.0,
+    write_json(folder / RUN_MARKER, {"run": asdict(run), "name": run.name, "train_s": train_s,
                                      "eval": {"episodes": 2, "seed": 1000, "metrics": metrics}})
     lines = [json.dumps({"env_steps": 10 * (i + 1), "eval": {"total_reward": {"mean": reward}}})
              for i, reward in enumerate(curve)]
@@ -58,7 +58,8 @@ def test_mean_ci95_is_the_t_interval():
 def test_synthetic_runs_aggregate_to_known_means_and_intervals(tmp_path):
     for seed, (secrecy, energy) in enumerate([(10.0, 1000.0), (20.0, 2000.0), (30.0, 3000.0)]):
         _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed),
-                   {"total_secrecy_rate": secrecy, "total_energy_j": energy, "total_reward": -secrecy})
+                   {"total_secrecy_rate": secrecy, "total_energy_j": energy, "total_reward": -secrecy},
+                   train_s=60.0 * (seed + 1))
     for seed in range(2):
         _write_run(tmp_path, Run("approach", "greedy", True, None, 0, seed), {"total_secrecy_rate": 7.0 + seed})
     _write_run(tmp_path, Run("approach", "sac-cvae", False, None, 100, 0), {"total_secrecy_rate_unclipped": -3.0})
@@ -87,6 +88,9 @@ def test_synthetic_runs_aggregate_to_known_means_and_intervals(tmp_path):
     assert float(table[0]["total_secrecy_rate_ci95"]) == pytest.approx(10.0 * t)
     markdown = written["summary.md"].read_text()
     assert f"20.0 ± {10.0 * t:.1f}" in markdown and "2,000 ± 2,484" in markdown
+    rows = {line.split(" | ")[1]: line.rstrip(" |").split(" | ")[-1] for line in markdown.splitlines()
+            if line.startswith("| approach")}
+    assert rows["SAC-CVAE"] == "2.0" and rows["Greedy"] == "not trained"  # training minutes, mean per run
     assert "fig10" in skipped and "needs a method run at two or more reward weightings" in skipped["fig10"]
 
 

@@ -98,9 +98,13 @@ def summary_markdown(rows):
         line = [row["scenario"], row["method"], f"{row['w_secrecy']:g} / {row['w_energy']:g}",
                 f"{row['steps']:,}" if row["steps"] else "not trained", row["seeds"]]
         line += [_cell(row[f"{m}_mean"], row[f"{m}_ci95"], digits.get(m, 1)) for m in TABLE_METRICS]
+        line.append(f"{row['train_s_mean'] / 60:,.1f}" if row["steps"] else "not trained")
         lines.append(line)
+    header.append("training, mean per run (min)")
     return ("Mean over seeds ± the 95% confidence interval (Student's t); each seed's value is its mean over "
-            "the evaluation episodes.\n\n" + table(header, lines, "markdown"))
+            "the evaluation episodes.  A run's training time is its wall-clock from the start of training "
+            "to its final evaluation (one torch thread; the predictor's fitting and the periodic evaluations "
+            "included).\n\n" + table(header, lines, "markdown"))
 
 
 def pareto_rows(results):
