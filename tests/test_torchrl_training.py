@@ -2,6 +2,7 @@
 marjam's formats, evaluation under marjam's protocol, experiment files and the report."""
 
 import json
+import logging
 import subprocess
 import sys
 from pathlib import Path
@@ -40,8 +41,10 @@ def metrics_lines(folder):
 @pytest.mark.parametrize("train, config", [(train_mappo, TINY_MAPPO), (train_masac, TINY_MASAC)],
                          ids=["mappo", "masac"])
 def test_a_tiny_run_writes_marjams_run_folder_and_evaluates_under_its_protocol(tmp_path, capsys, train, config):
+    logging.getLogger("torchrl").setLevel(logging.INFO)
     policy, final = train("approach", config, TINY, out=tmp_path, progress=False)
     assert isinstance(policy, TorchRLPolicy)
+    assert not logging.getLogger("torchrl").isEnabledFor(logging.INFO)  # no INFO lines among the bars
     lines = metrics_lines(tmp_path)
     assert [line["env_steps"] for line in lines] == [128, 256]  # every eval_every env steps
     assert all(set(line) == LINE_KEYS for line in lines)

@@ -12,6 +12,8 @@ validation seeds), ``eval.json`` (the final evaluation on the test seeds, with
 import copy
 import dataclasses
 import json
+import logging
+import os
 import sys
 import time
 from dataclasses import asdict
@@ -78,6 +80,8 @@ class RunLog:
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
             write_json(self.out / "config.json", self.record())
+        if "RL_LOGGING_LEVEL" not in os.environ:  # TorchRL's INFO lines (a storage's first fill) go to
+            logging.getLogger("torchrl").setLevel(logging.WARNING)  # stdout, between the progress bars
         self.bar = tqdm(total=train.steps, unit="step", desc=f"{algo} on {scenario.name}", file=sys.stderr,
                         disable=not progress, dynamic_ncols=True)
 
