@@ -4,7 +4,9 @@ study database, ending with the best settings as a training config file.
 **What is searched.**  `SEARCH_SPACES` holds, per algorithm, the ranges of its config fields
 (``algo_config``) and of the `TrainConfig` fields that pace its training (``train``); the README
 lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into its own folder
-``trial-NNNN`` under the tuning folder.
+``trial-NNNN`` under the tuning folder.  Each process draws its settings from its own stream
+(`sampler_seed`), so processes sharing a study do not repeat each other's points; a trial is
+reproduced from its recorded settings, not from the sampler.
 
 **What it is judged on.**  Each periodic evaluation (SPEC 12's protocol on the validation seeds,
 2000 on) is reported to the trial as an intermediate value at its env step, and Optuna's
@@ -38,9 +40,11 @@ import os
 import shutil
 import socket
 import warnings
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import psutil
 from tqdm import tqdm
 
@@ -100,6 +104,14 @@ SEARCH_SPACES = {
 }
 """{algorithm: {field: its `Range`}}: the algorithm's config fields and the `TrainConfig`
 fields (``train``) that pace it, around the defaults."""
+
+
+def sampler_seed(seed, trials_before):
+    """The TPE sampler's seed for one process joining a study that holds `trials_before` trials:
+    mixed from `seed`, that count, the host and the process, so that two processes sharing a study
+    (or one run after another) never draw the same settings, as one shared seed made them do."""
+    mixed = np.random.SeedSequence([seed, trials_before, zlib.crc32(socket.gethostname().encode()), os.getpid()])
+    return int(mixed.generate_state(1)[0])
 
 
 def _optuna():
@@ -173,8 +185,8 @@ class Tuning:
                                                  heartbeat_stale_trial_callback=retry)
         study = optuna.create_study(
             study_name=self.study, storage=storage, direction="maximize", load_if_exists=True,
-            sampler=optuna.samplers.TPESampler(seed=self.seed),
             pruner=self.pruner or optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=self.budget // 4))
+        study.sampler = optuna.samplers.TPESampler(seed=sampler_seed(self.seed, len(study.trials)))
         self._check_same_task(study)
         self._retry_orphans(study, retry)
         finished = (TrialState.COMPLETE, TrialState.PRUNED)

@@ -71,6 +71,7 @@ def test_a_second_tune_runs_only_the_missing_trials_and_refuses_another_task(tmp
     trials = _study(out).trials
     assert len(trials) == 3
     assert [(t.number, t.value, t.params) for t in trials[:2]] == first  # loaded, not redone
+    assert trials[2].params not in [t.params for t in trials[:2]]  # the second process draws its own points
     assert main(["tune", "approach", "--algo", "sac", "--budget", "800", "--trials", "3", "--out", str(out)]) == 2
 
 
