@@ -4,6 +4,9 @@ import dataclasses as dc
 
 import pytest
 
+from marjam.episodes import EpisodeRecorder
+from marjam.evaluation import evaluate
+from marjam.policies import make_policy
 from marjam.scenario import SeaState, load_scenario
 
 
@@ -20,6 +23,21 @@ def replace_in(obj, **changes):
     for head, sub in nested.items():
         direct[head] = replace_in(getattr(obj, head), **sub)
     return dc.replace(obj, **direct)
+
+
+def recorded_episode(scenario, policy, seed):
+    """The one evaluation episode of `policy` on `scenario` from `seed`, as `EpisodeRecorder` keeps it."""
+    recorder = EpisodeRecorder()
+    evaluate(scenario, policy, episodes=1, seed=seed, progress=False, recorder=recorder)
+    return recorder.episodes[0]
+
+
+def short_episode(policy_name, slots, seed=7):
+    """A real `slots`-slot episode of a planner (`make_policy`) on the approach scenario (2 UAVs, 1 Eve)."""
+    scenario = load_scenario("approach")
+    scenario = dc.replace(scenario, time=dc.replace(scenario.time, slots=slots))
+    policy, scenario = make_policy(policy_name, scenario, seed=0)
+    return recorded_episode(scenario, policy, seed)
 
 
 def spec3_geometry(jamming=True):

@@ -10,27 +10,19 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import short_episode
 
 from marjam.cli import main
-from marjam.episodes import EpisodeRecorder, load_episode, load_episodes, save_episode
+from marjam.episodes import load_episode, load_episodes, save_episode
 from marjam.errors import BadFile
-from marjam.evaluation import evaluate
 from marjam.files import UncheckedFile, array_digest
-from marjam.policies import make_policy
-from marjam.scenario import load_scenario
 
 SLOTS = 5
 
 
 @pytest.fixture(scope="module")
 def episode():
-    """A real 5-slot episode of the hover policy on the approach scenario (2 UAVs, 1 Eve)."""
-    scenario = load_scenario("approach")
-    scenario = dataclasses.replace(scenario, time=dataclasses.replace(scenario.time, slots=SLOTS))
-    policy, scenario = make_policy("hover", scenario)
-    recorder = EpisodeRecorder()
-    evaluate(scenario, policy, episodes=1, seed=7, progress=False, recorder=recorder)
-    return recorder.episodes[0]
+    return short_episode("hover", SLOTS)
 
 
 @pytest.fixture

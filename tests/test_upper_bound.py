@@ -9,7 +9,7 @@ import types
 import numpy as np
 import pytest
 import torch
-from conftest import replace_in, spec3_geometry
+from conftest import recorded_episode, replace_in, spec3_geometry
 from numba import njit
 
 from marjam.analysis.upper_bound import (
@@ -18,8 +18,6 @@ from marjam.analysis.upper_bound import (
     deterministic_objective,
     upper_bound,
 )
-from marjam.episodes import EpisodeRecorder
-from marjam.evaluation import evaluate
 from marjam.physics import autograd
 from marjam.physics.channels import (
     clipped_secrecy_bps_hz,
@@ -58,9 +56,7 @@ def deterministic_scenario(jamming=True):
 
 
 def record(scenario, policy):
-    recorder = EpisodeRecorder()
-    evaluate(scenario, policy, episodes=1, seed=SEED, progress=False, recorder=recorder)
-    return recorder.episodes[0]
+    return recorded_episode(scenario, policy, SEED)
 
 
 def replay(scenario, positions_m, powers_w):

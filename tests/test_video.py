@@ -1,22 +1,19 @@
 """`marjam replay --video`: the episode figure animated, one frame per slot, as .mp4 (the ffmpeg
 imageio-ffmpeg ships) or .gif (Pillow); the figure's drawing after any slot (`draw_episode`)."""
 
-import dataclasses
 import itertools
 import sys
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from conftest import short_episode
 
 from marjam.cli import main
 from marjam.episode_figure import draw_episode, episode_canvas
 from marjam.episode_video import check_video_file, episode_video
-from marjam.episodes import EpisodeRecorder, save_episode
+from marjam.episodes import save_episode
 from marjam.errors import InvalidInput
-from marjam.evaluation import evaluate
-from marjam.policies import make_policy
-from marjam.scenario import load_scenario
 
 SLOTS = 4
 SMALL = {"size_in": (4.0, 2.0), "dpi": 50}  # 200 x 100 pixels: enough to tell frames apart, fast to draw
@@ -24,13 +21,7 @@ SMALL = {"size_in": (4.0, 2.0), "dpi": 50}  # 200 x 100 pixels: enough to tell f
 
 @pytest.fixture(scope="module")
 def episode():
-    """A real 4-slot episode of the random policy on the approach scenario (2 UAVs, 1 Eve)."""
-    scenario = load_scenario("approach")
-    scenario = dataclasses.replace(scenario, time=dataclasses.replace(scenario.time, slots=SLOTS))
-    policy, scenario = make_policy("random", scenario, seed=0)
-    recorder = EpisodeRecorder()
-    evaluate(scenario, policy, episodes=1, seed=7, progress=False, recorder=recorder)
-    return recorder.episodes[0]
+    return short_episode("random", SLOTS)
 
 
 @pytest.fixture
