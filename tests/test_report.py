@@ -2,6 +2,7 @@
 the Pareto front and its hypervolume against hand computations."""
 
 import csv
+import dataclasses
 import json
 import math
 from dataclasses import asdict
@@ -20,13 +21,13 @@ from marjam.files import write_json
 from marjam.tables import table
 
 
-def _write_run(root, run, values, curve=(), train_s=1.0):
+def _write_run(root, run, values, curve=(), train_s=1.0, folder_name=None, **recorded):
     """A finished run folder whose evaluation has `values` as metric means (the rest 0), and whose
     training curve (metrics.jsonl) has one evaluation line per total reward in `curve`."""
-    folder = root / run.name
+    folder = root / (folder_name or run.name)
     folder.mkdir(parents=True)
     metrics = {m: {"mean": float(values.get(m, 0.0)), "std": 0.0, "min": 0.0, "max": 0.0} for m in METRICS}
-    write_json(folder / RUN_MARKER, {"run": asdict(run), "name": run.name, "train_s": train_s,
+    write_json(folder / RUN_MARKER, {"run": asdict(run), "name": run.name, "train_s": train_s, **recorded,
                                      "eval": {"episodes": 2, "seed": 1000, "metrics": metrics}})
     lines = [json.dumps({"env_steps": 10 * (i + 1), "eval": {"total_reward": {"mean": reward}}})
              for i, reward in enumerate(curve)]
@@ -378,3 +379,23 @@ def test_the_ablation_compares_its_variants_at_one_budget_never_across_budgets(t
     axes = drawn["ablation.png"].axes[0]
     assert axes.get_title() == "approach, 10,000 env steps: ablation"
     assert [t.get_text() for t in axes.get_xticklabels()] == ["SAC", "SAC + LSTM", "SAC + CVAE", "SAC-CVAE"]
+
+
+def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_pooled(tmp_path):
+    """A tuned config's runs beside the defaults' (same scenario, algorithm, budget, seeds): two
+    rows, the tuned one named by what it changed; evaluation-only fields change nothing."""
+    from marjam.analysis.results import changed_settings
+    from marjam.learning.defaults import algo_config_for
+
+    defaults = dataclasses.asdict(algo_config_for("sac"))
+    for seed in range(2):
+        run = Run("approach", "sac", True, None, 100, seed)
+        _write_run(tmp_path, run, {"total_reward": 10.0}, train={"eval_episodes": 10}, algo_config=defaults)
+        _write_run(tmp_path, run, {"total_reward": 30.0}, folder_name=f"tuned-{seed}",
+                   train={"updates_per_step": 0.25, "eval_episodes": 10}, algo_config={**defaults, "lr": 0.001})
+    rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
+    assert rows["SAC"]["total_reward_mean"] == 10.0 and rows["SAC"]["seeds"] == 2
+    tuned = rows["SAC (updates_per_step 0.25, lr 0.001)"]
+    assert tuned["total_reward_mean"] == 30.0 and tuned["seeds"] == 2
+    assert changed_settings(Run("approach", "sac", True, None, 100, 0, gamma=0.97),
+                            {"algo_config": {**defaults, "gamma": 0.97}}) == {}  # a grid's discount is its own axis

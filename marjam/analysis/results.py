@@ -59,6 +59,11 @@ class RunResult:
     curve: list = field(default_factory=list)
     """``metrics.jsonl``'s lines: the periodic evaluations during training (none for a planner)."""
     upper_bound: dict | None = None
+    settings: dict = field(default_factory=dict)
+    """What the run's experiment file changed of its training settings (`changed_settings`)."""
+    variant: str = ""
+    """What tells the run's settings from another's at the same grid point (`load_results`), e.g.
+    " (lr 0.000366, tau 0.00117)"; empty where no other settings ran there."""
 
     def value(self, metric):
         """The run's value of `metric`: its mean over the evaluation episodes."""
@@ -66,7 +71,7 @@ class RunResult:
 
     @property
     def method(self):
-        return method_label(self.run)
+        return method_label(self.run) + self.variant
 
 
 def method_label(run):
@@ -85,6 +90,44 @@ def method_label(run):
     if not run.jamming:
         label += ", non-jamming"
     return label
+
+
+EVALUATION_ONLY = frozenset({"eval_episodes", "eval_every", "eval_seed", "test_seed", "threads", "device",
+                             "replay_save_mib"})
+"""`TrainConfig` fields that change how a run is evaluated or where it runs, not what it learns."""
+
+
+def changed_settings(run, saved):
+    """{setting: value} of a trained run's ``run.json`` (`saved`) that its experiment file changed:
+    its ``train`` fields that change training, and its ``algo_config`` fields that differ from the
+    algorithm's defaults today (a grid's discount aside: that is `run.gamma`)."""
+    from ..learning.algorithms import ALGORITHMS
+    from ..learning.defaults import algo_config_for
+
+    changed = {k: v for k, v in (saved.get("train") or {}).items() if k not in EVALUATION_ONLY}
+    recorded = json.loads(json.dumps(saved.get("algo_config") or {}))  # as run.json holds it: lists, not tuples
+    if run.algo in ALGORITHMS:
+        defaults = json.loads(json.dumps(dataclasses.asdict(algo_config_for(run.algo))))  # tuples as lists
+        changed.update({k: v for k, v in recorded.items()
+                        if k in defaults and v != defaults[k] and not (k == "gamma" and run.gamma is not None)})
+    return changed
+
+
+def _name_variants(results):
+    """Runs at one grid point (scenario, method, weights, budget) with different settings are
+    different methods: the runs at the defaults keep the method's name, the others' names add
+    what they changed, so no row ever pools two configurations."""
+    points = {}
+    for result in results:
+        points.setdefault(group_key(result), {}).setdefault(_canonical(result.settings), []).append(result)
+    for variants in points.values():
+        if len(variants) < 2:
+            continue
+        for members in variants.values():
+            changed = members[0].settings
+            shown = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in changed.items())
+            for result in members:
+                result.variant = f" ({shown})" if changed else ""
 
 
 def mean_ci95(values):
@@ -208,7 +251,8 @@ def _read_run(folder, scenarios):
     else:
         same = ("identity", identity) if identity is not None else \
             ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
-    result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound)
+    result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound,
+                       changed_settings(run, saved) if run.trained else {})
     return result, same
 
 
@@ -236,6 +280,7 @@ def load_results(results_dir, copies=None):
         kept[same] = result
         results.append(result)
     results.sort(key=_order)
+    _name_variants(results)
     if not results:
         raise ReportError(f"{results_dir}: no finished runs (folders with {RUN_MARKER}); "
                           "run `marjam experiment FILE --out DIR` first")
@@ -291,7 +336,7 @@ def default_point(results, scenario, jamming=True, predictor=None, actor="per-ag
     pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
             and r.run.jamming == jamming]
     trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
-               and r.run.budget_share is None
+               and r.run.budget_share is None and not r.variant
                and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
     if budget is None:
         budget = max((r.run.steps for r in trained), default=None)
