@@ -6,7 +6,7 @@
 # quarter improves by less than 5% on the quarter before): SAC-CVAE on approach at the defaults
 # (seed 0, validation seeds) rose to 188 by 17,000 env steps and drifted down after, so 40,000
 # steps holds its whole rise and a flat tail; the run ends with its best validation policy.
-# 90 trained runs, 30 planner runs and 12 TorchRL runs: `marjam experiment` prints its estimate before it starts.
+# 90 trained runs, 45 planner runs and 12 TorchRL runs (147): `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
 scenarios: [approach, retreat, extended]
