@@ -194,9 +194,12 @@ def _start(tmp_path):
     scenario.write_text("name: tiny\ntime: {slots: 12}\nvessel: {bank_size: 2}\n")
     (tmp_path / "exp.yaml").write_text(LONG.format(scenario=scenario))
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # A shell's background job ignores SIGINT, and an ignored signal stays ignored across exec, where
+    # Python then installs no KeyboardInterrupt handler: give the experiment the default, as a terminal would.
     process = subprocess.Popen([sys.executable, "-m", "marjam.cli", "experiment", str(tmp_path / "exp.yaml"),
                                 "--out", str(tmp_path / "out"), "--workers", "2"],
-                               cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                               cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:  # both workers inside a run: their folders exist
         if (tmp_path / "out").is_dir() and len(list((tmp_path / "out").iterdir())) >= 2:
@@ -259,8 +262,7 @@ def test_ctrl_c_cancels_the_queue_and_stops_the_running_runs(tmp_path):
     process, workers = _start(tmp_path)
     try:
         process.send_signal(signal.SIGINT)
-        # each run would train for minutes: ending within a minute means they were stopped, not
-        # waited for (a generous limit, since a cold clone's workers may still be compiling)
+        # each run would train for minutes: ending within a minute means they were stopped, not waited for
         try:
             _, err = process.communicate(timeout=STOPPED_WITHIN_S)
         except subprocess.TimeoutExpired:
