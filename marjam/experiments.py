@@ -587,6 +587,11 @@ def write_training_config(path, train, algo_config, comment):
     atomic_write(path, (head + text.getvalue()).encode("utf-8"))
 
 
+def settings_text(settings):
+    """{setting: value} as one line, floats to 3 significant digits: "lr 0.000366, envs 32"."""
+    return ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in settings.items())
+
+
 def _plain(value):
     """`value` with tuples as lists and NumPy scalars as Python's, as YAML's safe dumper takes them."""
     if isinstance(value, dict):

@@ -49,7 +49,7 @@ import psutil
 from tqdm import tqdm
 
 from .errors import InvalidInput
-from .experiments import write_training_config
+from .experiments import settings_text, write_training_config
 from .learning.callbacks import Callback
 from .learning.checkpoint import CHECKPOINT_NAME
 from .learning.config import TrainConfig
@@ -268,8 +268,7 @@ class Tuning:
             what = f"pruned at {trial.user_attrs.get('pruned_at', 0):,} env steps"
         else:
             what = trial.state.name.lower()
-        settings = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in trial.params.items())
-        bar.write(f"trial {trial.number}: {what}; {settings}")
+        bar.write(f"trial {trial.number}: {what}; {settings_text(trial.params)}")
 
     def _write_best(self, study):
         best = study.best_trial

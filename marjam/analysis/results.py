@@ -21,7 +21,7 @@ import numpy as np
 from scipy import stats
 
 from ..errors import BadFile, InvalidInput
-from ..experiments import RUN_MARKER, Run
+from ..experiments import RUN_MARKER, Run, settings_text
 from ..files import read_json, read_jsonl
 from ..validation import parse_config, setting
 
@@ -105,11 +105,11 @@ def changed_settings(run, saved):
     from ..learning.defaults import algo_config_for
 
     changed = {k: v for k, v in (saved.get("train") or {}).items() if k not in EVALUATION_ONLY}
-    recorded = json.loads(json.dumps(saved.get("algo_config") or {}))  # as run.json holds it: lists, not tuples
     if run.algo in ALGORITHMS:
-        defaults = json.loads(json.dumps(dataclasses.asdict(algo_config_for(run.algo))))  # tuples as lists
-        changed.update({k: v for k, v in recorded.items()
-                        if k in defaults and v != defaults[k] and not (k == "gamma" and run.gamma is not None)})
+        defaults = dataclasses.asdict(algo_config_for(run.algo))
+        changed.update({k: v for k, v in (saved.get("algo_config") or {}).items()
+                        if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
+                        and not (k == "gamma" and run.gamma is not None)})
     return changed
 
 
@@ -125,9 +125,8 @@ def _name_variants(results):
             continue
         for members in variants.values():
             changed = members[0].settings
-            shown = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in changed.items())
             for result in members:
-                result.variant = f" ({shown})" if changed else ""
+                result.variant = f" ({settings_text(changed)})" if changed else ""
 
 
 def mean_ci95(values):
