@@ -667,7 +667,7 @@ def upper_bound(results, out):
         ax.set_ylabel("total reward, fading off, tracks known")
         ax.set_title(f"{scenario}: gap to the offline upper bound", fontsize=10)
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        at_point = {r.method for r in default_point(results, scenario, True)}
+        at_point = dict.fromkeys(r.method for r in default_point(results, scenario, True))  # in table order
         unbounded = [m for m in at_point if m not in dict(methods)]
         if unbounded:
             notes.append(f"{scenario}: no bar for {', '.join(unbounded)}: no upper bound computed for its runs.")
