@@ -137,6 +137,16 @@ def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_updat
         torch.testing.assert_close(target, old + tau * (new_value.detach() - old))
 
 
+def test_sac_cvae_reports_the_batchs_mean_advantage_condition_and_its_regulariser():
+    agent, batch = small_agent(True), random_batch()
+    with torch.no_grad():  # zeta = tanh(min Q(s, a) - V(s)) (Eq. 26) before the update moves the critics
+        zeta = torch.tanh(agent.q(batch["state"], batch["action"]).min(0).values - agent.value(batch["state"]).squeeze(-1))
+    stats = agent.update(batch)
+    assert stats["zeta"] == pytest.approx(zeta.mean().item(), rel=1e-5)
+    assert stats["regulariser"] > 0
+    assert "zeta" not in small_agent(False).update(batch)
+
+
 def test_the_cvae_is_frozen_after_its_first_k_updates():
     agent = small_agent(True, cvae_updates=1)
     agent.update(random_batch(seed=1))

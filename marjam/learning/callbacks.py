@@ -189,7 +189,8 @@ class TensorBoardLog(Callback):
       evaluation's metrics: ``total_reward``, ``total_secrecy_rate_bit_s_Hz``, ``total_energy_j``;
       at the env step the episodes end, the mean over the copies whose episode ended there.
     - ``train/<statistic>``: the learner's statistics of its latest update (its losses, SAC's
-      temperature ``alpha``, the CVAE's ``reconstruction`` and ``cvae_kl_nats``, PPO's
+      temperature ``alpha``, the CVAE's ``reconstruction`` and ``cvae_kl_nats``, SAC-CVAE's
+      batch-mean advantage condition ``zeta`` and behaviour-cloning ``regulariser``, PPO's
       ``approx_kl_nats``, ..., and ``predictor_loss`` where the LSTM was fine-tuned), every `every`
       env steps and at every evaluation, where they are the ``train`` entries of its metrics.jsonl line.
     - ``eval/<metric>/<mean|std|min|max>``: every evaluation's metrics, its metrics.jsonl line's ``eval``.

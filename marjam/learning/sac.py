@@ -166,6 +166,8 @@ class SAC(Agent):
             cvae_loss = reconstruction + cfg.kl_weight * kl
             total = total + cvae_loss
             stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
+        if cfg.use_cvae:  # what the refined J_pi saw: the batch's mean condition and behaviour-cloning term
+            stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item())
 
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
