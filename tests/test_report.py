@@ -18,6 +18,7 @@ from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
 from marjam.files import write_json
+from marjam.scenario import load_scenario
 from marjam.tables import table
 
 
@@ -392,10 +393,14 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
         run = Run("approach", "sac", True, None, 100, seed)
         _write_run(tmp_path, run, {"total_reward": 10.0}, train={"eval_episodes": 10}, algo_config=defaults)
         _write_run(tmp_path, run, {"total_reward": 30.0}, folder_name=f"tuned-{seed}",
-                   train={"updates_per_step": 0.25, "eval_episodes": 10}, algo_config={**defaults, "lr": 0.001})
+                   train={"envs": 32, "updates_per_step": 0.25, "eval_episodes": 10},
+                   algo_config={**defaults, "lr": 0.001})
     rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
     assert rows["SAC"]["total_reward_mean"] == 10.0 and rows["SAC"]["seeds"] == 2
     tuned = rows["SAC (updates_per_step 0.25, lr 0.001)"]
     assert tuned["total_reward_mean"] == 30.0 and tuned["seeds"] == 2
+    # envs 32, stated, is approach's default: not a change (where the budget binds, 8 is the default)
+    approach, budget = load_scenario("approach"), load_scenario("budget")
+    assert changed_settings(run, {"train": {"envs": 32}}, budget) == {"envs": 32}
     assert changed_settings(Run("approach", "sac", True, None, 100, 0, gamma=0.97),
-                            {"algo_config": {**defaults, "gamma": 0.97}}) == {}  # a grid's discount is its own axis
+                            {"algo_config": {**defaults, "gamma": 0.97}}, approach) == {}  # a grid's discount is its own axis

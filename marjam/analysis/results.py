@@ -97,15 +97,21 @@ EVALUATION_ONLY = frozenset({"eval_episodes", "eval_every", "eval_seed", "test_s
 """`TrainConfig` fields that change how a run is evaluated or where it runs, not what it learns."""
 
 
-def changed_settings(run, saved):
+def changed_settings(run, saved, scenario):
     """{setting: value} of a trained run's ``run.json`` (`saved`) that its experiment file changed:
-    its ``train`` fields that change training, and its ``algo_config`` fields that differ from the
-    algorithm's defaults today (a grid's discount aside: that is `run.gamma`)."""
+    its ``train`` fields that change training and differ from the defaults on `scenario` (the run's:
+    a file stating a default, such as 32 copies where the budget cannot bind, changes nothing), and
+    its ``algo_config`` fields that differ from the algorithm's defaults today (a grid's discount
+    aside: that is `run.gamma`)."""
     from ..learning.algorithms import ALGORITHMS
-    from ..learning.defaults import algo_config_for
+    from ..learning.config import TrainConfig
+    from ..learning.defaults import algo_config_for, resolve_train_config
 
-    changed = {k: v for k, v in (saved.get("train") or {}).items() if k not in EVALUATION_ONLY}
-    if run.algo in ALGORITHMS:
+    known = run.algo in ALGORITHMS  # else another library's learner (TorchRL's): every field it sets counts
+    train = dataclasses.asdict(resolve_train_config(TrainConfig(algo=run.algo), scenario)) if known else {}
+    changed = {k: v for k, v in (saved.get("train") or {}).items()
+               if k not in EVALUATION_ONLY and (k not in train or _canonical(v) != _canonical(train[k]))}
+    if known:
         defaults = dataclasses.asdict(algo_config_for(run.algo))
         changed.update({k: v for k, v in (saved.get("algo_config") or {}).items()
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
@@ -234,7 +240,8 @@ def _read_run(folder, scenarios):
                         else run_scenario(run))
         except InvalidInput as exc:
             raise BadFile(f"{marker}: scenario: the run's scenario cannot be read back: {exc}") from None
-        scenarios[key] = (scenario.reward.w_secrecy, scenario.reward.w_energy, scenario.n_eves)
+        scenarios[key] = scenario
+    scenario = scenarios[key]
     curve_file = folder / "metrics.jsonl"
     curve = []  # a planner's, or a run killed before its first evaluation, has none (or an empty file)
     if curve_file.is_file() and curve_file.stat().st_size:
@@ -250,8 +257,9 @@ def _read_run(folder, scenarios):
     else:
         same = ("identity", identity) if identity is not None else \
             ("point", _canonical(dataclasses.asdict(run)), _canonical(saved["eval"]))
-    result = RunResult(run, folder, saved["eval"], float(train_s), *scenarios[key], curve, bound,
-                       changed_settings(run, saved) if run.trained else {})
+    result = RunResult(run, folder, saved["eval"], float(train_s), scenario.reward.w_secrecy,
+                       scenario.reward.w_energy, scenario.n_eves, curve, bound,
+                       changed_settings(run, saved, scenario) if run.trained else {})
     return result, same
 
 
