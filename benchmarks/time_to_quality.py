@@ -282,6 +282,18 @@ def first_reach(record, level, evaluations=True):
     return None
 
 
+def steps_at(record, level):
+    """Env steps at the record's first evaluation at `level` or above; None if never."""
+    return next((point["env_steps"] for point in record["curve"] if point["total_reward"] >= level), None)
+
+
+def steps_per_s(record):
+    """Env steps per second of wall-clock over the run, start-up and evaluations included: it shows
+    how fast the machine ran this seed, so that minutes on different seeds can be compared."""
+    last = record["curve"][-1]
+    return last["env_steps"] / last["wall_s"]
+
+
 def _cell(times, cap_s):
     reached = sorted(t for t in times if t is not None)
     if len(reached) * 2 <= len(times):  # the median seed did not reach it
@@ -319,7 +331,27 @@ def report(args):
             held = sum(r["final_test_reward"] >= HELD * limits["greedy_test"] for r in runs)
             finals = ", ".join(f"{r['final_test_reward']:.1f}" for r in sorted(runs, key=lambda r: r["seed"]))
             print(f"| {runs[0]['label']} | {len(runs)} | " + " | ".join(cells) + f" | {held}/{len(runs)} | {finals} |")
+        _by_seed(subjects, marks)
     figure(by)
+
+
+def _steps_cell(steps):
+    return "not reached" if steps is None else f"{steps:,}"
+
+
+def _by_seed(subjects, marks):
+    """Per seed: the env steps at greedy's level (independent of the machine's speed) and the env
+    steps per second over the run (each seed's subjects ran side by side, one machine; seeds may
+    have run on different machines)."""
+    greedy = dict(marks)["greedy"]
+    seeds = sorted({r["seed"] for runs in subjects.values() for r in runs})
+    print("\n| subject | " + " | ".join(f"seed {s}: greedy at, env steps" for s in seeds) + " | "
+          + " | ".join(f"seed {s}: env steps/s" for s in seeds) + " |\n|" + "---|" * (1 + 2 * len(seeds)))
+    for runs in subjects.values():
+        of = {r["seed"]: r for r in runs}
+        reach = [_steps_cell(steps_at(of[s], greedy)) if s in of else "" for s in seeds]
+        speed = [f"{steps_per_s(of[s]):.0f}" if s in of else "" for s in seeds]
+        print(f"| {runs[0]['label']} | " + " | ".join(reach + speed) + " |")
 
 
 def figure(by):

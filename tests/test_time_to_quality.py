@@ -35,3 +35,10 @@ def test_the_thresholds_are_hover_greedy_and_the_bound_shares_lowest_first():
     assert ttq.levels(limits)[-1][1] == 252.0
     assert [name for name, _ in ttq.levels({"hover_validation": -10.0, "greedy_validation": 32.0})] == \
         ["hover", "greedy"]
+
+
+def test_the_env_steps_at_a_threshold_and_the_runs_speed_come_from_its_curve():
+    record = _record((30.0, 1.0, 100.0), (60.0, 2.0, 170.0), (80.0, 3.0, 160.0))
+    assert ttq.steps_at(record, 165.0) == 2000
+    assert ttq.steps_at(record, 250.0) is None
+    assert ttq.steps_per_s(record) == 3000 / 80.0
