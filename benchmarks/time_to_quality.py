@@ -273,18 +273,22 @@ def _records():
     return [read_json(path, "time-to-quality record") for path in sorted(RECORDS.glob("*-seed*.json"))]
 
 
+def _first_at(record, level):
+    """The record's first evaluation at `level` or above; None if never."""
+    return next((point for point in record["curve"] if point["total_reward"] >= level), None)
+
+
 def first_reach(record, level, evaluations=True):
     """Seconds until the record's first evaluation at `level` or above (without the evaluations'
     own time if not `evaluations`); None if never."""
-    for point in record["curve"]:
-        if point["total_reward"] >= level:
-            return point["wall_s"] - (0.0 if evaluations else point["eval_s"])
-    return None
+    point = _first_at(record, level)
+    return None if point is None else point["wall_s"] - (0.0 if evaluations else point["eval_s"])
 
 
 def steps_at(record, level):
     """Env steps at the record's first evaluation at `level` or above; None if never."""
-    return next((point["env_steps"] for point in record["curve"] if point["total_reward"] >= level), None)
+    point = _first_at(record, level)
+    return None if point is None else point["env_steps"]
 
 
 def steps_per_s(record):
