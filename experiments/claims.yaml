@@ -6,7 +6,10 @@
 # quarter improves by less than 5% on the quarter before): SAC-CVAE on approach at the defaults
 # (seed 0, validation seeds) rose to 188 by 17,000 env steps and drifted down after, so 40,000
 # steps holds its whole rise and a flat tail; the run ends with its best validation policy.
-# 90 trained runs, 45 planner runs and 12 TorchRL runs (147): `marjam experiment` prints its estimate before it starts.
+# On extended every learner's curve was still rising at 40,000 env steps (docs/RESULTS.md, "Have the
+# curves flattened?": SAC +23.7%, the others from near 0), so extended runs again at 120,000: every
+# learner, so that the claims there (which read a scenario's largest budget) compare them all there.
+# 115 trained runs, 45 planner runs and 12 TorchRL runs (172): `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
 scenarios: [approach, retreat, extended]
@@ -17,6 +20,7 @@ train: {eval_episodes: 10}
 grids:
   - {}
   - {algorithms: [sac-cvae], jamming: [false]}      # the non-jamming approach (Figs. 3 and 11)
+  - {scenarios: [extended], algorithms: [sac-cvae, sac, ddpg, td3, ppo], budgets: [120000]}
   # learners nobody in this project wrote (issue 15): TorchRL's MAPPO and multi-agent SAC, the
   # same env steps, beside SAC-CVAE and SAC (the runs above), 3 seeds
   - {scenarios: [approach, extended], algorithms: [torchrl-mappo, torchrl-masac], seeds: [0, 1, 2]}
