@@ -274,6 +274,30 @@ def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_lege
     assert any("No line for Greedy, Heuristic: not in this experiment" in n for n in notes)
 
 
+def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figures_say_so(tmp_path, drawn):
+    """A longer run of one baseline (PPO, whose on-policy curve flattens late) replaces its own
+    shorter runs at the default point, and leaves every other method at its budget."""
+    from marjam.analysis.claims import check_claims
+    from marjam.analysis.figures import objectives
+    from marjam.analysis.results import default_point
+
+    _paper_grid(tmp_path)
+    for seed in range(3):
+        _write_run(tmp_path, Run("approach", "ppo", True, None, 60_000, seed),
+                   {"total_secrecy_rate": 400.0 + seed, "total_reward": 90.0}, curve=[80.0, 90.0 + seed])
+    results = load_results(tmp_path)
+    budgets = {(r.method, r.run.steps) for r in default_point(results, "approach") if r.run.trained}
+    assert budgets == {("SAC-CVAE", 10_000), ("SAC", 10_000), ("DDPG", 10_000), ("TD3", 10_000), ("PPO", 60_000)}
+    assert {r.run.steps for r in default_point(results, "approach", budget=10_000) if r.run.trained} == {10_000}
+    claims = {c["claim"]: c for c in check_claims(results)}
+    against_ppo = claims["SAC-CVAE above PPO in total secrecy"]
+    assert not against_ppo["holds"]  # 100 against the longer run's 401, not the short run's 20
+    assert against_ppo["evidence"].endswith("(PPO at 60,000 env steps; the others at 10,000)")
+    assert "env steps" not in claims["SAC-CVAE above SAC in total secrecy"]["evidence"]  # one budget: nothing said
+    [(_, notes)] = objectives(results, tmp_path)
+    assert "Each learner at its own largest budget: PPO at 60,000 env steps; the others at 10,000." in notes
+
+
 @pytest.mark.parametrize("seeds, steps, why", [(2, 10_000, "2 seeds, needs 3"),
                                                (3, 256, "256 env steps of training, needs 5,000"),
                                                (3, 10_000, "")])

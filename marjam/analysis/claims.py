@@ -1,6 +1,7 @@
 """The source paper's claims about its results, checked against an experiment's runs.
 
-Each claim is tested at a scenario's default point (`marjam.analysis.report.default_point`), over seeds:
+Each claim is tested at a scenario's default point (`marjam.analysis.results.default_point`: each
+method at its own largest budget, which a claim's evidence names where they differ), over seeds:
 a method's value is its mean over seeds, and "A above B" is SPEC 12's rule applied to the seed
 values (A's mean exceeds B's by more than 10% of |B's mean| and by more than two standard
 errors of the difference).  The paper's claims (Section VI):
@@ -30,7 +31,7 @@ import numpy as np
 
 from ..evaluation import is_above
 from ..tables import table
-from .results import default_point, scenarios_of
+from .results import budget_note, default_point, scenarios_of
 
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
@@ -89,6 +90,9 @@ def decision(*compared):
 
 def _row(scenario, claim, holds, evidence, *compared):
     decided, why = decision(*compared)
+    budgets = budget_note([r for runs in compared for r in runs])
+    if budgets:
+        evidence += f" ({budgets})"
     return {"scenario": scenario, "claim": claim, "holds": bool(holds), "evidence": evidence,
             "decided": decided, "not_decided_because": why}
 

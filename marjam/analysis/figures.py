@@ -2,8 +2,8 @@
 
 Unless a figure is about the axis it varies, it shows each scenario's *default point*: the
 scenario's own reward weights, each algorithm's own predictor default (the LSTM for SAC-CVAE
-only), the per-agent actors and the largest training budget run (planners, which are not
-trained, beside them).
+only), the per-agent actors and each method's largest training budget (planners, which are not
+trained, beside them); a figure whose methods were read at different budgets says which.
 
 How the figures draw a group of seeds (`plotted_interval`): a bar or point is the mean over
 seeds, its whisker the 95% t interval (`marjam.analysis.report.mean_ci95`), and each seed's own value
@@ -53,6 +53,7 @@ from ..files import write_figure  # noqa: E402
 from .results import (  # noqa: E402
     ALGO_LABELS,
     FLOORS,
+    budget_note,
     default_point,
     groups,
     mean_ci95,
@@ -285,6 +286,12 @@ def _missing(present_algos, results, scenario, algos, what="bar"):
     return notes
 
 
+def _budget_notes(runs):
+    """A note saying which budget each trained method of `runs` was read at, where they differ."""
+    note = budget_note(runs)
+    return [f"Each learner at its own largest budget: {note}."] if note else []
+
+
 def _seed_notes(named_groups):
     """Notes on groups with a single seed (no whisker) or fewer seeds than the most."""
     counts = {name: len({r.run.seed for r in runs}) for name, runs in named_groups}
@@ -356,6 +363,8 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
         algos = [a for a in dict.fromkeys(r.run.algo for r in nojam) if any(r.run.algo == a for r in jam)]
         if algos:
             panels.append((scenario, algos, jam, nojam))
+            notes += [f"{scenario}: {note}" for note in
+                      _budget_notes([r for r in jam + nojam if r.run.algo in algos])]
             one_way = [ALGO_LABELS.get(a, a) for a in dict.fromkeys(r.run.algo for r in jam)
                        if a not in algos and a in PAPER_METHODS]
             if one_way:
@@ -403,7 +412,7 @@ def objectives(results, out):
         axes[1].set_title("total propulsion energy (lower is better)", fontsize=10)
         fig.suptitle(f"{scenario}: objectives by method")
         notes = _missing({r.run.algo for r in point}, results, scenario, PAPER_METHODS + FLOORS)
-        notes += _seed_notes(methods) + _zero_notes(zip(labels, secrecy), "total secrecy rate")
+        notes += _budget_notes(point) + _seed_notes(methods) + _zero_notes(zip(labels, secrecy), "total secrecy rate")
         notes += _cut_notes(labels, members, "total_secrecy_rate") + _cut_notes(labels, members, "total_energy_j")
         if bottom > 0:
             notes.append(f"The energy axis starts at {bottom:g} kJ.")
@@ -484,7 +493,7 @@ def convergence(results, out):
             notes.append(f"No curve for {', '.join(missing_curves)}: no training curve (metrics.jsonl) in every "
                          "seed's run.")
         notes += _missing(present, results, scenario, PLANNERS, "line")
-        notes += _seed_notes(methods)
+        notes += _budget_notes(point) + _seed_notes(methods)
         drawn.append((_save(fig, out / f"fig06_07_convergence_{scenario}.png"), notes))
     if not drawn:
         raise NoData("needs trained runs with jamming on")

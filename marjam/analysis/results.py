@@ -338,16 +338,35 @@ def default_point(results, scenario, jamming=True, predictor=None, actor="per-ag
     """The scenario's runs at its default point: the scenario's own reward weights, the
     predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
     the actor layout asked (default per-agent), the default discount, and the training budget
-    asked (default None: the largest run), planners beside them; jamming as asked."""
+    asked (default None: each method's own largest, so that every learner is read where its
+    curve has gone furthest, as the claims' "upon convergence" asks: PPO's on-policy runs need
+    many more env steps to flatten than SAC-CVAE's), planners beside them; jamming as asked."""
     weights = default_weights(results, scenario)
     pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
             and r.run.jamming == jamming]
     trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
                and r.run.budget_share is None and not r.variant
                and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
-    if budget is None:
-        budget = max((r.run.steps for r in trained), default=None)
-    return [r for r in trained if r.run.steps == budget] + [r for r in pick if not r.run.trained]
+    largest = {}
+    for r in trained:
+        largest[r.method] = max(largest.get(r.method, 0), r.run.steps)
+    return ([r for r in trained if r.run.steps == (largest[r.method] if budget is None else budget)]
+            + [r for r in pick if not r.run.trained])
+
+
+def budget_note(runs):
+    """"" when the trained `runs` share one budget; else which budget each method was read at
+    ("PPO at 600,000 env steps, the others at 40,000"), for a figure's or claim's text."""
+    budgets = {}
+    for r in runs:
+        if r.run.trained:
+            budgets.setdefault(r.run.steps, []).append(r.method)
+    if len(budgets) < 2:
+        return ""
+    common = max(budgets, key=lambda b: len(set(budgets[b])))
+    rest = "; ".join(f"{', '.join(dict.fromkeys(methods))} at {b:,} env steps"
+                     for b, methods in sorted(budgets.items()) if b != common)
+    return f"{rest}; the others at {common:,}"
 
 
 def shared_budget(results, scenario, variants):
