@@ -9,7 +9,13 @@
 # On extended every learner's curve was still rising at 40,000 env steps (docs/RESULTS.md, "Have the
 # curves flattened?": SAC +23.7%, the others from near 0), so extended runs again at 120,000: every
 # learner, so that the claims there (which read a scenario's largest budget) compare them all there.
-# 115 trained runs, 45 planner runs and 12 TorchRL runs (172): `marjam experiment` prints its estimate before it starts.
+# The baselines whose curves still rose at those budgets run longer again, each at the budget where
+# its curve flattened in the time-to-quality runs (benchmarks/README.md; training seeds 0-2,
+# validation episodes): PPO, on-policy, at 600,000 (approach: +3.8% in the last quarter there, +8.6%
+# at 400,000), TD3 on approach and DDPG on retreat at 120,000 (TD3 on approach: +2.8%). The report
+# reads each learner at its own largest budget. Extended's DDPG and TD3, still near 0 at 120,000
+# (docs/RESULTS.md), are not run longer: a quarter of that run gained them 2.5 total reward.
+# 140 trained runs, 45 planner runs and 12 TorchRL runs (197): `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
 scenarios: [approach, retreat, extended]
@@ -21,6 +27,9 @@ grids:
   - {}
   - {algorithms: [sac-cvae], jamming: [false]}      # the non-jamming approach (Figs. 3 and 11)
   - {scenarios: [extended], algorithms: [sac-cvae, sac, ddpg, td3, ppo], budgets: [120000]}
+  - {scenarios: [approach], algorithms: [td3], budgets: [120000]}
+  - {scenarios: [retreat], algorithms: [ddpg], budgets: [120000]}
+  - {scenarios: [approach, retreat, extended], algorithms: [ppo], budgets: [600000]}
   # learners nobody in this project wrote (issue 15): TorchRL's MAPPO and multi-agent SAC, the
   # same env steps, beside SAC-CVAE and SAC (the runs above), 3 seeds
   - {scenarios: [approach, extended], algorithms: [torchrl-mappo, torchrl-masac], seeds: [0, 1, 2]}
