@@ -271,6 +271,7 @@ def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_lege
                             "Random (planner, test seeds)": [pytest.approx(-149.0)]}  # flat lines, no band
         legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
         assert legend.y1 <= box.y0  # below the plot area, not over the curves
+        assert ax.get_xscale() == "linear"  # one budget
     assert any("No line for Greedy, Heuristic: not in this experiment" in n for n in notes)
 
 
@@ -278,7 +279,7 @@ def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figur
     """A longer run of one baseline (PPO, whose on-policy curve flattens late) replaces its own
     shorter runs at the default point, and leaves every other method at its budget."""
     from marjam.analysis.claims import check_claims
-    from marjam.analysis.figures import objectives
+    from marjam.analysis.figures import convergence, objectives
     from marjam.analysis.results import default_point
 
     _paper_grid(tmp_path)
@@ -296,6 +297,8 @@ def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figur
     assert "env steps" not in claims["SAC-CVAE above SAC in total secrecy"]["evidence"]  # one budget: nothing said
     [(_, notes)] = objectives(results, tmp_path)
     assert "Each learner at its own largest budget: PPO at 60,000 env steps; the others at 10,000." in notes
+    [(path, _)] = convergence(results, tmp_path)
+    assert {ax.get_xscale() for ax in drawn[path.name].axes} == {"log"}  # 6x apart: the short curves not squeezed
 
 
 @pytest.mark.parametrize("seeds, steps, why", [(2, 10_000, "2 seeds, needs 3"),

@@ -63,6 +63,9 @@ from .results import (  # noqa: E402
 )
 
 DPI = 110
+LOG_STEPS_SPREAD = 4
+"""Where the longest trained budget in a convergence figure exceeds the shortest by more than this
+factor, its env-steps axis is logarithmic."""
 ABLATION = {("sac", False): "SAC", ("sac", True): "SAC + LSTM", ("sac-cvae", False): "SAC + CVAE",
             ("sac-cvae", True): "SAC-CVAE"}
 NON_NEGATIVE = frozenset({"total_secrecy_rate", "min_total_secrecy_rate", "total_energy_j", "rate_violations",
@@ -109,7 +112,8 @@ READING = {
                 "default point: SAC-CVAE (blue) in every panel against one group of baselines. Lines: mean over "
                 "seeds; bands: range over seeds (min to max). The planners are not trained: each is a horizontal "
                 "line at its mean total reward over seeds on the test seeds (1000 on). The panels share their "
-                "y axis.",
+                "y axis; each learner runs to its own largest budget, and where the budgets differ by more "
+                "than 4x the env-steps axis is logarithmic.",
     "fig08_09": "The first evaluation episode of SAC-CVAE's lowest seed at the default point. Left: the 3D tracks "
                 "of Alice (the relay), the jammers (bob_*), the Eves (dashed) and the vessel (MU); a dot marks "
                 "where a UAV's or an Eve's track starts, a cross where it ends, the square where the vessel ends "
@@ -467,6 +471,8 @@ def convergence(results, out):
         for m, rs in methods:
             colours[m] = OURS_COLOUR if rs[0].run.algo == "sac-cvae" and OURS_COLOUR not in colours.values() \
                 else next(others)
+        budgets = [r.run.steps for _, rs in methods for r in rs]
+        spread = max(budgets) > LOG_STEPS_SPREAD * min(budgets)  # else the short runs' curves are squeezed flat
         fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels) + 0.6, 5.2), squeeze=False,
                                  sharey=True)
         for ax, (title, members) in zip(axes[0], panels):
@@ -479,7 +485,9 @@ def convergence(results, out):
                 colour, style = PLANNER_STYLE.get(runs[0].run.algo, ("grey", "--"))
                 ax.axhline(np.mean([r.value("total_reward") for r in runs]), color=colour, linestyle=style,
                            linewidth=1.2, label=f"{method} (planner, test seeds)")
-            ax.set_xlabel("training (env steps)")
+            ax.set_xlabel("training (env steps" + (", log scale)" if spread else ")"))
+            if spread:
+                ax.set_xscale("log")
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
