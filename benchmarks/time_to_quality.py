@@ -60,6 +60,10 @@ class Subject:
     preset: str | None = None
     eval_every: int = 1000
     """Env steps between evaluations: fine enough to resolve the time, a small share of it."""
+    train: dict = dataclasses.field(default_factory=dict)
+    """`TrainConfig` fields over the preset's (a candidate pace)."""
+    algorithm: dict = dataclasses.field(default_factory=dict)
+    """The algorithm's config fields over the preset's."""
 
 
 SUBJECTS = {s.name: s for s in (  # in the order a seed runs them: the issue's comparisons first
@@ -70,6 +74,10 @@ SUBJECTS = {s.name: s for s in (  # in the order a seed runs them: the issue's c
     Subject("sac", "marjam SAC (defaults)", "marjam", "sac"),
     Subject("td3", "marjam TD3 (defaults)", "marjam", "td3"),
     Subject("ppo", "marjam PPO (defaults)", "marjam", "ppo", eval_every=8192),
+    # the candidate per-scenario pace on extended (benchmarks/README.md, "What bounds SAC-CVAE on
+    # `extended`"): the defaults' 32 copies at the paper preset's one update of batch 128 per env step
+    Subject("sac-cvae-b128", "marjam SAC-CVAE (32 copies, one update of batch 128 per env step)", "marjam",
+            "sac-cvae", train={"updates_per_step": 1.0}, algorithm={"batch_size": 128}),
 )}
 
 
@@ -146,15 +154,24 @@ class _Curve:
         return self.reason == "reached" or time.time() - self.started >= self.cap_s
 
 
-def _run_marjam(subject, scenario, seed, curve, folder):
-    from marjam.learning.callbacks import Callback
+def marjam_settings(subject, seed):
+    """(TrainConfig, the algorithm's config) of a marjam subject: the defaults, then its preset,
+    then its own fields."""
     from marjam.learning.defaults import algo_config_for
     from marjam.learning.presets import preset
-    from marjam.learning.trainer import TrainConfig, Trainer
+    from marjam.learning.trainer import TrainConfig
 
     chosen = preset(subject.preset)
-    config = TrainConfig(**{**chosen.train, "algo": subject.algo, "steps": 10 ** 9, "seed": seed,
+    config = TrainConfig(**{**chosen.train, **subject.train, "algo": subject.algo, "steps": 10 ** 9, "seed": seed,
                             "eval_every": subject.eval_every})
+    return config, algo_config_for(subject.algo, {**chosen.algorithm.get(subject.algo, {}), **subject.algorithm})
+
+
+def _run_marjam(subject, scenario, seed, curve, folder):
+    from marjam.learning.callbacks import Callback
+    from marjam.learning.trainer import Trainer
+
+    config, algo_config = marjam_settings(subject, seed)
 
     class Watch(Callback):
         seen = 0
@@ -166,8 +183,7 @@ def _run_marjam(subject, scenario, seed, curve, folder):
                 curve.add(line["env_steps"], line["eval_s"], line["eval"]["total_reward"]["mean"])
             trainer.stop_requested = curve.done()
 
-    trainer = Trainer(scenario, config, algo_config=algo_config_for(subject.algo, chosen.algorithm.get(subject.algo)),
-                      out=folder / "run", progress=False)
+    trainer = Trainer(scenario, config, algo_config=algo_config, out=folder / "run", progress=False)
     final = trainer.train(callbacks=[Watch()])
     return final["metrics"]["total_reward"]["mean"], final["policy_env_steps"]
 

@@ -42,3 +42,14 @@ def test_the_env_steps_at_a_threshold_and_the_runs_speed_come_from_its_curve():
     assert ttq.steps_at(record, 165.0) == 2000
     assert ttq.steps_at(record, 250.0) is None
     assert ttq.steps_per_s(record) == 3000 / 80.0
+
+
+def test_a_subjects_own_fields_go_over_its_preset_and_the_defaults():
+    defaults, defaults_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae"], 3)
+    paper, paper_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-paper"], 3)
+    candidate, candidate_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-b128"], 3)
+    assert (defaults.updates_per_step, defaults.envs, defaults_algo.batch_size) == (None, None, 256)  # the pace's
+    assert (paper.updates_per_step, paper.envs, paper_algo.batch_size, paper_algo.lr) == (1.0, 8, 128, 3e-4)
+    # the candidate: the paper's update, the defaults' copies
+    assert (candidate.updates_per_step, candidate.envs, candidate_algo.batch_size) == (1.0, None, 128)
+    assert (candidate.seed, candidate.eval_every, candidate.final_policy) == (3, 1000, defaults.final_policy)
