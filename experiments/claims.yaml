@@ -15,7 +15,9 @@
 # at 400,000), TD3 on approach and DDPG on retreat at 120,000 (TD3 on approach: +2.8%). The report
 # reads each learner at its own largest budget. Extended's DDPG and TD3, still near 0 at 120,000
 # (docs/RESULTS.md), are not run longer: a quarter of that run gained them 2.5 total reward.
-# 140 trained runs, 45 planner runs and 12 TorchRL runs (197): `marjam experiment` prints its estimate before it starts.
+# TD3 on approach rose +17.2% in the last quarter at 120,000 here (two seeds took off, three did
+# not), so it runs again at 400,000, where its time-to-quality seed that got that far had flattened.
+# 145 trained runs, 45 planner runs and 12 TorchRL runs (202): `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
 scenarios: [approach, retreat, extended]
@@ -30,6 +32,7 @@ grids:
   - {scenarios: [approach], algorithms: [td3], budgets: [120000]}
   - {scenarios: [retreat], algorithms: [ddpg], budgets: [120000]}
   - {scenarios: [approach, retreat, extended], algorithms: [ppo], budgets: [600000]}
+  - {scenarios: [approach], algorithms: [td3], budgets: [400000]}
   # learners nobody in this project wrote (issue 15): TorchRL's MAPPO and multi-agent SAC, the
   # same env steps, beside SAC-CVAE and SAC (the runs above), 3 seeds
   - {scenarios: [approach, extended], algorithms: [torchrl-mappo, torchrl-masac], seeds: [0, 1, 2]}
