@@ -44,6 +44,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -112,8 +113,7 @@ READING = {
                 "default point: SAC-CVAE (blue) in every panel against one group of baselines. Lines: mean over "
                 "seeds; bands: range over seeds (min to max). The planners are not trained: each is a horizontal "
                 "line at its mean total reward over seeds on the test seeds (1000 on). The panels share their "
-                "y axis; each learner runs to its own largest budget, and where the budgets differ by more "
-                "than 4x the env-steps axis is logarithmic.",
+                "y axis; where the learners' budgets differ by more than 4x, the env-steps axis is logarithmic.",
     "fig08_09": "The first evaluation episode of SAC-CVAE's lowest seed at the default point. Left: the 3D tracks "
                 "of Alice (the relay), the jammers (bob_*), the Eves (dashed) and the vessel (MU); a dot marks "
                 "where a UAV's or an Eve's track starts, a cross where it ends, the square where the vessel ends "
@@ -474,7 +474,7 @@ def convergence(results, out):
         budgets = [r.run.steps for _, rs in methods for r in rs]
         spread = max(budgets) > LOG_STEPS_SPREAD * min(budgets)  # else the short runs' curves are squeezed flat
         fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels) + 0.6, 5.2), squeeze=False,
-                                 sharey=True)
+                                 sharey=True, sharex=spread)
         for ax, (title, members) in zip(axes[0], panels):
             for method, runs in members:
                 steps, mean, low, high = _curve(runs)
@@ -488,6 +488,7 @@ def convergence(results, out):
             ax.set_xlabel("training (env steps" + (", log scale)" if spread else ")"))
             if spread:
                 ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())  # the decades only: minor labels collide
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
