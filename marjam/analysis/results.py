@@ -356,15 +356,15 @@ def default_point(results, scenario, jamming=True, predictor=None, actor="per-ag
 
 def budget_note(runs):
     """"" when the trained `runs` share one budget; else which budget each method was read at
-    ("PPO at 600,000 env steps, the others at 40,000"), for a figure's or claim's text."""
-    budgets = {}
+    ("PPO at 600,000 env steps; the others at 40,000"), for a figure's or claim's text."""
+    budgets = {}  # {env steps: {method: None}}, the methods in the order met
     for r in runs:
         if r.run.trained:
-            budgets.setdefault(r.run.steps, []).append(r.method)
+            budgets.setdefault(r.run.steps, {})[r.method] = None
     if len(budgets) < 2:
         return ""
-    common = max(budgets, key=lambda b: len(set(budgets[b])))
-    rest = "; ".join(f"{', '.join(dict.fromkeys(methods))} at {b:,} env steps"
+    common = max(budgets, key=lambda b: len(budgets[b]))
+    rest = "; ".join(f"{', '.join(methods)} at {b:,} env steps"
                      for b, methods in sorted(budgets.items()) if b != common)
     return f"{rest}; the others at {common:,}"
 
