@@ -254,8 +254,9 @@ def test_the_objectives_figure_clips_whiskers_zooms_energy_and_explains_missing_
 
 
 def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_legend_outside(tmp_path, drawn):
-    from marjam.analysis.figures import convergence
+    from marjam.analysis.figures import THOUSANDS, convergence
 
+    assert [THOUSANDS(s, 0) for s in (0, 500, 20_000, 120_000, 1_250_000)] == ["0", "500", "20k", "120k", "1250k"]
     _paper_grid(tmp_path)
     [(path, notes)] = convergence(load_results(tmp_path), tmp_path)
     fig = drawn[path.name]
@@ -272,6 +273,7 @@ def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_lege
         legend, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
         assert legend.y1 <= box.y0  # below the plot area, not over the curves
         assert ax.get_xscale() == "linear"  # one budget
+        assert ax.xaxis.get_major_formatter() is THOUSANDS
     assert any("No line for Greedy, Heuristic: not in this experiment" in n for n in notes)
 
 

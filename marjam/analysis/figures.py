@@ -44,7 +44,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import NullFormatter  # noqa: E402
+from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -67,6 +67,8 @@ DPI = 110
 LOG_STEPS_SPREAD = 4
 """Where the longest trained budget in a convergence figure exceeds the shortest by more than this
 factor, its env-steps axis is logarithmic."""
+THOUSANDS = FuncFormatter(lambda steps, _: f"{steps / 1000:g}k" if abs(steps) >= 1000 else f"{steps:g}")
+"""A linear env-steps axis's labels: six-digit budgets' labels run into each other."""
 ABLATION = {("sac", False): "SAC", ("sac", True): "SAC + LSTM", ("sac-cvae", False): "SAC + CVAE",
             ("sac-cvae", True): "SAC-CVAE"}
 NON_NEGATIVE = frozenset({"total_secrecy_rate", "min_total_secrecy_rate", "total_energy_j", "rate_violations",
@@ -489,6 +491,8 @@ def convergence(results, out):
             if spread:
                 ax.set_xscale("log")
                 ax.xaxis.set_minor_formatter(NullFormatter())  # the decades only: minor labels collide
+            else:
+                ax.xaxis.set_major_formatter(THOUSANDS)
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
