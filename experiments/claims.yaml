@@ -16,7 +16,8 @@
 # reads each learner at its own largest budget. Extended's DDPG and TD3, still near 0 at 120,000
 # (docs/RESULTS.md), are not run longer: a quarter of that run gained them 2.5 total reward.
 # TD3 on approach rose +17.2% in the last quarter at 120,000 here (two seeds took off, three did
-# not), so it runs again at 400,000, where its time-to-quality seed that got that far had flattened.
+# not), so it runs again at 400,000, where its time-to-quality seed that got that far had flattened;
+# it had here too (+3.1%), its seeds still split (docs/RESULTS.md).
 # 145 trained runs, 45 planner runs and 12 TorchRL runs (202): `marjam experiment` prints its estimate before it starts.
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims

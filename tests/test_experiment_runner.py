@@ -167,9 +167,9 @@ def test_records_written_before_checksums_still_read_with_a_warning(tmp_path):
 
 def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
     """records.py restore lays out the migrated records under ./results/NAME; the experiment then
-    counts every recorded run finished (87 of results.yaml's 99; 197 of claims.yaml's 202,
+    counts every recorded run finished (87 of results.yaml's 99; all 202 of claims.yaml's,
     budget.yaml's and tuned.yaml's) and would train only the rest (not run here)."""
-    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 197, 202), ("tuned", 5, 5)):
+    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 202, 202), ("tuned", 5, 5)):
         subprocess.run([sys.executable, str(ROOT / "experiments" / "records.py"), "restore", name], cwd=tmp_path,
                        check=True, capture_output=True)
         out = tmp_path / "results" / name
