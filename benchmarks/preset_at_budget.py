@@ -95,25 +95,17 @@ def _records():
     return [read_json(path, "preset-at-budget record") for path in sorted(RECORDS.glob("*-seed*.json"))]
 
 
-def over_seeds(runs, metric):
-    """The `marjam.evaluation.is_above`-shaped summary of `runs`' test means of `metric`, over seeds."""
-    import numpy as np
-
-    values = np.array([r["test"][metric]["mean"] for r in runs])
-    return {"episodes": len(values), "metrics": {metric: {
-        "mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0}}}
-
-
 def verdicts(runs_by_subject):
     """{metric: (the preset above the defaults?, preset's mean, the defaults' mean)} over the seeds
     both subjects have (the same seeds, the same budget)."""
+    from marjam.analysis.claims import seed_summary
     from marjam.evaluation import is_above
 
     seeds = sorted(set.intersection(*({r["seed"] for r in runs} for runs in runs_by_subject.values())))
     paper, defaults = ([r for r in runs_by_subject[name] if r["seed"] in seeds] for name in ("paper", "defaults"))
     out = {}
     for metric in METRICS:
-        a, b = over_seeds(paper, metric), over_seeds(defaults, metric)
+        a, b = (seed_summary(runs, metric, lambda r, m=metric: r["test"][m]["mean"]) for runs in (paper, defaults))
         out[metric] = (is_above(a, b, metric), a["metrics"][metric]["mean"], b["metrics"][metric]["mean"])
     return seeds, out
 

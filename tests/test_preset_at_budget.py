@@ -22,12 +22,6 @@ def _run(subject, seed, reward, secrecy=100.0):
             "test_per_episode": [reward] * 10, "total_s": 600.0}
 
 
-def test_the_summary_over_seeds_has_the_sample_std():
-    summary = pab.over_seeds([_run("paper", s, r) for s, r in enumerate((100.0, 120.0, 140.0))], "total_reward")
-    assert summary["episodes"] == 3
-    assert summary["metrics"]["total_reward"] == {"mean": 120.0, "std": 20.0}
-
-
 def test_the_preset_is_above_only_when_clear_of_10_percent_and_two_standard_errors():
     defaults = [_run("defaults", s, r) for s, r in enumerate((100.0, 102.0, 98.0))]
     clear = [_run("paper", s, r) for s, r in enumerate((130.0, 131.0, 129.0))]

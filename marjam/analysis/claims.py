@@ -60,7 +60,7 @@ def _converged_reward(run):
     return float(run.curve[-1]["eval"]["total_reward"]["mean"])
 
 
-def _seed_summary(runs, metric, value=None):
+def seed_summary(runs, metric, value=None):
     """The `evaluate`-shaped dict `is_above` reads, over seeds instead of episodes; `value` maps
     a run to its value (default: its evaluation's mean of `metric`)."""
     values = np.array([value(r) if value else r.value(metric) for r in runs])
@@ -107,11 +107,11 @@ def check_claims(results):
         ours = [r for r in jam if r.run.algo == "sac-cvae"]
         ours_off = [r for r in nojam if r.run.algo == "sac-cvae"]
         if not multi_eve and ours:
-            mine = _seed_summary(ours, "total_secrecy_rate")
+            mine = seed_summary(ours, "total_secrecy_rate")
             for algo in BASELINES:
                 theirs = [r for r in jam if r.run.algo == algo]
                 if theirs:
-                    holds = is_above(mine, _seed_summary(theirs, "total_secrecy_rate"), "total_secrecy_rate")
+                    holds = is_above(mine, seed_summary(theirs, "total_secrecy_rate"), "total_secrecy_rate")
                     rows.append(_row(scenario, f"SAC-CVAE above {theirs[0].method} in total secrecy", holds,
                                      f"{_mean(ours, 'total_secrecy_rate'):.1f} vs "
                                      f"{_mean(theirs, 'total_secrecy_rate'):.1f} bit/s/Hz", ours, theirs))
@@ -142,8 +142,8 @@ def check_claims(results):
             else:
                 rows.append(_row(scenario, "non-jamming total secrecy (unclipped) about 0", abs(off) <= NEAR * abs(on),
                                  f"{off:.1f} bit/s/Hz (jamming: {on:.1f})", ours, ours_off))
-            on_summary = _seed_summary(ours, metric_on)
-            off_summary = _seed_summary(ours_off, metric_off)
+            on_summary = seed_summary(ours, metric_on)
+            off_summary = seed_summary(ours_off, metric_off)
             off_summary["metrics"][metric_on] = off_summary["metrics"].pop(metric_off)
             rows.append(_row(scenario, "jamming above non-jamming (SAC-CVAE)",
                              is_above(on_summary, off_summary, metric_on), f"{on:.1f} vs {off:.1f} bit/s/Hz",
@@ -167,12 +167,12 @@ def _convergence_claims(scenario, jam, ours):
     ours = [r for r in ours if r.curve]
     if not ours:
         return rows
-    mine = _seed_summary(ours, "total_reward", _converged_reward)
+    mine = seed_summary(ours, "total_reward", _converged_reward)
     for algo in LEARNED_BASELINES:
         theirs = [r for r in jam if r.run.algo == algo and r.curve]
         if theirs:
             rows.append(_row(scenario, f"SAC-CVAE's converged reward above {theirs[0].method}'s (Figs. 6-7)",
-                             is_above(mine, _seed_summary(theirs, "total_reward", _converged_reward), "total_reward"),
+                             is_above(mine, seed_summary(theirs, "total_reward", _converged_reward), "total_reward"),
                              f"{mine['metrics']['total_reward']['mean']:.1f} vs "
                              f"{np.mean([_converged_reward(r) for r in theirs]):.1f} "
                              f"(last evaluation, validation seeds)", ours, theirs))
