@@ -4,9 +4,9 @@
 #
 # 190 runs, 7.2e7 env steps of training (the planners are not trained).  On the fast defaults (32 copies, 1/8 of an update of
 # batch 256 per env step; issue 14) `marjam experiment` estimates it, before it starts, at about
-# 32 CPU-hours: 16 hours on the 2-core machine this project is developed on.  That estimate runs short
-# on 2 busy workers over long runs: claims.yaml's 120,000-step runs took a median 2.2x theirs (README,
-# "Experiments"), so plan on about 32 hours on 2 cores, more than a day.
+# 32 CPU-hours, and 32 hours on the 2-core machine this project is developed on: two workers there
+# each take about twice a quiet run's time (`marjam.experiments.BUSY_SLOWDOWN`, measured on
+# claims.yaml's 55 runs of 120,000 env steps and more).  So it is more than a day on 2 cores.
 # `preset: paper` below (one update of batch 128 per env step, 8 copies) reproduces the paper's
 # protocol exactly, at about four times the cost.  On Ray:
 #   marjam experiment experiments/paper.yaml --ray auto      # on a running cluster
