@@ -4,9 +4,9 @@
 #
 # 190 runs, 7.2e7 env steps of training (the planners are not trained).  On the fast defaults (32 copies, 1/8 of an update of
 # batch 256 per env step; issue 14) `marjam experiment` estimates it, before it starts, at about
-# 32 CPU-hours, and 32 hours on the 2-core machine this project is developed on: two workers there
-# each take about twice a quiet run's time (`marjam.experiments.BUSY_SLOWDOWN`, measured on
-# claims.yaml's 55 runs of 120,000 env steps and more).  So it is more than a day on 2 cores.
+# 64 CPU-hours: 32 hours on the 2-core machine this project is developed on, more than a day.  The
+# estimate is the training rates' time times what claims.yaml's long runs took over it
+# (`marjam.experiments.RATE_SHORTFALL`, 2.0).
 # `preset: paper` below (one update of batch 128 per env step, 8 copies) reproduces the paper's
 # protocol exactly, at about four times the cost.  On Ray:
 #   marjam experiment experiments/paper.yaml --ray auto      # on a running cluster

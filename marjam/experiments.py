@@ -617,12 +617,12 @@ DEFAULT_SAMPLES_PER_STEP = 0.125 * 256
 FIT_S_PER_EVE = 16.0
 """The predictor's fitting, once per scenario content (approach, 1 Eve: 16 s; extended, 3 Eves: 40 s)."""
 PLANNER_S_PER_EPISODE = {"greedy": 1.0, "heuristic": 0.05, "hover": 0.02, "random": 0.02}
-BUSY_SLOWDOWN = 2.0
-"""How much longer a run takes than `estimated_seconds` when it is one of several at once: the 55
-runs of experiments/claims.yaml at 120,000 env steps and more (2 workers on the 2-core machine)
-took 2.0x their estimates pooled (median 1.9x, 1.5x to 2.7x from the 10th to the 90th
-percentile): two workers share the cores' caches and memory bandwidth, and a long run's replay and
-the predictor's fine-tuning cost more than the short runs `TRAIN_RATES` come from."""
+RATE_SHORTFALL = 2.0
+"""How much longer runs take than `TRAIN_RATES` say, which come from the CPU-seconds of short runs
+on one fast boot: the 55 runs of experiments/claims.yaml at 120,000 env steps and more (2 workers
+on the 2-core machine, several boots) took 2.0x the rates' times pooled (median 1.9x, 1.5x to 2.7x
+from the 10th to the 90th percentile).  Sharing the machine is not what costs: a paper-preset
+SAC-CVAE run ran at 57-68 env steps/s beside another run and 59 alone (2026-12-18)."""
 
 
 def estimated_seconds(plan, train):
@@ -639,19 +639,16 @@ def estimated_seconds(plan, train):
     if run.algo not in ("ppo", "torchrl-mappo"):  # the update's share scales with the replay samples per env step
         samples = (train.get("updates_per_step") or pace(scenario)["updates_per_step"]) * plan.algo_config.batch_size
         rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
-    return run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
+    return RATE_SHORTFALL * run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
 
 
 def estimate_line(experiment, plans, workers):
-    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers,
-    each run `BUSY_SLOWDOWN` slower when it shares the machine."""
+    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
     fits = {(p.run.scenario, p.run.weights, p.run.jamming): p.scenario.n_eves for p in plans if p.run.predictor}
     cpu_s = sum(estimated_seconds(p, experiment.train) for p in plans) + FIT_S_PER_EVE * sum(fits.values())
-    slowdown = BUSY_SLOWDOWN if workers > 1 else 1.0
     return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} runs left, so about "
-            f"{cpu_s * slowdown / 3600 / workers:,.1f} hours on {workers} workers (from training rates measured on a "
-            f"2-core machine at the defaults{f', each run {slowdown:g}x slower beside the others' if workers > 1 else ''}; "
-            "a faster machine takes less)")
+            f"{cpu_s / 3600 / workers:,.1f} hours on {workers} workers (from what runs took on a 2-core "
+            "machine at the defaults; a faster machine takes less)")
 
 
 def is_finished(folder):

@@ -285,17 +285,13 @@ def test_the_estimate_scales_with_budget_replay_samples_and_scenario_size():
     assert line.startswith("estimate: about ") and "for the 4 runs left" in line and "on 2 workers" in line
 
 
-def test_the_estimate_on_several_workers_counts_each_run_slower_beside_the_others():
-    from marjam.experiments import BUSY_SLOWDOWN, estimate_line
+def test_the_estimate_is_the_rates_time_times_what_runs_took_over_it(monkeypatch):
+    import marjam.experiments as experiments
 
-    experiment = experiment_from_dict({"name": "x", "scenarios": ["approach"], "algorithms": ["sac", "td3"],
-                                       "budgets": [400_000], "seeds": [0, 1]})
-
-    def hours(workers):
-        cpu, wall = map(float, re.findall(r"about ([\d.]+)", estimate_line(experiment, experiment.plans, workers)))
-        return cpu, wall
-
-    assert hours(1)[0] == hours(1)[1]  # one worker: the CPU-hours
-    cpu, wall = hours(4)
-    assert cpu > 0.4 and wall == pytest.approx(cpu * BUSY_SLOWDOWN / 4, abs=0.06)
-    assert f"each run {BUSY_SLOWDOWN:g}x slower beside the others" in estimate_line(experiment, experiment.plans, 2)
+    experiment = experiment_from_dict({"name": "x", "scenarios": ["approach"], "algorithms": ["sac"],
+                                       "budgets": [400_000], "train": {"eval_episodes": 1, "eval_every": 400_000}})
+    (plan,) = experiment.plans
+    assert experiments.estimated_seconds(plan, experiment.train) == pytest.approx(
+        experiments.RATE_SHORTFALL * 400_000 / experiments.TRAIN_RATES["sac"] + 0.04)
+    monkeypatch.setattr(experiments, "RATE_SHORTFALL", 1.0)
+    assert experiments.estimated_seconds(plan, experiment.train) == pytest.approx(400_000 / 712 + 0.04)
