@@ -619,7 +619,7 @@ FIT_S_PER_EVE = 16.0
 PLANNER_S_PER_EPISODE = {"greedy": 1.0, "heuristic": 0.05, "hover": 0.02, "random": 0.02}
 RATE_SHORTFALL = 2.0
 """How much longer runs take than `TRAIN_RATES` say, which come from the CPU-seconds of short runs
-on one fast boot: the 55 runs of experiments/claims.yaml at 120,000 env steps and more (2 workers
+on one boot: the 55 runs of experiments/claims.yaml at 120,000 env steps and more (2 workers
 on the 2-core machine, several boots) took 2.0x the rates' times pooled (median 1.9x, 1.5x to 2.7x
 from the 10th to the 90th percentile).  Sharing the machine is not what costs: a paper-preset
 SAC-CVAE run ran at 57-68 env steps/s beside another run and 59 alone (2026-12-18)."""
