@@ -43,6 +43,8 @@ FIGURE = Path(__file__).resolve().parent / "preset_at_budget.png"
 SUBJECTS = {"defaults": time_to_quality.SUBJECTS["sac-cvae"], "paper": time_to_quality.SUBJECTS["sac-cvae-paper"]}
 EVAL_EVERY = 2_000
 METRICS = ("total_reward", "total_secrecy_rate")
+TARGET_SEEDS = 3
+"""Seeds each subject needs before the verdict decides the issue's target."""
 
 
 def record_path(scenario, subject, steps, seed):
@@ -127,7 +129,8 @@ def report(args):
                       f"{sum(tail) / len(tail):.1f} | {r['total_s'] / 60:.1f} |")
         if set(SUBJECTS) <= set(subjects):
             seeds, out = verdicts(subjects)
-            print(f"\nOver seeds {', '.join(map(str, seeds))} (SPEC 12's rule, over seeds):")
+            short = f"; the target reads {TARGET_SEEDS}" if len(seeds) < TARGET_SEEDS else ""
+            print(f"\nOver seeds {', '.join(map(str, seeds))} (SPEC 12's rule, over seeds{short}):")
             for metric, (above, paper, defaults) in out.items():
                 print(f"- {metric}: the preset's {paper:.1f} against the defaults' {defaults:.1f}: "
                       f"**{'above' if above else 'not above'}**")

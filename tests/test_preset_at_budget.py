@@ -49,7 +49,7 @@ def test_the_report_tables_every_record_and_states_the_verdict(tmp_path, monkeyp
     pab.report(None)
     out = capsys.readouterr().out
     assert out.count("| marjam SAC-CVAE (defaults) |") == 3 and out.count("| marjam SAC-CVAE (paper preset) |") == 2
-    assert "Over seeds 0, 1" in out and "the preset's 90.5 against the defaults' 100.5: **not above**" in out
+    assert "Over seeds 0, 1 (SPEC 12's rule, over seeds; the target reads 3)" in out and "the preset's 90.5 against the defaults' 100.5: **not above**" in out
     assert (tmp_path / "figure.png").is_file()
 
 
