@@ -639,7 +639,8 @@ def estimated_seconds(plan, train):
     if run.algo not in ("ppo", "torchrl-mappo"):  # the update's share scales with the replay samples per env step
         samples = (train.get("updates_per_step") or pace(scenario)["updates_per_step"]) * plan.algo_config.batch_size
         rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
-    return RATE_SHORTFALL * run.steps / rate + 0.02 * episodes * (run.steps / train.get("eval_every", TrainConfig.eval_every) + 1)
+    evaluations = run.steps / train.get("eval_every", TrainConfig.eval_every) + 1
+    return RATE_SHORTFALL * run.steps / rate + 0.02 * episodes * evaluations
 
 
 def estimate_line(experiment, plans, workers):
