@@ -16,7 +16,8 @@ test seeds 1000-1009.
 **The verdict**: the preset is **above** the defaults when, over the seeds, the mean of its
 seeds' test means exceeds the defaults' by more than 10% of |theirs| and by more than two
 standard errors of the difference (SPEC 12's rule, over seeds as ``docs/RESULTS.md``'s claims
-read it).  The target: not above.
+read it).  The target: not above.  The report reads the rule the other way too (the defaults above
+the preset), since "not above" alone leaves open whether the two are level.
 
 **Records** (compact, committed): ``benchmarks/records/preset_at_budget/SCENARIO-SUBJECT-nSTEPS-seedS.json``,
 one per finished run, with its validation curve and its test evaluation.  `run` skips the runs it
@@ -98,8 +99,9 @@ def _records():
 
 
 def verdicts(runs_by_subject):
-    """{metric: (the preset above the defaults?, preset's mean, the defaults' mean)} over the seeds
-    both subjects have (the same seeds, the same budget)."""
+    """{metric: (the preset above the defaults?, the defaults above the preset?, the preset's mean,
+    the defaults' mean)} over the seeds both subjects have (the same seeds, the same budget).  Both
+    directions, since "not above" alone does not say whether the two are level or the preset below."""
     from marjam.analysis.claims import seed_summary
     from marjam.evaluation import is_above
 
@@ -108,7 +110,8 @@ def verdicts(runs_by_subject):
     out = {}
     for metric in METRICS:
         a, b = (seed_summary(runs, metric, lambda r, m=metric: r["test"][m]["mean"]) for runs in (paper, defaults))
-        out[metric] = (is_above(a, b, metric), a["metrics"][metric]["mean"], b["metrics"][metric]["mean"])
+        out[metric] = (is_above(a, b, metric), is_above(b, a, metric), a["metrics"][metric]["mean"],
+                       b["metrics"][metric]["mean"])
     return seeds, out
 
 
@@ -131,9 +134,10 @@ def report(args):
             seeds, out = verdicts(subjects)
             short = f"; the target reads {TARGET_SEEDS}" if len(seeds) < TARGET_SEEDS else ""
             print(f"\nOver seeds {', '.join(map(str, seeds))} (SPEC 12's rule, over seeds{short}):")
-            for metric, (above, paper, defaults) in out.items():
-                print(f"- {metric}: the preset's {paper:.1f} against the defaults' {defaults:.1f}: "
-                      f"**{'above' if above else 'not above'}**")
+            for metric, (above, below, paper, defaults) in out.items():
+                print(f"- {metric}: the preset's {paper:.1f} against the defaults' {defaults:.1f}: the preset "
+                      f"**{'above' if above else 'not above'}** the defaults; the defaults "
+                      f"**{'above' if below else 'not above'}** the preset")
     figure(by)
 
 

@@ -27,10 +27,11 @@ def test_the_preset_is_above_only_when_clear_of_10_percent_and_two_standard_erro
     clear = [_run("paper", s, r) for s, r in enumerate((130.0, 131.0, 129.0))]
     noisy = [_run("paper", s, r) for s, r in enumerate((60.0, 200.0, 130.0))]  # mean 130, but spread
     close = [_run("paper", s, r) for s, r in enumerate((108.0, 109.0, 107.0))]  # within 10%
-    assert pab.verdicts({"paper": clear, "defaults": defaults})[1]["total_reward"] == (True, 130.0, 100.0)
+    assert pab.verdicts({"paper": clear, "defaults": defaults})[1]["total_reward"] == (True, False, 130.0, 100.0)
     assert pab.verdicts({"paper": noisy, "defaults": defaults})[1]["total_reward"][0] is False
     assert pab.verdicts({"paper": close, "defaults": defaults})[1]["total_reward"][0] is False
-    assert pab.verdicts({"paper": defaults, "defaults": clear})[1]["total_reward"][0] is False
+    assert pab.verdicts({"paper": defaults, "defaults": clear})[1]["total_reward"][:2] == (False, True)
+    assert pab.verdicts({"paper": noisy, "defaults": defaults})[1]["total_reward"][1] is False  # nor below
 
 
 def test_the_verdict_reads_only_the_seeds_both_subjects_ran():
@@ -38,7 +39,7 @@ def test_the_verdict_reads_only_the_seeds_both_subjects_ran():
     paper = [_run("paper", 0, 300.0)]  # seeds 1 and 2 not run yet
     seeds, out = pab.verdicts({"paper": paper, "defaults": defaults})
     assert seeds == [0]
-    assert out["total_reward"][1:] == (300.0, 100.0)
+    assert out["total_reward"][2:] == (300.0, 100.0)
 
 
 def test_the_report_tables_every_record_and_states_the_verdict(tmp_path, monkeypatch, capsys):
@@ -49,7 +50,10 @@ def test_the_report_tables_every_record_and_states_the_verdict(tmp_path, monkeyp
     pab.report(None)
     out = capsys.readouterr().out
     assert out.count("| marjam SAC-CVAE (defaults) |") == 3 and out.count("| marjam SAC-CVAE (paper preset) |") == 2
-    assert "Over seeds 0, 1 (SPEC 12's rule, over seeds; the target reads 3)" in out and "the preset's 90.5 against the defaults' 100.5: **not above**" in out
+    assert "Over seeds 0, 1 (SPEC 12's rule, over seeds; the target reads 3)" in out
+    # 100.5 against 90.5 is 11% ahead with a standard error of 0.7: the defaults above, by the same rule
+    assert ("the preset's 90.5 against the defaults' 100.5: the preset **not above** the defaults; "
+            "the defaults **above** the preset") in out
     assert (tmp_path / "figure.png").is_file()
 
 
