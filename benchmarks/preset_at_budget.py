@@ -22,7 +22,7 @@ the preset), since "not above" alone leaves open whether the two are level.
 **Records** (compact, committed): ``benchmarks/records/preset_at_budget/SCENARIO-SUBJECT-nSTEPS-seedS.json``,
 one per finished run, with its validation curve and its test evaluation.  `run` skips the runs it
 has records of, so a benchmark stopped part-way resumes on any machine; a run stopped mid-way
-starts again (a paper-preset run takes about 90 minutes on one core of the development machine).
+starts again (a paper-preset run took 109 to 116 minutes on one core of the development machine).
 """
 
 import argparse
