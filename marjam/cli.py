@@ -190,7 +190,7 @@ class _EpisodeOutput:
                 print(f"marjam: streamed {what} to the rerun viewer spawned here", file=sys.stderr)
             elif self.sink == "connect":
                 print(f"marjam: streamed {what} to the rerun viewer at "
-                      f"{self.target or 'rerun+http://127.0.0.1:9876/proxy'}", file=sys.stderr)
+                      f"{self.target or 'its default address, 127.0.0.1:9876'}", file=sys.stderr)
             wait_while_served(self.sink)
             self.recording.disconnect()
 

@@ -2,6 +2,7 @@
 
 import os
 import queue
+import re
 import signal
 import socket
 import subprocess
@@ -330,7 +331,6 @@ def _run_until(process, text, timeout_s):
 def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
     environment = dict(os.environ, PYTHONUNBUFFERED="1")
     grpc_port, web_port = _free_ports(2)  # not rerun's 9876 and 9090, which another process may hold
-    url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     # A shell's background job ignores SIGINT, and an ignored signal stays ignored across exec, where
     # Python then installs no KeyboardInterrupt handler: give the server the default, as a terminal would.
     process = subprocess.Popen([sys.executable, "-m", "marjam.cli", "run", "approach", "--policy", "hover",
@@ -339,7 +339,11 @@ def test_rerun_serve_starts_serves_over_loopback_and_stops_on_ctrl_c():
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         lines, rest, reader = _run_until(process, "serving until Ctrl-C", timeout_s=120)
-        assert any(url in line and f"http://localhost:{web_port}/" in line for line in lines)
+        # rerun names the gRPC endpoint's path itself (/proxy up to 0.46, /relay from 0.47): take the one it prints
+        served = [re.search(rf"rerun\+http://127\.0\.0\.1:{grpc_port}/(proxy|relay)\b", line) for line in lines]
+        served = [(match.group(0), line) for match, line in zip(served, lines) if match]
+        assert served and f"http://localhost:{web_port}/" in served[0][1], "".join(lines)
+        url = served[0][0]
         _wait_until_accepting(grpc_port, timeout_s=30)  # the gRPC server answers on loopback
         _wait_until_accepting(web_port, timeout_s=30)  # and so does the web viewer
         # a second run streams into the served one, as into any running viewer
