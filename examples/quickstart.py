@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 import marjam
-from marjam.palette import TOTAL, agent_colour, rgb01
+from marjam.viz.palette import TOTAL, agent_colour, rgb01
 from marjam.policies import HeuristicPolicy
 
 env = marjam.parallel_env("approach", seed=0)

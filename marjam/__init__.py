@@ -2,7 +2,7 @@
 
 from .env import MarjamParallelEnv, env, parallel_env
 from .scenario import Scenario, ScenarioError, load_scenario, shipped_scenarios
-from .simulator import BatchedSimulator
+from .sim.simulator import BatchedSimulator
 
 __all__ = ["BatchedSimulator", "DDPGConfig", "DecentralisedPolicy", "MarjamParallelEnv", "PPOConfig", "SACConfig",
            "Scenario", "ScenarioError", "TD3Config", "TrainConfig", "Trainer", "env", "load_scenario", "parallel_env",

@@ -122,7 +122,7 @@ def _rerun_sink(args):
     (gRPC port, web viewer port), either None where not given."""
     if not args.rerun:
         return None, None
-    from .rerun_log import SINKS
+    from .viz.rerun import SINKS
 
     forms = "spawn, save FILE.rrd, serve [GRPC_PORT [WEB_PORT]] or connect [URL]"
     sink, *rest = args.rerun
@@ -153,7 +153,7 @@ class _EpisodeOutput:
             check_output_file(self.target, "--rerun save")
         self.recording = self.logger = None
         if self.sink is not None:
-            from .rerun_log import EpisodeLogger, open_recording
+            from .viz.rerun import EpisodeLogger, open_recording
 
             self.recording, self.sink = open_recording(self.sink, self.target,
                                                        announce=lambda line: print(line, file=sys.stderr))
@@ -177,7 +177,7 @@ class _EpisodeOutput:
             print(f"marjam: saved {len(episodes)} episode(s) to {self.directory}/episode_<seed>.npz "
                   f"(`marjam replay {self.directory}` replays them)", file=sys.stderr)
         if self.recording is not None:
-            from .rerun_log import wait_while_served
+            from .viz.rerun import wait_while_served
 
             self.recording.flush()
             seeds = ", ".join(str(episode.seed) for episode in episodes)
@@ -507,7 +507,7 @@ def _replay(args):
     if args.png:
         check_output_file(args.png, "--png")
     if args.video:
-        from .episode_video import check_video_file
+        from .viz.video import check_video_file
 
         check_output_file(args.video, "--video")
         check_video_file(args.video, "--video")  # a suffix it writes, and for .mp4 the video extra
@@ -526,7 +526,7 @@ def _replay(args):
     if not args.rerun and not args.png and not args.video:
         raise _InvalidInput("replay needs --rerun SINK (a viewer or a file), --png FILE and/or --video FILE")
     if args.png:
-        from .episode_figure import DPI, FIGURE_SIZE_IN, episode_figure
+        from .viz.figure import DPI, FIGURE_SIZE_IN, episode_figure
 
         episode_figure(episodes[0], args.png)
         width, height = (round(DPI * inches) for inches in FIGURE_SIZE_IN)
@@ -534,7 +534,7 @@ def _replay(args):
         print(f"marjam: wrote the figure of episode seed {episodes[0].seed} to {args.png} "
               f"({width} x {height} pixels{others})", file=sys.stderr)
     if args.video:
-        from .episode_video import episode_video
+        from .viz.video import episode_video
 
         episode_video(episodes[0], args.video, fps=args.fps)
         others = f"; the first of {len(episodes)}, --seed S animates another" if len(episodes) > 1 else ""

@@ -20,7 +20,7 @@ class MarjamParallelEnv(ParallelEnv):
     truncated after N slots.  Every agent's `infos` entry holds the same
     metrics of the slot (SPEC 9); after `reset` it holds ``positions`` only.
 
-    ``render_mode="human"`` streams every slot to rerun (`marjam.rerun_log`): a
+    ``render_mode="human"`` streams every slot to rerun (`marjam.viz.rerun`): a
     viewer is spawned where one can open; where none can (no display), the
     environment says so on stderr and serves the stream for a web viewer
     instead; each Eve's estimate there is `estimator`'s (an object with
@@ -131,7 +131,7 @@ class MarjamParallelEnv(ParallelEnv):
         import sys
 
         from .episodes import EpisodeRecorder
-        from .rerun_log import EpisodeLogger, open_recording
+        from .viz.rerun import EpisodeLogger, open_recording
 
         if self._recording is None:
             self._recording, _ = open_recording("spawn", announce=lambda line: print(line, file=sys.stderr))

@@ -3,7 +3,7 @@
 An `EpisodeRecorder` handed to `marjam.evaluation.evaluate` copies, after the
 reset and after every slot, what each of the batch's episodes shows: true
 positions, the vessel's pose, each Eve's estimate, the UAVs' powers and
-budgets, and the slot's metrics.  `marjam.rerun_log` logs an `Episode` live
+budgets, and the slot's metrics.  `marjam.viz.rerun` logs an `Episode` live
 (slot by slot, as it is recorded) or afterwards (a replay), from the same
 arrays.
 

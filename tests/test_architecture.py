@@ -1,34 +1,23 @@
-"""The package's shape: the old flat import paths still reach the moved modules (for one release),
-and the import-linter contracts in pyproject.toml hold (CI runs `lint-imports` too)."""
+"""The package's shape, in one place: no alias modules, and the import-linter contracts in
+pyproject.toml hold (CI runs `lint-imports` too)."""
 
-import importlib
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
-MOVED = {"marjam.channels": "marjam.physics.channels", "marjam.energy": "marjam.physics.energy",
-         "marjam.uav": "marjam.physics.uav", "marjam.eves": "marjam.physics.eves",
-         "marjam.vessel": "marjam.physics.vessel", "marjam.reward": "marjam.physics.reward",
-         "marjam.xp": "marjam.physics.autograd", "marjam.layout": "marjam.sim.layout",
-         "marjam.kernel": "marjam.sim.kernel", "marjam.simulator": "marjam.sim.simulator",
-         "marjam.report": "marjam.analysis.report", "marjam.claims": "marjam.analysis.claims",
-         "marjam.pareto": "marjam.analysis.pareto", "marjam.upper_bound": "marjam.analysis.upper_bound",
-         "marjam.report_figures": "marjam.analysis.figures", "marjam.figures": "marjam.episode_figure",
-         "marjam.learning.policy": "marjam.learning.trained"}
 ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "marjam"
 
 
-@pytest.mark.parametrize("old, new", sorted(MOVED.items()))
-def test_an_old_import_path_is_the_moved_module_itself(old, new):
-    assert importlib.import_module(old) is importlib.import_module(new)
+def _sources():
+    return sorted(PACKAGE.rglob("*.py"))
 
 
-def test_nothing_but_the_alias_stays_at_an_old_place():
-    for old in MOVED:
-        text = (ROOT / (old.replace(".", "/") + ".py")).read_text()
-        assert "sys.modules[__name__] = _moved" in text and len(text.splitlines()) <= 7, old
+def test_no_module_is_an_alias_of_another():
+    aliases = [str(path.relative_to(ROOT)) for path in _sources() if "sys.modules[__name__]" in path.read_text()]
+    assert aliases == []
 
 
 @pytest.mark.skipif(shutil.which("lint-imports") is None, reason="import-linter is a test extra")

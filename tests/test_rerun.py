@@ -19,7 +19,7 @@ from marjam.cli import main
 from marjam.episodes import HELD, OBSERVED, EpisodeRecorder, load_episodes, save_episode
 from marjam.evaluation import evaluate
 from marjam.policies import make_policy
-from marjam.rerun_log import EpisodeLogger, open_recording
+from marjam.viz.rerun import EpisodeLogger, open_recording
 
 
 def read_recording(path):
@@ -204,7 +204,7 @@ def _rgba(colour):
 
 
 def test_the_plots_and_the_scene_share_one_palette_and_only_agents_carry_drawn_labels(tmp_path):
-    from marjam import palette
+    from marjam.viz import palette
 
     episode, = record_live(tmp_path, scenario="extended")
     rows, styles = read_recording(tmp_path / "live.rrd"), read_static(tmp_path / "live.rrd")
@@ -225,7 +225,7 @@ def test_the_plots_and_the_scene_share_one_palette_and_only_agents_carry_drawn_l
 
 
 def test_the_figures_take_their_colours_from_the_palette_not_from_the_rerun_module():
-    code = "import sys, marjam.episode_figure; print('marjam.rerun_log' in sys.modules, 'rerun' in sys.modules)"
+    code = "import sys, marjam.viz.figure; print('marjam.viz.rerun' in sys.modules, 'rerun' in sys.modules)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["False", "False"], done.stderr
 

@@ -10,8 +10,8 @@ import pytest
 from conftest import short_episode
 
 from marjam.cli import main
-from marjam.episode_figure import draw_episode, episode_canvas
-from marjam.episode_video import check_video_file, episode_video
+from marjam.viz.figure import draw_episode, episode_canvas
+from marjam.viz.video import check_video_file, episode_video
 from marjam.episodes import save_episode
 from marjam.errors import InvalidInput
 

@@ -516,7 +516,7 @@ def convergence(results, out):
 def trajectories(results, out):
     """Figs. 8-9: SAC-CVAE's first evaluation episode (its lowest seed), per scenario; the first
     trained method when SAC-CVAE was not run."""
-    from ..episode_figure import episode_figure
+    from ..viz.figure import episode_figure
 
     drawn = []
     for scenario in scenarios_of(results):

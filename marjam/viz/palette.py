@@ -11,7 +11,7 @@ Every hue is chosen to read both on the viewer's dark background and on a figure
 - ``total``: sky blue, for a quantity of the whole team (total secrecy, energy, reward).
 """
 
-from .episodes import HELD, OBSERVED, PREDICTED
+from ..episodes import HELD, OBSERVED, PREDICTED
 
 ALICE = (40, 170, 90)
 JAMMERS = ((245, 130, 20), (175, 95, 35), (255, 185, 140), (215, 150, 60))

@@ -25,7 +25,7 @@ episode.  Under it (metres, the scenario's frame, z up):
   power and remaining budget, the propulsion energy per slot and the reward.
 
 The blueprint gives each episode a tab: its 3D scene beside a grid of its
-plots, in the colours of `marjam.palette`.  `open_recording` connects a
+plots, in the colours of `marjam.viz.palette`.  `open_recording` connects a
 recording to where it goes: a spawned viewer, an ``.rrd`` file, a served gRPC
 stream with the web viewer, or a running viewer.
 """
@@ -43,9 +43,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from . import palette
-from .episodes import ESTIMATE_KINDS, NO_ESTIMATE
-from .scenario import scenario_from_dict
-from .sim.layout import world_bounds
+from ..episodes import ESTIMATE_KINDS, NO_ESTIMATE
+from ..scenario import scenario_from_dict
+from ..sim.layout import world_bounds
 
 SINKS = ("spawn", "save", "serve", "connect")
 WEB_PORT = 9090

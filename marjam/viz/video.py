@@ -1,4 +1,4 @@
-"""Animations of stored episodes: `marjam.episode_figure`'s figure drawn slot by slot.
+"""Animations of stored episodes: `marjam.viz.figure`'s figure drawn slot by slot.
 
 One frame per slot: frame k shows the episode after slot k (k = 1 .. N, so N frames), played at
 `fps` frames per second (default FPS: 10 slots a second, a 100-slot episode in 10 s).  Two
@@ -19,9 +19,9 @@ import matplotlib
 import matplotlib.pyplot as plt
 from matplotlib.animation import FFMpegWriter, PillowWriter
 
-from .episode_figure import DPI, FIGURE_SIZE_IN, draw_episode, episode_canvas
-from .errors import InvalidInput
-from .files import atomic_write
+from .figure import DPI, FIGURE_SIZE_IN, draw_episode, episode_canvas
+from ..errors import InvalidInput
+from ..files import atomic_write
 
 FPS = 10
 SUFFIXES = (".mp4", ".gif")

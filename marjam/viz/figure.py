@@ -1,7 +1,7 @@
 """Static figures of stored episodes, for readers without a viewer (the paper's Figs. 8-9 style).
 
 `draw_episode` draws an episode as it stands after any slot on a figure from `episode_canvas`;
-the PNG here is its last slot, and `marjam.episode_video` animates it slot by slot.  The axes'
+the PNG here is its last slot, and `marjam.viz.video` animates it slot by slot.  The axes'
 limits are the whole episode's, so that every slot is drawn on the same axes.
 """
 
@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # files only: no display is needed or used
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .files import write_figure  # noqa: E402
+from ..files import write_figure  # noqa: E402
 from .palette import TOTAL, VESSEL, agent_colour, rgb01  # noqa: E402  (the rerun viewer's colours)
 
 FIGURE_SIZE_IN = (12.0, 5.0)
