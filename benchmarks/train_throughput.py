@@ -44,7 +44,7 @@ import torch
 from marjam.learning import TrainConfig, Trainer
 from marjam.learning.algorithms import ALGORITHMS
 from marjam.learning.defaults import algo_config_for
-from marjam.learning.presets import preset
+from marjam.runs.settings import preset
 from marjam.learning.ppo import PPOConfig
 
 WARMUP = 512

@@ -298,7 +298,7 @@ def _starting_settings(args, given):
     """The `Preset` a new run starts from: --preset's, or --config's file (whose one algorithm,
     where it names one, is the run's when --algo is not given: `given` gains it)."""
     from .experiments import load_training_config
-    from .learning.presets import Preset, preset
+    from .runs.settings import Preset, preset
 
     if args.config is None:
         return preset(args.preset)
@@ -364,7 +364,7 @@ def _train(args):
 
 
 def _add_train(subparsers):
-    from .learning.presets import PRESETS
+    from .runs.settings import PRESETS
     from .learning.trainer import ACTOR_LAYOUTS, ALGORITHMS, TrainConfig
 
     p = subparsers.add_parser(

@@ -343,7 +343,7 @@ def _external(algo, where):
 def _with_preset(name, train, algo_config, source):
     """(train, algo_config) with the named preset's fields (`marjam.learning.presets`) under the
     file's own: the file's value wins where it gives one."""
-    from .learning.presets import preset
+    from .runs.settings import preset
 
     try:
         chosen = preset(name)

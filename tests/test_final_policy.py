@@ -12,7 +12,7 @@ from marjam.evaluation import evaluate
 from marjam.experiments import experiment_from_dict
 from marjam.learning.callbacks import Callback
 from marjam.learning.checkpoint import BEST_NAME, CHECKPOINT_NAME, load_checkpoint
-from marjam.learning.presets import PRESETS, preset
+from marjam.runs.settings import PRESETS, preset
 from marjam.learning.trained import LearnedPolicy, load_trained
 from marjam.learning.trainer import TrainConfig, Trainer
 

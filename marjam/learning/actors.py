@@ -9,7 +9,7 @@ actor reads the global state and outputs every UAV's action.
 
 from dataclasses import dataclass
 
-ACTOR_LAYOUTS = ("per-agent", "joint")
+from ..runs.settings import ACTOR_LAYOUTS  # noqa: F401  (the layouts this module builds)
 
 
 @dataclass(frozen=True)
