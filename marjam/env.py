@@ -16,9 +16,11 @@ class MarjamParallelEnv(ParallelEnv):
 
     Observations and the state are float32 vectors laid out as `marjam.sim.layout`
     documents (`observation_layout(agent).names`, `state_layout.names`);
-    actions are ``Box(-1, 1, (4,))``: ``[dx, dy, dz, p]`` (SPEC 2).  Episodes are
+    actions are ``Box(-1, 1, (4,))``: ``[dx, dy, dz, p]``
+    (docs/MODEL.md, "Actions and hard constraints").  Episodes are
     truncated after N slots.  Every agent's `infos` entry holds the same
-    metrics of the slot (SPEC 9); after `reset` it holds ``positions`` only.
+    metrics of the slot (docs/MODEL.md, "What every step reports"); after `reset` it
+    holds ``positions`` only.
 
     ``render_mode="human"`` streams every slot to rerun (`marjam.viz.rerun`): a
     viewer is spawned where one can open; where none can (no display), the

@@ -1,10 +1,12 @@
-"""Evaluating a policy: K seeded episodes stepped as one batch, summarised as SPEC 12 asks.
+"""Evaluating a policy: K seeded episodes stepped as one batch, summarised as
+docs/MODEL.md, "Evaluation protocol", asks.
 
 Episode k of an evaluation seeded ``s`` is the episode a single environment
 plays after ``reset(seed=s + k)`` (copy k of a `BatchedSimulator` seeded ``s``),
 so every number here can be reproduced with `marjam.parallel_env`.
 
-Per-episode metrics, summed over the N slots of the episode (SPEC 3, 12):
+Per-episode metrics, summed over the N slots of the episode (docs/MODEL.md, "Channels and rates" and
+"Evaluation protocol"):
 
 =================================== ========== ===============================================
 name                                unit       what
@@ -58,7 +60,7 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
     scenario: a `Scenario`, a path or a shipped name (the one to run: for
     `nojam` the scenario `make_policy` returned).  policy: a
     `marjam.policies.Policy`.  A tqdm bar over the slots goes to stderr when
-    `progress`.  Returns the SPEC 12 dict: ``scenario``, ``policy``,
+    `progress`.  Returns the dict of docs/MODEL.md, "Evaluation protocol": ``scenario``, ``policy``,
     ``episodes``, ``seed``, ``metrics`` (name -> mean, std (ddof = 1; 0.0 for
     one episode), min, max) and ``per_episode`` (``seed`` and every metric),
     as plain Python numbers.  A `marjam.episodes.EpisodeRecorder` given as `recorder`
@@ -148,8 +150,9 @@ def format_results(results):
 
 
 def is_above(a, b, metric):
-    """SPEC 12: policy A is above B on `metric` when A's mean exceeds B's by more than
-    10% of |B's mean| and by more than two standard errors of the difference."""
+    """docs/MODEL.md, "Evaluation protocol": policy A is above B on `metric` when A's mean
+    exceeds B's by more than 10% of |B's mean| and by more than two standard errors of the
+    difference."""
     ma, mb = a["metrics"][metric], b["metrics"][metric]
     gap = ma["mean"] - mb["mean"]
     standard_error = np.sqrt(ma["std"] ** 2 / a["episodes"] + mb["std"] ** 2 / b["episodes"])
@@ -159,7 +162,8 @@ def is_above(a, b, metric):
 def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "min_total_secrecy_rate",
                                         "total_energy_j", "rate_violations", "interference_violations")):
     """Several `evaluate` dicts side by side (mean ± std per metric); the first is compared with
-    each of the others by SPEC 12's rule ("above", for reward and secrecy)."""
+    each of the others by the rule of docs/MODEL.md, "Evaluation protocol" ("above", for reward
+    and secrecy)."""
     first = results[0]
     rows = []
     for name in metrics:

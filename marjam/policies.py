@@ -3,12 +3,12 @@
 A policy maps the batched simulator's observations to one action per UAV:
 ``act(obs_alice [B, D_alice], obs_bobs [B, J, D_jammer], state [B, D_state])``
 returns ``[B, U, 4]`` float64 in [-1, 1], UAVs in the simulator's agent order
-(``alice``, ``bob_0`` ...), each row ``[dx, dy, dz, p]`` (SPEC 2).
+(``alice``, ``bob_0`` ...), each row ``[dx, dy, dz, p]`` (docs/MODEL.md, "Actions and hard constraints").
 
 `POLICIES` maps a name to a factory ``(scenario, seed) -> (policy, scenario_to_run)``:
 a policy may change the scenario it is run on (``nojam`` switches the jammers
-off, SPEC 2).  Later policies (learned, greedy) register themselves with
-`register_policy`.
+off: docs/MODEL.md, "Actions and hard constraints").  Later policies (learned, greedy)
+register themselves with `register_policy`.
 """
 
 from collections.abc import Callable
@@ -208,7 +208,8 @@ def _hover(scenario, seed):
 
 @register_policy("nojam")
 def _nojam(scenario, seed):
-    """The paper's non-jamming approach: the jammers are absent (SPEC 2); Alice hovers."""
+    """The paper's non-jamming approach: the jammers are absent
+    (docs/MODEL.md, "Actions and hard constraints"); Alice hovers."""
     scenario = scenario.changed(jamming=False)
     return HoverPolicy(scenario), scenario
 

@@ -1,7 +1,7 @@
-"""Scenario files: typed, frozen configuration and its loader (SPEC 10).
+"""Scenario files: typed, frozen configuration and its loader (docs/MODEL.md, "Scenario files").
 
-A scenario is a tree of frozen dataclasses whose defaults are the SPEC's
-values, so a YAML file need only say what differs. The loader is generic
+A scenario is a tree of frozen dataclasses whose defaults are the model's
+values (docs/MODEL.md), so a YAML file need only say what differs. The loader is generic
 (`marjam.validation`, which validates training, algorithm and experiment
 configs too): it walks the dataclass fields and their type hints, fills
 missing keys from the defaults, refuses unknown keys, wrong types, non-finite
@@ -69,7 +69,8 @@ SHIPPED_DIR: Path = _shipped_dir()
 
 EvePattern = Literal["approach", "retreat", "random_walk", "static", "waypoints"]
 EVE_PATTERNS: tuple[str, ...] = get_args(EvePattern)
-"""Eve motion patterns (SPEC 6): what the Gauss-Markov heading mean points at."""
+"""Eve motion patterns (docs/MODEL.md, "Eves: motion, observation and prediction"): what the
+Gauss-Markov heading mean points at."""
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -135,7 +136,7 @@ class Area:
 
 @dataclass(frozen=True)
 class TimeConfig:
-    """The episode clock (SPEC 1)."""
+    """The episode clock (docs/MODEL.md, "World, time and agents")."""
 
     slots: int = setting(100, ge=1, le=10_000)
     """Number of slots `N`; an episode is truncated after slot `N`."""
@@ -237,7 +238,8 @@ class PropulsionConfig:
 
 @dataclass(frozen=True)
 class UAVConfig:
-    """Airframe shared by Alice and the jammers (SPEC 2, 4)."""
+    """Airframe shared by Alice and the jammers (docs/MODEL.md, "Actions and hard constraints"
+    and "UAV energy")."""
 
     mass_kg: float = setting(2.0, ge=0, le=500)
     """UAV mass `m`, kg."""
@@ -307,7 +309,8 @@ class VesselConfig:
 
 @dataclass(frozen=True)
 class EveConfig:
-    """One eavesdropping UAV moved by a Gauss-Markov random walk (SPEC 6)."""
+    """One eavesdropping UAV moved by a Gauss-Markov random walk
+    (docs/MODEL.md, "Eves: motion, observation and prediction")."""
 
     pattern: EvePattern = "approach"
     """What the heading mean points at: one of `EVE_PATTERNS`."""
@@ -335,7 +338,7 @@ class EveConfig:
 
 @dataclass(frozen=True)
 class ObservationConfig:
-    """Partial observation of the Eves (SPEC 6)."""
+    """Partial observation of the Eves (docs/MODEL.md, "Eves: motion, observation and prediction")."""
 
     eve_detect_prob: float = setting(0.8, ge=0, le=1)
     """Probability that an Eve's position is observed in a slot."""
@@ -347,7 +350,7 @@ class ObservationConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One validated scenario: what a YAML file describes (SPEC 10)."""
+    """One validated scenario: what a YAML file describes (docs/MODEL.md, "Scenario files")."""
 
     name: str = setting("custom", nonempty=True)
     """Scenario name, reported in results."""

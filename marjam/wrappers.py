@@ -16,8 +16,8 @@ class JointGymEnv(gymnasium.Env):
     step).  Observation: the global state of `marjam.sim.layout.state_layout` (float32, the
     parallel env's `state()`).  Action: ``Box(-1, 1, (4 U,))``, the UAVs' ``[dx, dy, dz, p]`` one
     after another in agent order.  Reward: the shared team reward.  Truncated after N slots,
-    never terminated.  `info` holds the slot's SPEC 9 metrics.  For libraries that expect a
-    single agent (Stable-Baselines3 and the like).
+    never terminated.  `info` holds the slot's metrics (docs/MODEL.md, "What every step reports").
+    For libraries that expect a single agent (Stable-Baselines3 and the like).
     """
 
     metadata = {"render_modes": []}

@@ -2,9 +2,9 @@
 
 Each claim is tested at a scenario's default point (`marjam.analysis.results.default_point`: each
 method at its own largest budget, which a claim's evidence names where they differ), over seeds:
-a method's value is its mean over seeds, and "A above B" is SPEC 12's rule applied to the seed
-values (A's mean exceeds B's by more than 10% of |B's mean| and by more than two standard
-errors of the difference).  The paper's claims (Section VI):
+a method's value is its mean over seeds, and "A above B" is the rule of docs/MODEL.md,
+"Evaluation protocol", applied to the seed values (A's mean exceeds B's by more than 10% of
+|B's mean| and by more than two standard errors of the difference).  The paper's claims (Section VI):
 
 - with one Eve, SAC-CVAE's total secrecy rate is above that of SAC, DDPG, TD3, PPO and greedy;
 - its total energy is near the best: here, within 10% of the lowest of the paper's methods

@@ -1,4 +1,4 @@
-"""Has a training curve flattened?  The rule a budget is chosen by (issue 14): the mean periodic
+"""Has a training curve flattened?  The rule a budget is chosen by: the mean periodic
 evaluation (validation seeds) over the last quarter of a run improves by less than `FLAT` on
 the mean over the quarter before.
 

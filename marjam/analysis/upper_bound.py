@@ -9,17 +9,17 @@ policy could have earned in that episode, and the difference is the policy's
 gap.
 
 **The deterministic episode model.**  The slot physics of `marjam.sim.kernel`
-(SPEC 2-7) with the randomness removed: Rician gain at its mean (1, the
-LoS-only path, ``|C|^2 = beta``), shadowing 0 dB, each Eve at its recorded
+(docs/MODEL.md, "Actions and hard constraints" to "Reward and penalties") with
+the randomness removed: Rician gain at its mean (1, the LoS-only path, ``|C|^2 = beta``), shadowing 0 dB, each Eve at its recorded
 position of every slot and the MU on its recorded trajectory.  Decision
 variables: every UAV's position at slots 1 ... N (slot 0 is the recorded
 start) and its transmit power per slot, in W.  Objective: the episode's
 total reward, sum_n (w1 mu1 C_s - w2 mu2 sum_uav E - mu3 W1 - mu4 W2)
-(SPEC 7).  Constraints, all hard:
+(docs/MODEL.md, "Reward and penalties").  Constraints, all hard:
 
 * each UAV inside its box (C1, C3);
 * per slot, horizontal displacement <= v_h_max * slot_s and vertical
-  <= v_v_max * slot_s (SPEC 2);
+  <= v_v_max * slot_s (docs/MODEL.md, "Actions and hard constraints");
 * power in [P_min, P_max] and each UAV's episode total <= P_total (C6, C7);
 * Alice at least ``eve_min_distance_to_alice_m`` from every Eve's recorded
   position, every slot (the security constraint).
@@ -40,12 +40,12 @@ fading off, shadowing 0 and static Eves it earns the same total reward
 **Solver.**  An augmented Lagrangian (Powell-Hestenes-Rockafellar, for the
 inequalities) whose inner problems scipy's L-BFGS-B solves, with the boxes
 and the power range as its bounds and the gradient from torch autograd.
-Three devices make it find good optima, each measured to matter:
+Three devices make it find good optima, each measured to matter
+(benchmarks/README.md, "Design choices, measured"):
 
 * powers travel through an exponential map (the rates are logarithmic in
   power and a jammer's best power can be 1e-6 of P_max; with a linear power
-  variable the jammers of `extended` never left their starts: 213 against
-  442);
+  variable the jammers of `extended` never left their starts);
 * each search's first rounds (`SMOOTHING_SCHEDULE`) optimise a smoothed
   secrecy - a softplus for the clip at 0 and a soft minimum over the Eves,
   at falling temperatures - so that slots with C_s = 0 and the Eves not
@@ -54,7 +54,7 @@ Three devices make it find good optima, each measured to matter:
 * up to `SEARCHES` searches, each from the best point so far with its powers
   half its own, half the budget spread evenly: a silent slot (a budget spent
   early) passes no gradient to a jammer, which then never comes back to its
-  Eve (on the test geometry, 72 after one search, 132 after six).
+  Eve.
 
 After every round the iterate is repaired (the UAVs fly the simulator's own
 dynamics towards it, powers are scaled into the budget) and evaluated
@@ -63,16 +63,15 @@ exactly; the best repaired point that is feasible (every constraint to
 returned, else the start itself: the bound is never below its start.
 
 scipy's SLSQP and trust-constr were tried first: SLSQP's dense subproblem
-took 0.2 s an iteration on `approach` (800 variables; its cost grows as the
-cube of the size, and `extended` has 1600) and reached 448 in 300
-iterations (about a minute), where this reaches 477 in about 10 s;
-trust-constr had not reached feasibility after 100 iterations.
+(800 variables on `approach`; its cost grows as the cube of the size, and
+`extended` has 1600) was far slower and reached a lower reward, and
+trust-constr did not reach feasibility (benchmarks/README.md, "Design choices, measured").
 
 **Limits.**  The problem is non-convex (the secrecy rate, the max/min over
 Eves, the penalty kinks), so the optimum is local: a bound on what the
 recorded trajectory can be improved to, not a certified global optimum, and
-different warm starts can end at slightly different optima (`approach`:
-476.9 from a hovering policy's episode, 476.3 from a random one's).  The
+different warm starts can end at slightly different optima (measured in
+benchmarks/README.md, "Design choices, measured").  The
 Eves' recorded trajectories are fixed: a policy's own moves can have pushed
 an Eve (the security push-out), which the model does not redo; and the start
 is scored under the deterministic model, not with the fading and shadowing
@@ -190,7 +189,7 @@ def _slot_terms(model, positions_m, powers_w, smoothing=0.0):
     """
     params = model.params
     slot_s = params.slot_s
-    # 3. displacement flown and the energy of the slot (SPEC 4)
+    # 3. displacement flown and the energy of the slot (docs/MODEL.md, "UAV energy")
     step = positions_m[1:] - positions_m[:-1]  # [N, U, 3]
     horizontal2 = step[..., 0] ** 2 + step[..., 1] ** 2
     v_h = _safe_norm(horizontal2) / slot_s
@@ -215,7 +214,8 @@ def _slot_terms(model, positions_m, powers_w, smoothing=0.0):
     rate_eve = torch.empty((model.slots, model.n_eves, 1), dtype=uav.dtype)
     outcome = _slot_outcome(..., powers_w[:, None, :], u2v_gain[:, None, :], u2u_gain.transpose(1, 2)[..., None],
                             energy_j.sum(-1)[:, None], params, rate_eve, torch.empty_like(rate_eve))
-    # 7. penalties and reward (SPEC 7), the secrecy over the Eves smoothed or exact
+    # 7. penalties and reward (docs/MODEL.md, "Reward and penalties"), the secrecy over the Eves
+    # smoothed or exact
     if smoothing > 0:
         worst = -smoothing * torch.logsumexp(-outcome.secrecy_unclipped / smoothing, -1)
         secrecy = smoothing * torch.nn.functional.softplus(worst / smoothing)
@@ -239,7 +239,8 @@ def deterministic_objective(scenario, episode):
     """The recorded trajectory and powers of `episode` under the deterministic model (fading and
     shadowing off, the recorded Eve and MU trajectories).
 
-    Returns ``total_reward`` (sum of the SPEC 7 reward over the N slots, no unit),
+    Returns ``total_reward`` (sum over the N slots of the reward of
+    docs/MODEL.md, "Reward and penalties", no unit),
     ``total_secrecy_rate`` (sum_n C_s, bit/s/Hz) and ``total_energy_j`` (propulsion energy of
     every UAV taking part, J).  For an episode recorded with fading off, shadowing 0 and
     static Eves this is the simulator's own total reward."""
@@ -283,10 +284,11 @@ def _violations(model, positions_m, powers_w):
 
 
 def actions_for(scenario, positions_m, powers_w):
-    """The simulator actions ``[N, U, 4]`` (``[dx, dy, dz, p]`` in [-1, 1], SPEC 2) that fly the
+    """The simulator actions ``[N, U, 4]`` (``[dx, dy, dz, p]`` in [-1, 1]) that fly the
     trajectory `positions_m` [N + 1, U, 3] (m, row 0 the start) and transmit `powers_w` [N, U] (W):
-    SPEC 2's displacement and power maps inverted.  A feasible trajectory replayed in a
-    `BatchedSimulator` started at row 0 flies exactly these positions."""
+    the displacement and power maps of docs/MODEL.md, "Actions and hard constraints", inverted.
+    A feasible trajectory replayed in a `BatchedSimulator` started at row 0 flies exactly these
+    positions."""
     s = load_scenario(scenario)
     pos, power = np.asarray(positions_m, dtype=np.float64), np.asarray(powers_w, dtype=np.float64)
     step = np.diff(pos, axis=0)
@@ -304,7 +306,7 @@ class UpperBound:
     """The optimum of one deterministic episode, and the warm start it came from."""
 
     total_reward: float
-    """Total reward of the optimum over the N slots (SPEC 7, no unit)."""
+    """Total reward of the optimum over the N slots (docs/MODEL.md, "Reward and penalties"; no unit)."""
     total_secrecy_rate: float
     """sum_n C_s of the optimum, bit/s/Hz."""
     total_energy_j: float
@@ -422,8 +424,8 @@ class _Problem:
 
     def repair(self, x):
         """A point of x's neighbourhood that keeps the box, reach and budget exactly: the UAVs
-        fly SPEC 2's dynamics towards x's positions (steps clipped to the reach, then to the
-        box, as the simulator does), powers clipped to their range and scaled into the budget.
+        fly the dynamics of docs/MODEL.md, "Actions and hard constraints", towards x's positions
+        (steps clipped to the reach, then to the box, as the simulator does), powers clipped to their range and scaled into the budget.
         Returns (positions [N + 1, U, 3] m, powers [N, U] W)."""
         target, powers = self.unpack(x)
         lo, hi = self.model.box_m[:, 0], self.model.box_m[:, 1]
@@ -510,8 +512,8 @@ def upper_bound(scenario, episode, max_iterations=DEFAULT_MAX_ITERATIONS, progre
             break
         # Each search starts from the best trajectory so far (the recorded one first), its powers
         # half its own, half the budget spread evenly: silent slots (a budget spent early) pass
-        # no gradient to the jammers, and re-spreading revives them (measured on a random
-        # policy's episode of approach: 370 from the recorded powers, 477 from the mix).
+        # no gradient to the jammers, and re-spreading revives them (measured in
+        # benchmarks/README.md, "Design choices, measured").
         x = problem.pack(best[0], 0.5 * best[1] + 0.5 * even_w)
         before = best[2]["total_reward"]
         best, found, used, message = _anneal(problem, x, best, max_iterations - iterations, progress,

@@ -1,4 +1,4 @@
-"""Channels and rates of paper Section III-C (SPEC 3).
+"""Channels and rates of paper Section III-C (docs/MODEL.md, "Channels and rates").
 
 Every function is elementwise: call it with scalars (as the compiled step
 kernel does) or with arrays of any leading batch shape.  Powers are in W,
@@ -44,7 +44,8 @@ def rician_power_gain(rician_k, h_re, h_im):
 
 @njit(cache=True)
 def free_space_loss_db(distance_m, carrier_hz):
-    """U2U free-space loss 20 log10(4 pi d f / c) [choice: the physical law, SPEC 3]."""
+    """U2U free-space loss 20 log10(4 pi d f / c) [choice: the physical law, docs/MODEL.md,
+    "Channels and rates"]."""
     d = np.maximum(distance_m, MIN_DISTANCE_M)
     return 20.0 * np.log10(4.0 * np.pi * d * carrier_hz / SPEED_OF_LIGHT_MPS)
 

@@ -1,4 +1,4 @@
-"""Rotary-wing UAV propulsion energy, paper Section III-D (SPEC 4).
+"""Rotary-wing UAV propulsion energy, paper Section III-D (docs/MODEL.md, "UAV energy").
 
 Elementwise functions, usable on scalars and on batched arrays alike.
 """
@@ -29,7 +29,8 @@ def propulsion_power_w(speed_mps, blade_profile_w, induced_w, tip_speed_mps,
 
 @njit(cache=True)
 def slot_energy_j(propulsion_w, slot_s, mass_kg, flight_speed_mps, previous_flight_speed_mps, climb_m):
-    """Energy of one slot (SPEC 4): P(v_h) dt + 0.5 m (v_f[n]^2 - v_f[n-1]^2) + m g (z[n] - z[n-1]).
+    """Energy of one slot (docs/MODEL.md, "UAV energy"):
+    P(v_h) dt + 0.5 m (v_f[n]^2 - v_f[n-1]^2) + m g (z[n] - z[n-1]).
 
     Summed over an episode the kinetic and potential terms telescope into the
     paper's E_U(N); a single slot's energy may be negative.

@@ -1,4 +1,5 @@
-"""Eavesdropper motion (journal version of paper Section III-A; SPEC 6).
+"""Eavesdropper motion (journal version of paper Section III-A;
+docs/MODEL.md, "Eves: motion, observation and prediction").
 
 Speed and heading each follow a Gauss-Markov process; the pattern sets the
 heading's asymptotic mean.  Elementwise helpers work on scalars and batched

@@ -1,4 +1,5 @@
-"""Reward of paper Section V-A with the penalties of constraints C5 and C8 (SPEC 7).
+"""Reward of paper Section V-A with the penalties of constraints C5 and C8
+(docs/MODEL.md, "Reward and penalties").
 
 r = w1 mu1 C_s - w2 mu2 sum E - mu3 W1 - mu4 W2, shared by all agents.
 """

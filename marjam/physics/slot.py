@@ -1,5 +1,6 @@
 """One slot's outcome: received powers, rates, secrecy over the Eves and the reward's terms
-(paper Sections III-C and V-A; SPEC 3 and 7), composed once.
+(paper Sections III-C and V-A; docs/MODEL.md, "Channels and rates" and "Reward and penalties"),
+composed once.
 
 `slot_outcome` is what the step kernel (`marjam.sim.kernel`, one copy at a time, on scalars)
 and the offline upper bound (`marjam.analysis.upper_bound`, every slot of an episode at once,
@@ -69,7 +70,8 @@ def slot_outcome(at, power_w, u2v_gain, u2u_gain, energy_j, constants, rate_eve_
     """
     c = constants
     n_uavs, n_eves = u2u_gain.shape[-2], u2u_gain.shape[-1]
-    # received powers (SPEC 3): Alice's signal, and every jammer's power summed, at the MU ...
+    # received powers (docs/MODEL.md, "Channels and rates"): Alice's signal, and every jammer's
+    # power summed, at the MU ...
     signal_mu = power_w[at, 0] * c.antenna_gain * u2v_gain[at, 0]
     jam_mu = 0.0
     for u in range(1, n_uavs):
@@ -87,7 +89,7 @@ def slot_outcome(at, power_w, u2v_gain, u2u_gain, energy_j, constants, rate_eve_
         secrecy_eve_out[at, m] = rate_mu - rate_eve
         worst_rate_eve = rate_eve if m == 0 else np.maximum(worst_rate_eve, rate_eve)
     secrecy = clipped_secrecy_bps_hz(rate_mu, worst_rate_eve)
-    # penalties (C5, C8) and the reward's weighted terms (SPEC 7)
+    # penalties (C5, C8) and the reward's weighted terms (docs/MODEL.md, "Reward and penalties")
     secrecy_term = c.w_secrecy * c.mu_secrecy * secrecy
     energy_term = -c.w_energy * c.mu_energy * energy_j
     rate_term = -c.mu_rate_penalty * rate_penalty(rate_mu, c.r_min_bps_hz)

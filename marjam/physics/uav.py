@@ -1,4 +1,4 @@
-"""UAV actions and hard constraints C1-C4, C6, C7 (SPEC 2).
+"""UAV actions and hard constraints C1-C4, C6, C7 (docs/MODEL.md, "Actions and hard constraints").
 
 An action is ``[dx, dy, dz, p]`` in [-1, 1]^4.  Elementwise functions,
 usable on scalars and on batched arrays alike.

@@ -1,5 +1,5 @@
-# The paper's base case (SPEC 10 example): Alice relays to the vessel, one
-# jammer (J = 1) against one Eve (M = 1) that flies towards the vessel.
+# The paper's base case (docs/MODEL.md, "World, time and agents"): Alice relays to the vessel,
+# one jammer (J = 1) against one Eve (M = 1) that flies towards the vessel.
 name: approach
 seed: 0
 jamming: true

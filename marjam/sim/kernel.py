@@ -1,7 +1,8 @@
-"""The compiled slot step of SPEC 8, over a batch of independent episodes.
+"""The compiled slot step of docs/MODEL.md, "One step, in order", over a batch of independent
+episodes.
 
 `step_batch` advances every episode of a batch by one slot in one call, in
-the order of SPEC 8, one helper per step: `_move_uavs` (3), `_move_eves` (4),
+that section's order, one helper per step: `_move_uavs` (3), `_move_eves` (4),
 `_map_powers` (5), `_link_gains` and the physics' `slot_outcome` (6, 7),
 `_observe_eves` and `_write_vectors` (8).  It reads each episode's random
 draws from the buffers that `draw_episodes` fills at reset; `reset_batch`
@@ -115,7 +116,8 @@ class Params(NamedTuple):
     n_eves: int  # M
     vessel_bank_size: int  # 0: every copy integrates its own trajectory at reset
     small_scale_fading: bool
-    # UAV flight and energy (SPEC 2, 4); the rotor's constants are `propulsion_power_w`'s
+    # UAV flight and energy (docs/MODEL.md, "Actions and hard constraints" and "UAV energy"); the
+    # rotor's constants are `propulsion_power_w`'s
     slot_s: float
     max_speed_h_mps: float
     max_speed_v_mps: float
@@ -135,7 +137,7 @@ class Params(NamedTuple):
     r_min_bps_hz: float
     interference_max_w: float  # I_0
     eve_min_distance_m: float  # from Alice
-    # channels (SPEC 3)
+    # channels (docs/MODEL.md, "Channels and rates")
     carrier_hz: float
     noise_w: float
     antenna_gain: float  # G_A = G_B, linear
@@ -144,14 +146,15 @@ class Params(NamedTuple):
     offset_db: float  # U2V P_d
     shadowing_std_db: float
     rician_k: float
-    # reward (SPEC 7)
+    # reward (docs/MODEL.md, "Reward and penalties")
     w_secrecy: float
     w_energy: float
     mu_secrecy: float
     mu_energy: float
     mu_rate_penalty: float
     mu_interference_penalty: float
-    # Eve observations (SPEC 6) and the layout of each slot's normals (`normal_offsets`)
+    # Eve observations (docs/MODEL.md, "Eves: motion, observation and prediction") and the layout
+    # of each slot's normals (`normal_offsets`)
     eve_detect_prob: float
     eve_position_noise_m: float
     motion_offset: int
@@ -164,7 +167,7 @@ class Params(NamedTuple):
     uav_box_m: np.ndarray  # [U, 2, 3] min, max
     uav_start_m: np.ndarray  # [U, 3], unless uav_start_random
     uav_start_random: np.ndarray  # [U] bool: a uniform start in the box
-    # every Eve's motion (SPEC 6), one row per Eve
+    # every Eve's motion (docs/MODEL.md, "Eves: motion, observation and prediction"), one row per Eve
     eve_pattern: np.ndarray  # [M] int64, `marjam.physics.eves.PATTERN_CODES`
     eve_speed_mps: np.ndarray  # [M] the speed's mean
     eve_speed_std_mps: np.ndarray  # [M]
@@ -200,7 +203,7 @@ class State(NamedTuple):
     eve_estimate_valid: np.ndarray  # [B, M] bool: an Eve was seen this episode
     last_rate_mu: np.ndarray  # [B] R_M fed back to Alice (0 after a reset)
     last_interference_w: np.ndarray  # [B] jammer power at the MU fed back to the jammers
-    # the last slot's metrics (SPEC 9)
+    # the last slot's metrics (docs/MODEL.md, "What every step reports")
     rate_mu: np.ndarray  # [B] bit/s/Hz
     rate_eve: np.ndarray  # [B, M]
     secrecy_eve: np.ndarray  # [B, M] R_M - R_Em
@@ -303,7 +306,8 @@ _EXPONENT_BITS = np.uint64(0x7FF0_0000_0000_0000)
 @njit(cache=True)
 def _all_finite(actions):
     """Whether every action entry is finite (its exponent bits not all set): one branch-free
-    pass, measured 3x faster at B = 8192 than the search below, which only a bad batch needs."""
+    pass, measured faster than the search below, which only a bad batch needs
+    (benchmarks/README.md, "Profile at B = 8192")."""
     bits = actions.reshape(-1).view(np.uint64)
     bad = False
     for i in range(bits.shape[0]):
@@ -323,16 +327,17 @@ def _first_invalid_action(actions):
     return -1
 
 
-# --- the steps of SPEC 8, one copy b at a time ----------------------------------
+# --- the steps of docs/MODEL.md, "One step, in order", one copy b at a time ---------------
 # Every step's helper is inlined (numba's IR inliner) into the loops of `_step_copies` and
 # `_reset_copies`, which the batch functions call once per run of copies: a call boundary per
-# helper, its named tuples handed over field by field, measured 2x slower at B = 8192.  Inlined
-# into the `prange` loop itself, numba 0.68's threaded build lost the writes through the tuples.
+# helper, its named tuples handed over field by field, measured slower (benchmarks/README.md,
+# "Design choices, measured").  Inlined into the `prange` loop itself, numba 0.68's threaded build
+# lost the writes through the tuples.
 
 @njit(cache=True, inline="always")
 def _move_uavs(b, actions, params, state):
     """Step 3: every UAV flies its clipped action inside its box.  Writes each UAV's slot
-    energy (SPEC 4, of the displacement actually flown) and returns their sum, J."""
+    energy (of the displacement actually flown: docs/MODEL.md, "UAV energy") and returns their sum, J."""
     slot_s = params.slot_s
     total_energy = 0.0
     for u in range(params.n_uavs):
@@ -525,7 +530,7 @@ def _write_vectors(b, params, vessel_bank, state, vectors):
 
 @njit(cache=True, inline="always")
 def _step_one(b, actions, params, vessel_bank, draws, state, vectors, links):
-    """SPEC 8's step 2-8 for copy b (step 1, validation, is the batch's)."""
+    """Steps 2-8 of docs/MODEL.md, "One step, in order", for copy b (step 1, validation, is the batch's)."""
     n = state.slot[b] + 1
     # 1. actions clipped to [-1, 1] where they are read (validated before any copy is touched)
     # 2. the vessel advances to slot n (pre-integrated trajectory)
@@ -551,7 +556,8 @@ def _step_one(b, actions, params, vessel_bank, draws, state, vectors, links):
 
 # `_nrt=False`: numba's runtime off (no allocation possible in these loops: a compile error, not a
 # leak).  With it on, every read of an array out of a named tuple costs an atomic increment and
-# decrement of its reference count: measured 2.1 us a copy-step against 0.43 us (serial, B = 8192).
+# decrement of its reference count, measured several times slower (benchmarks/README.md,
+# "Design choices, measured").
 @njit(cache=True, _nrt=False)
 def _step_copies(first, last, actions, params, vessel_bank, draws, state, vectors, links):
     """Steps 2-8 for copies first ... last - 1."""
@@ -560,7 +566,7 @@ def _step_copies(first, last, actions, params, vessel_bank, draws, state, vector
 
 
 def _step_batch(actions, params, vessel_bank, draws, state, vectors, links):
-    """Advance every episode by one slot (SPEC 8, steps 1-8).
+    """Advance every episode by one slot (docs/MODEL.md, "One step, in order", steps 1-8).
 
     Returns -1, or the flat index b * U + u of the first UAV whose action holds a
     NaN or infinity; in that case nothing has been changed.
@@ -578,7 +584,8 @@ def _step_batch(actions, params, vessel_bank, draws, state, vectors, links):
 
 @njit(cache=True, inline="always")
 def _reset_one(b, params, vessel_bank, draws, state, vectors):
-    """SPEC 8's reset for copy b: every UAV, Eve and the vessel at its start (slot 0)."""
+    """The reset of docs/MODEL.md, "One step, in order", for copy b: every UAV, Eve and the vessel
+    at its start (slot 0)."""
     n_uavs, n_eves = params.n_uavs, params.n_eves
     start = draws.start_uniforms
     state.slot[b] = 0
@@ -631,7 +638,8 @@ def _reset_copies(first, last, mask, params, vessel_bank, draws, state, vectors)
 
 
 def _reset_batch(mask, params, vessel_bank, draws, state, vectors):
-    """Place every episode b with mask[b] at its start (slot 0, SPEC 8's reset)."""
+    """Place every episode b with mask[b] at its start (slot 0: the reset of docs/MODEL.md,
+    "One step, in order")."""
     n_batch = mask.shape[0]
     per_call = (n_batch + CALLS_PER_BATCH - 1) // CALLS_PER_BATCH
     for call in prange((n_batch + per_call - 1) // per_call):

@@ -24,7 +24,8 @@ model).  Everything random in an episode is thus drawn before its first step, an
 compiled step (`marjam.sim.kernel`) only reads it.  The draws themselves run
 compiled and in parallel over copies (`kernel.draw_episodes`: numba runs
 NumPy's own algorithms on each copy's generator, so the streams are NumPy's);
-drawing inside the step instead measured about 20% slower at B = 8192.  The vessel's trajectory comes
+drawing inside the step instead measured slower at large batches
+(benchmarks/README.md, "Design choices, measured").  The vessel's trajectory comes
 from a bank of ``vessel.bank_size`` trajectories pre-integrated from the
 scenario file's seed (see `marjam.physics.vessel`), picked per episode.
 """
@@ -50,9 +51,9 @@ from .layout import (
     world_bounds,
 )
 
-# Threads pay off from about this many copies (measured: at B = 64 the threaded
-# kernel is 2.7x the serial one on 2 cores; numba's parallel build also compiles
-# to faster code, its loop arguments being free of aliasing).
+# Threads pay off from about this many copies (measured in
+# benchmarks/README.md, "Design choices, measured"; numba's parallel build also
+# compiles to faster code, its loop arguments being free of aliasing).
 PARALLEL_FROM_BATCH = 16
 
 
@@ -331,7 +332,8 @@ class BatchedSimulator:
 
     # --- metrics of the last slot -------------------------------------------
     def info(self, b=0):
-        """The SPEC 9 metrics of copy b's last slot, as JSON-serialisable Python values."""
+        """The metrics of copy b's last slot (docs/MODEL.md, "What every step reports"), as
+        JSON-serialisable Python values."""
         agents = self.agents
         eves = [f"eve_{m}" for m in range(self.n_eves)]
         secrecy_eve = self.secrecy_eve[b]

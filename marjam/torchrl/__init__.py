@@ -1,7 +1,8 @@
 """TorchRL on marjam: a batched TorchRL environment and TorchRL's own multi-agent learners.
 
 `MarjamTorchEnv` is the scenario as a TorchRL `EnvBase` (B copies, the agents grouped by role);
-`TorchRLPolicy` plays a TorchRL policy under marjam's evaluation protocol (SPEC 12); `train_mappo`
+`TorchRLPolicy` plays a TorchRL policy under marjam's evaluation protocol
+(docs/MODEL.md, "Evaluation protocol"); `train_mappo`
 and `train_masac` train TorchRL's MAPPO (`ClipPPOLoss`) and multi-agent SAC (`SACLoss`) on it,
 each with its settings in one dataclass (`MAPPOConfig`, `MASACConfig`); `EXTERNAL_ALGORITHMS`
 names them for experiment files (``torchrl-mappo``, ``torchrl-masac``), and

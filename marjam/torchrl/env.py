@@ -32,7 +32,8 @@ class MarjamTorchEnv(EnvBase):
     =============================== ============ ==================================================
     ``(group, "observation")``      [n, D_group] float32, `marjam.sim.layout.observation_layout`
     ``"state"``                     [D_state]    float32, the global state for centralised critics
-    ``(group, "action")``           [n, 4]       ``[dx, dy, dz, p]`` in [-1, 1] (SPEC 2; clipped)
+    ``(group, "action")``           [n, 4]       ``[dx, dy, dz, p]`` in [-1, 1], clipped (docs/MODEL.md,
+                                                 "Actions and hard constraints")
     ``(group, "reward")``           [n, 1]       float32, the team reward, the same for every agent
     ``done``, ``terminated``,       [1]          bool; per group too, ``(group, "done")`` [n, 1] ...
     ``truncated``

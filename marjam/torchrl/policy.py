@@ -16,8 +16,8 @@ class TorchRLPolicy(Policy):
     `module` (a `tensordict.nn.TensorDictModule`, e.g. the actors of `train_mappo`) reads
     ``(group, "observation")`` and ``"state"`` and writes ``(group, "action")`` for the groups of
     `MarjamTorchEnv` (``"alice"``; ``"jammers"`` when the scenario has any).  It runs under
-    `exploration` (``DETERMINISTIC``: a stochastic actor's mean action, as SPEC 12's protocol asks)
-    without gradients, on the device of its parameters.  `evaluate(scenario, TorchRLPolicy(...))`
+    `exploration` (``DETERMINISTIC``: a stochastic actor's mean action, as docs/MODEL.md,
+    "Evaluation protocol", asks) without gradients, on the device of its parameters.  `evaluate(scenario, TorchRLPolicy(...))`
     then gives the numbers every other method of marjam is compared by.
     """
 

@@ -1,4 +1,5 @@
-"""LSTM-assisted prediction of the Eves' current positions (paper Section V-C; SPEC 6).
+"""LSTM-assisted prediction of the Eves' current positions (paper Section V-C;
+docs/MODEL.md, "Eves: motion, observation and prediction").
 
 Every UAV's observation, and the state, ends with each Eve's masked history:
 ``Z`` rows ``(x_m, y_m, z_m, mask)``, oldest first, the last row being the

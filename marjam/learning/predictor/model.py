@@ -5,8 +5,8 @@ What the network sees and predicts (**[choice]**): a position differs from its
 neighbour in the window by about a metre, a few thousandths of the world's
 half-width, too fine for an absolute regression in normalised units (measured:
 the same network and training with an absolute target and no offset inputs
-scored 2.5 m on `approach`'s unseen rows, against 1.6 m, barely better than
-the last observation's 2.6 m).  So each row's input holds, besides the
+did barely better on unseen rows than the last observation; benchmarks/README.md,
+"Eve predictor").  So each row's input holds, besides the
 normalised position ``(p - centre) / half_width`` (in [-1, 1]), the mask and
 the row's age ``(Z - 1 - k) / Z``, the row's offset from the *anchor*, the most
 recent observed position of the window, in units of `offset_scale_m` (about
