@@ -1,4 +1,4 @@
-"""The shipped smoke experiment end to end, as the README runs it: every run of
+"""The shipped smoke experiment end to end, as docs/experiments.md runs it: every run of
 experiments/smoke.yaml trained and evaluated, then the report with every table and figure."""
 
 import json
