@@ -8,7 +8,7 @@ Default mode: env steps per second of each algorithm in a real
 `marjam.learning.Trainer` run (the per-agent actor layout, the LSTM Eve
 predictor on, its own training before the timer not counted), one update of
 batch 128 per env step for the off-policy algorithms: the paper's settings, not
-the fast defaults (whose rates are in `marjam.experiments.TRAIN_RATES` and
+the fast defaults (whose rates are in `marjam.runs.methods`' `train_rate`s and
 benchmarks/README.md, "Time to quality").  The trainer first collects its
 random warm-up transitions (not timed), then runs `--steps` env steps with
 updates; the time of the closing evaluation is measured separately and

@@ -286,12 +286,13 @@ def test_the_estimate_scales_with_budget_replay_samples_and_scenario_size():
 
 
 def test_the_estimate_is_the_rates_time_times_what_runs_took_over_it(monkeypatch):
-    import marjam.experiments as experiments
+    import marjam.experiments.estimate as experiments
+    from marjam.runs.methods import method
 
     experiment = experiment_from_dict({"name": "x", "scenarios": ["approach"], "algorithms": ["sac"],
                                        "budgets": [400_000], "train": {"eval_episodes": 1, "eval_every": 400_000}})
     (plan,) = experiment.plans
     assert experiments.estimated_seconds(plan, experiment.train) == pytest.approx(
-        experiments.RATE_SHORTFALL * 400_000 / experiments.TRAIN_RATES["sac"] + 0.04)
+        experiments.RATE_SHORTFALL * 400_000 / method("sac").train_rate + 0.04)
     monkeypatch.setattr(experiments, "RATE_SHORTFALL", 1.0)
     assert experiments.estimated_seconds(plan, experiment.train) == pytest.approx(400_000 / 712 + 0.04)

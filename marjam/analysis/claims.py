@@ -31,12 +31,14 @@ import numpy as np
 
 from ..evaluation import is_above
 from ..tables import table
+from ..runs.methods import METHODS, OURS, PAPER_METHODS
 from .results import budget_note, default_point, scenarios_of
 
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
-BASELINES = ("sac", "ddpg", "td3", "ppo", "greedy")
-LEARNED_BASELINES = ("sac", "ddpg", "td3", "ppo")
+BASELINES = tuple(m for m in PAPER_METHODS if m != OURS)
+"""The methods the paper compares SAC-CVAE with (`marjam.runs.methods`, ``paper=True``)."""
+LEARNED_BASELINES = tuple(m for m in BASELINES if METHODS[m].trained)
 """The baselines with a convergence curve (Figs. 6-7)."""
 LOWEST_ENERGY = {"approach": "ddpg", "retreat": "sac-cvae"}
 """The method the paper finds lowest in total energy, per Eve pattern (Figs. 4-5)."""

@@ -51,9 +51,9 @@ from tqdm import tqdm  # noqa: E402
 from ..episodes import HELD, PREDICTED, load_episodes  # noqa: E402
 from ..evaluation import METRICS  # noqa: E402
 from ..files import write_figure  # noqa: E402
+from ..runs.methods import FLOORS, METHODS, PAPER_METHODS, PLANNERS  # noqa: E402
+from ..runs.methods import label as method_label  # noqa: E402
 from .results import (  # noqa: E402
-    ALGO_LABELS,
-    FLOORS,
     budget_note,
     default_point,
     groups,
@@ -75,14 +75,9 @@ NON_NEGATIVE = frozenset({"total_secrecy_rate", "min_total_secrecy_rate", "total
                           "interference_violations"})
 """Metrics no run can have below 0 (secrecy clipped per slot, energy, counts of slots): their
 plotted intervals stop at 0."""
-PAPER_METHODS = ("sac-cvae", "sac", "ddpg", "td3", "ppo", "greedy")
-"""The methods the paper compares (Figs. 4-5); a figure says which of them it has no runs of."""
-PLANNERS = ("greedy", *FLOORS)
 CONVERGENCE_PANELS = (("SAC", ("sac",)), ("DDPG and TD3", ("ddpg", "td3")), ("PPO", ("ppo",)))
 """Figs. 6-7's panels: SAC-CVAE against each group of learned baselines (a panel per group, so no
 panel carries more than three curves); other trained methods get a panel of their own."""
-PLANNER_STYLE = {"greedy": ("black", "--"), "heuristic": ("tab:brown", "-."), "hover": ("dimgrey", ":"),
-                 "random": ("darkgrey", (0, (5, 1, 1, 1, 1, 1)))}
 OURS_COLOUR = "tab:blue"
 CURVE_COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple", "tab:olive", "tab:cyan")
 KJ_PER_J = 1e-3
@@ -282,8 +277,8 @@ def _missing(present_algos, results, scenario, algos, what="bar"):
     if not absent:
         return []
     anywhere = {r.run.algo for r in results}
-    elsewhere = [ALGO_LABELS.get(a, a) for a in absent if a in anywhere]
-    never = [ALGO_LABELS.get(a, a) for a in absent if a not in anywhere]
+    elsewhere = [method_label(a) for a in absent if a in anywhere]
+    never = [method_label(a) for a in absent if a not in anywhere]
     notes = []
     if elsewhere:
         notes.append(f"No {what} for {', '.join(elsewhere)}: not run at {scenario}'s default point.")
@@ -371,7 +366,7 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
             panels.append((scenario, algos, jam, nojam))
             notes += [f"{scenario}: {note}" for note in
                       _budget_notes([r for r in jam + nojam if r.run.algo in algos])]
-            one_way = [ALGO_LABELS.get(a, a) for a in dict.fromkeys(r.run.algo for r in jam)
+            one_way = [method_label(a) for a in dict.fromkeys(r.run.algo for r in jam)
                        if a not in algos and a in PAPER_METHODS]
             if one_way:
                 notes.append(f"{scenario}: {', '.join(one_way)} not shown: run with jamming only.")
@@ -389,10 +384,10 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
             clipped = "" if multi_eve else " (clipped)" if name == "jamming" else " (unclipped)"
             _bars(ax, algos, members, metric, colour, x=np.arange(len(algos)) + (k - 0.5) * width, width=width,
                   label=name + clipped, ticks=False)
-            names = [ALGO_LABELS.get(a, a) for a in algos]
+            names = [method_label(a) for a in algos]
             notes += [f"{scenario}, {name}: {n}" for n in
                       _seed_notes(list(zip(names, members))) + _cut_notes(names, members, metric)]
-        ax.set_xticks(np.arange(len(algos)), [ALGO_LABELS.get(a, a) for a in algos], fontsize=8)
+        ax.set_xticks(np.arange(len(algos)), [method_label(a) for a in algos], fontsize=8)
         ax.set_xlim(-0.7, len(algos) - 0.3)
         ax.set_ylabel("min total secrecy rate over Eves, unclipped (bit/s/Hz)" if multi_eve
                       else "total secrecy rate (bit/s/Hz)")
@@ -484,7 +479,7 @@ def convergence(results, out):
                         label=f"{method} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
                 ax.fill_between(steps, low, high, color=colours[method], alpha=0.15, linewidth=0)
             for method, runs in planners:
-                colour, style = PLANNER_STYLE.get(runs[0].run.algo, ("grey", "--"))
+                colour, style = METHODS[runs[0].run.algo].style
                 ax.axhline(np.mean([r.value("total_reward") for r in runs]), color=colour, linestyle=style,
                            linewidth=1.2, label=f"{method} (planner, test seeds)")
             ax.set_xlabel("training (env steps" + (", log scale)" if spread else ")"))
@@ -712,7 +707,7 @@ def layouts(results, out):
             budget = shared_budget(results, scenario, layouts_at)
             sides = [runs_at(budget) for runs_at in layouts_at]
             if all(sides):
-                pairs += [(f"{ALGO_LABELS.get(algo, algo)}\n{a}\n{budget:,} steps", s)
+                pairs += [(f"{method_label(algo)}\n{a}\n{budget:,} steps", s)
                           for a, s in zip(("per-agent", "joint"), sides)]
         if pairs:
             panels.append((scenario, pairs, []))

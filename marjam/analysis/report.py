@@ -40,8 +40,8 @@ import numpy as np
 from ..evaluation import METRICS
 from ..files import atomic_write, write_json
 from ..tables import table
+from ..runs.methods import FLOORS
 from .results import (
-    FLOORS,
     TABLE_METRICS,
     UPPER_BOUND_FILE,
     default_point,
@@ -185,16 +185,17 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
     on a process pool (default one per CPU); the results gain their `upper_bound`."""
     import os
     import sys
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
+    from concurrent.futures import as_completed
 
     from tqdm import tqdm
+
+    from ..experiments.pools import process_pool  # workers that die with this process
 
     todo = [r for r in runs_to_bound(results) if r.upper_bound is None]
     if not todo:
         return
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    with process_pool(workers) as pool:
         futures = {pool.submit(bound_run, r.folder, r.run, max_iterations): r for r in todo}
         for future in tqdm(as_completed(futures), total=len(todo), desc="upper bounds", unit="run",
                            disable=not progress, file=sys.stderr):

@@ -14,14 +14,18 @@ scenario's point of comparison.  `marjam.analysis.report`, `.claims` and `.figur
 import dataclasses
 import json
 import math
-from dataclasses import MISSING, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
 from ..errors import BadFile, InvalidInput
-from ..experiments import RUN_MARKER, Run, settings_text
+from ..experiments import RUN_MARKER, settings_text
+from ..runs.grid import Run
+from ..runs.methods import FLOORS, METHODS
+from ..runs.methods import label as method_name_label
+from ..runs.settings import evaluation_only_fields
 from ..files import read_json, read_jsonl
 from ..validation import parse_config, setting
 
@@ -31,12 +35,6 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
 UPPER_BOUND_FILE = "upper_bound.json"
 """A run's cached offline upper bound (`bound_run`)."""
 
-ALGO_LABELS = {"sac-cvae": "SAC-CVAE", "sac": "SAC", "ddpg": "DDPG", "td3": "TD3", "ppo": "PPO",
-               "torchrl-mappo": "TorchRL MAPPO", "torchrl-masac": "TorchRL MASAC",
-               "greedy": "Greedy", "heuristic": "Heuristic", "hover": "Hover",
-               "random": "Random"}
-FLOORS = ("heuristic", "hover", "random")
-"""Planners that are floors (what any method should beat), not among the paper's methods."""
 
 
 class ReportError(InvalidInput):
@@ -78,7 +76,7 @@ def method_label(run):
     """A method's name in tables and legends: the algorithm, then what differs from its default
     (the LSTM predictor: "SAC + LSTM" for a baseline with it, "SAC-CVAE (no LSTM)" without it;
     the joint actor; a discount set; jamming off)."""
-    label = ALGO_LABELS.get(run.algo, run.algo)
+    label = method_name_label(run.algo)
     if run.predictor_ablated:
         label += " + LSTM" if run.predictor else " (no LSTM)"
     if run.gamma is not None:
@@ -92,8 +90,7 @@ def method_label(run):
     return label
 
 
-EVALUATION_ONLY = frozenset({"eval_episodes", "eval_every", "eval_seed", "test_seed", "threads", "device",
-                             "replay_save_mib"})
+EVALUATION_ONLY = evaluation_only_fields()
 """`TrainConfig` fields that change how a run is evaluated or where it runs, not what it learns."""
 
 
@@ -104,8 +101,8 @@ def changed_settings(run, saved, scenario):
     its ``algo_config`` fields that differ from the algorithm's defaults today (a grid's discount
     aside: that is `run.gamma`)."""
     from ..learning.algorithms import ALGORITHMS
-    from ..learning.config import TrainConfig
-    from ..learning.defaults import algo_config_for, resolve_train_config
+    from ..learning.defaults import algo_config_for
+    from ..runs.settings import TrainConfig, resolve_train_config
 
     known = run.algo in ALGORITHMS  # else another library's learner (TorchRL's): every field it sets counts
     train = dataclasses.asdict(resolve_train_config(TrainConfig(algo=run.algo), scenario)) if known else {}
@@ -143,22 +140,6 @@ def mean_ci95(values):
         return mean, math.nan
     half = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
     return mean, float(half)
-
-
-@dataclass(frozen=True)
-class _RunPoint:
-    """The grid point a ``run.json`` records (`marjam.experiments.Run`'s fields, typed)."""
-
-    scenario: str = setting(MISSING, nonempty=True)
-    algo: str = setting(MISSING, nonempty=True)
-    jamming: bool = setting(MISSING)
-    weights: tuple[float, float] | None = setting(MISSING, ge=0)
-    steps: int = setting(MISSING, ge=0)
-    seed: int = setting(MISSING, ge=0)
-    predictor: bool | None = None
-    actor: str = "per-agent"
-    gamma: float | None = setting(None, gt=0, lt=1)
-    budget_share: bool | None = None
 
 
 def _bad(path, key, value, reason):
@@ -220,8 +201,7 @@ def _read_run(folder, scenarios):
 
     marker = folder / RUN_MARKER
     saved = read_json(marker, "run record", required=("run", "eval"))
-    point = parse_config(_RunPoint, saved["run"], str(marker), error=BadFile, path="run")
-    run = Run(**dataclasses.asdict(point))
+    run = parse_config(Run, saved["run"], str(marker), error=BadFile, path="run")
     _check_eval(marker, "eval.", saved["eval"])
     eval_file = folder / EVAL_FILE
     if eval_file.is_file():
@@ -295,10 +275,10 @@ def load_results(results_dir, copies=None):
 
 
 def _order(result):
-    """Tables and legends list the algorithms as ALGO_LABELS does (the paper's method first),
-    each's variants after it."""
+    """Tables and legends list the algorithms in the registry's order (`marjam.runs.methods`, the
+    paper's method first), each's variants after it."""
     r = result.run
-    algo = list(ALGO_LABELS).index(r.algo) if r.algo in ALGO_LABELS else len(ALGO_LABELS)
+    algo = list(METHODS).index(r.algo) if r.algo in METHODS else len(METHODS)
     return (scenario_name(r), not r.jamming, algo, r.predictor_ablated, r.actor != "per-agent", r.gamma or 0.0,
             -1 if r.budget_share is None else int(r.budget_share),
             result.w_secrecy, r.steps, r.seed)

@@ -1,0 +1,41 @@
+"""How long an experiment takes: each planned run's CPU-seconds from its method's measured training
+rate (`marjam.runs.methods`), and the line `marjam experiment` prints before it starts."""
+
+from ..runs.methods import method
+from ..runs.settings import TrainConfig, pace
+from ..sim.layout import uav_names
+
+DEFAULT_SAMPLES_PER_STEP = 0.125 * 256
+"""Replay samples per env step at the off-policy defaults (updates per step x batch), at which the
+methods' `train_rate`s were measured."""
+FIT_S_PER_EVE = 16.0
+"""The predictor's fitting, once per scenario content (approach, 1 Eve: 16 s; extended, 3 Eves: 40 s)."""
+RATE_SHORTFALL = 2.0
+"""How much longer runs take than the methods' `train_rate`s say, which come from the CPU-seconds of short runs
+on one boot: the 55 runs of experiments/claims.yaml at 120,000 env steps and more (2 workers
+on the 2-core machine, several boots) took 2.0x the rates' times pooled (median 1.9x, 1.5x to 2.7x
+from the 10th to the 90th percentile).  Sharing the machine is not what costs: a paper-preset
+SAC-CVAE run ran at 57-68 env steps/s beside another run and 59 alone (2026-12-18)."""
+
+
+def estimated_seconds(plan, train):
+    """CPU-seconds one planned run takes to train and evaluate, from the methods' `train_rate`s: an estimate."""
+    episodes = train.get("eval_episodes", TrainConfig.eval_episodes)
+    run, scenario = plan.run, plan.scenario
+    if not run.trained:
+        return method(run.algo).eval_s_per_episode * episodes
+    rate = method(run.algo).train_rate * 2 / len(uav_names(scenario))
+    if run.algo not in ("ppo", "torchrl-mappo"):  # the update's share scales with the replay samples per env step
+        samples = (train.get("updates_per_step") or pace(scenario)["updates_per_step"]) * plan.algo_config.batch_size
+        rate /= max(samples / DEFAULT_SAMPLES_PER_STEP, 0.25)
+    evaluations = run.steps / train.get("eval_every", TrainConfig.eval_every) + 1
+    return RATE_SHORTFALL * run.steps / rate + 0.02 * episodes * evaluations
+
+
+def estimate_line(experiment, plans, workers):
+    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
+    fits = {(p.run.scenario, p.run.weights, p.run.jamming): p.scenario.n_eves for p in plans if p.run.predictor}
+    cpu_s = sum(estimated_seconds(p, experiment.train) for p in plans) + FIT_S_PER_EVE * sum(fits.values())
+    return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} runs left, so about "
+            f"{cpu_s / 3600 / workers:,.1f} hours on {workers} workers (from what runs took on a 2-core "
+            "machine at the defaults; a faster machine takes less)")

@@ -1,0 +1,176 @@
+"""Running an experiment: each planned run trained (or, for a planner, taken) into its run folder and
+evaluated, the finished ones skipped, several at once on a process pool or Ray."""
+
+import shutil
+import sys
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import asdict
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..files import check_output_dir
+from ..runs.methods import EXTERNAL
+from ..validation import shown
+from .pools import RayPool, process_pool, stop
+from .schema import ExperimentError
+
+RUN_MARKER = "run.json"
+EVAL_FILE = "eval.json"
+
+
+def is_finished(folder):
+    """Whether `folder` holds a finished run (its ``run.json``)."""
+    return (Path(folder) / RUN_MARKER).is_file()
+
+
+def read_run_record(folder, plan=None):
+    """A finished run's ``run.json``, checksum verified (`marjam.files.read_json`); with `plan`, it
+    must be that run's (its recorded identity, where it records one, the plan's)."""
+    from ..errors import BadFile
+    from ..files import read_json
+
+    path = Path(folder) / RUN_MARKER
+    record = read_json(path, "run record", required=("run", "eval"))
+    metrics = record["eval"].get("metrics") if isinstance(record["eval"], dict) else None
+    for metric in ("total_reward", "total_secrecy_rate", "total_energy_j"):
+        entry = metrics.get(metric) if isinstance(metrics, dict) else None
+        if not isinstance(entry, dict) or not isinstance(entry.get("mean"), (int, float)):
+            raise BadFile(f"{path}: eval.metrics.{metric}: expected the metric's mean over the evaluation episodes "
+                          "(not a complete run record)")
+    if plan is not None and record.get("identity") not in (None, plan.identity):
+        raise BadFile(f"{path}: identity: {shown(record.get('identity'))}: the run recorded is not the run "
+                      f"{plan.folder} of the experiment (identity {plan.identity}): move the folder away")
+    return record
+
+
+def check_output(out):
+    """Refuse (`InvalidInput`) a results folder that is a file, or that cannot be created or
+    written; creates nothing."""
+    check_output_dir(out, "the results folder (--out)")
+    return Path(out)
+
+
+def prepare_output(out):
+    """`check_output`, then the folder created and a file written and removed in it."""
+    out = check_output(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out, prefix=".marjam-write-check-"):
+            pass
+    except OSError as exc:
+        raise ExperimentError(f"{out}: the results folder (--out) cannot be created or written: "
+                              f"{exc.strerror or exc}") from None
+    return out
+
+
+def run_scenario(run):
+    """The scenario `run` plays: its file or shipped name, with the run's weights and jamming."""
+    from ..scenario import load_scenario
+
+    return load_scenario(run.scenario).changed(run.weights, run.jamming)
+
+
+def train_run(plan, folder, train):
+    """Train (a learner) or take (a planner) one planned run's policy into `folder` (cleared first
+    if a killed run left it half-written), evaluate it with its episodes kept; returns its
+    final evaluation."""
+    import torch
+
+    from ..episodes import EpisodeRecorder, save_episode
+    from ..evaluation import evaluate
+    from ..files import write_json
+    from ..learning.trainer import Trainer
+    from ..policies import make_policy
+    from ..runs.settings import TrainConfig
+
+    run, scenario = plan.run, plan.scenario
+    folder = Path(folder)
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
+                            "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
+    torch.set_num_threads(config.threads)
+    started = time.perf_counter()
+    if run.algo in EXTERNAL:
+        from ..torchrl.algorithms import train_external
+
+        policy = train_external(run.algo, scenario, config, plan.algo_config, out=folder)
+    elif run.trained:
+        trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
+        trainer.train()
+        policy = trainer.policy()
+    else:
+        policy, scenario = make_policy(run.algo, scenario, seed=run.seed)
+    train_s = time.perf_counter() - started
+    recorder = EpisodeRecorder()
+    result = evaluate(scenario, policy, config.eval_episodes, config.test_seed, progress=False, recorder=recorder)
+    for episode in recorder.episodes:
+        save_episode(episode, folder / "episodes")
+    write_json(folder / EVAL_FILE, result)
+    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result))  # last: the run finished
+    return result
+
+
+def run_record(plan, train, train_s, result):
+    """What ``run.json`` holds: the grid point, the folder's name, the identity and the
+    configuration it hashes, the training time (s) and the final evaluation."""
+    return {"run": asdict(plan.run), "name": plan.folder, "identity": plan.identity,
+            "scenario": plan.scenario.to_dict(), "train": dict(train),
+            "algo_config": None if plan.algo_config is None else asdict(plan.algo_config),
+            "train_s": train_s, "eval": result}
+
+
+def run_experiment(experiment, out, workers=None, progress=True, ray_address=None, use_ray=False):
+    """Run every unfinished run of `experiment` into `out`, `workers` at a time (default: one per
+    CPU, at most the runs left), on a local process pool, or with `use_ray` on Ray (a local one
+    when `ray_address` is None); returns {run folder name: 'skipped' | 'done'} in grid order.
+
+    `out` is checked (a folder, creatable, writable) and every finished run's ``run.json`` read
+    before the first run starts.  A failed run cancels the queued runs, lets the running ones
+    end, and raises; Ctrl-C (KeyboardInterrupt) cancels the queued runs and stops the running
+    ones at once, then is raised again (their folders, without ``run.json``, are redone next time).
+    """
+    out = prepare_output(out)
+    status = {}
+    for plan in experiment.plans:
+        if is_finished(out / plan.folder):
+            read_run_record(out / plan.folder, plan)  # a corrupt or foreign record: refused, not redone
+            status[plan.folder] = "skipped"
+    todo = [plan for plan in experiment.plans if plan.folder not in status]
+    known = set(experiment.folders)
+    strays = [m.parent.name for m in sorted(out.glob(f"*/{RUN_MARKER}")) if m.parent.name not in known]
+    if strays and progress:
+        print(f"marjam: {len(strays)} finished run folder(s) in {out} are no run of {experiment.name} as it stands "
+              f"(another configuration, or named before run folders carried their identity: `python "
+              f"experiments/records.py migrate {out} {experiment.source}` renames those), e.g. {strays[0]}",
+              file=sys.stderr)
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    bar = tqdm(total=len(experiment.plans), initial=len(status), unit="run", desc=experiment.name,
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    try:
+        if todo:
+            pool = RayPool(ray_address, workers) if use_ray else process_pool(workers)
+            try:
+                pending = {}
+                for plan in todo:
+                    pending[pool.submit(train_run, plan, out / plan.folder, experiment.train)] = plan
+                while pending:
+                    bar.set_postfix(running=min(workers, len(pending)), left=len(pending), refresh=True)
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        plan = pending.pop(future)
+                        future.result()  # a failed run fails the experiment, its folder left without run.json
+                        status[plan.folder] = "done"
+                        bar.update(1)
+            except BaseException as exc:
+                stop(pool, kill=isinstance(exc, KeyboardInterrupt))
+                raise
+            pool.shutdown(wait=True)
+        bar.set_postfix(running=0, left=0, refresh=True)  # end on the final state, not the last one waited on
+    finally:
+        bar.close()
+    return {plan.folder: status[plan.folder] for plan in experiment.plans}
