@@ -134,9 +134,9 @@ def test_a_killed_tuning_run_resumes_its_study_and_its_killed_trial(tmp_path):
     assert not (out / "trial-0002").exists()
 
 
-def test_the_readme_lists_the_search_spaces_as_they_are():
+def test_the_tuning_page_lists_the_search_spaces_as_they_are():
     from pathlib import Path
 
     from marjam.tuning import search_space_table
 
-    assert search_space_table() in (Path(__file__).parents[1] / "README.md").read_text()
+    assert search_space_table() in (Path(__file__).parents[1] / "docs" / "tuning.md").read_text()
