@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from marjam import cli
+from marjam.cli import common as cli_common
 from marjam.cli import main
 
 SPEC12_METRICS = {"total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
@@ -125,7 +125,7 @@ def test_any_other_failure_exits_1_with_the_traceback_only_under_marjam_debug(mo
     def broken(*args, **kwargs):
         raise RuntimeError("the simulator caught fire")
 
-    monkeypatch.setattr(cli, "evaluate", broken)
+    monkeypatch.setattr(cli_common, "evaluate", broken)  # what `marjam run` evaluates with
     argv = ["run", "approach", "--policy", "hover", "--episodes", "1"]
     monkeypatch.delenv("MARJAM_DEBUG", raising=False)
     assert main(argv) == 1

@@ -1,0 +1,7 @@
+"""`python -m marjam.cli`, as the `marjam` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

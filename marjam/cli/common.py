@@ -1,0 +1,186 @@
+"""What several commands share: the flag parsers, the scenario changes (--weights, --no-jamming),
+the episode outputs (--rerun, --save-episodes) and the exit codes."""
+
+import argparse
+import sys
+
+from ..errors import InvalidInput
+from ..evaluation import evaluate
+from ..files import check_output_dir, check_output_file
+from ..scenario import load_scenario
+
+EXIT_OK, EXIT_FAILURE, EXIT_INVALID = 0, 1, 2
+
+
+class InvalidFlags(InvalidInput):
+    """A bad combination of flags or a missing path: exit status 2, one paragraph."""
+
+
+def int_at_least(lowest):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < lowest:
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {lowest}"
+    return parse
+
+
+def discount(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"a discount must lie in (0, 1), got {value:g}")
+    return value
+
+
+def mib(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of MiB, got {text!r}") from None
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def weights_pair(text):
+    """'W1,W2': the reward weights w_secrecy, w_energy (SPEC 7)."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected W1,W2 (two numbers), got {text!r}") from None
+
+
+def add_scenario_changes(p):
+    p.add_argument("--weights", type=weights_pair, metavar="W1,W2",
+                   help="reward weights w_secrecy,w_energy, overriding the scenario's (e.g. 0.6,0.4)")
+    p.add_argument("--no-jamming", action="store_true",
+                   help="the non-jamming baseline: the jammers are absent (they neither fly nor transmit, and "
+                        "their energy is not counted); Alice alone is controlled")
+
+
+def add_candidates(p):
+    p.add_argument("--candidates", type=int_at_least(1), default=64, metavar="C",
+                   help="greedy: candidate joint actions tried on clones of the state each slot (default 64)")
+
+
+def policy_options(args):
+    return {"candidates": args.candidates} if args.policy == "greedy" else {}
+
+
+def add_rerun(p):
+    p.add_argument("--rerun", nargs="+", metavar=("SINK", "TARGET"),
+                   help="log the episodes to rerun: 'spawn' (a local viewer, live), 'save FILE.rrd', 'serve' "
+                        "(gRPC plus the web viewer on this machine; prints the URL; Ctrl-C stops) or "
+                        "'connect [URL]' (a running viewer)")
+
+
+def add_episode_output(p):
+    add_rerun(p)
+    p.add_argument("--save-episodes", metavar="DIR",
+                   help="store every episode (positions, estimates, powers, metrics) as DIR/episode_<seed>.npz, "
+                        "for `marjam replay`")
+
+
+def rerun_sink(args):
+    """(sink, target) of --rerun, checked; (None, None) without it.  The target of 'serve' is its
+    (gRPC port, web viewer port), either None where not given."""
+    if not args.rerun:
+        return None, None
+    from ..viz.rerun import SINKS
+
+    forms = "spawn, save FILE.rrd, serve [GRPC_PORT [WEB_PORT]] or connect [URL]"
+    sink, *rest = args.rerun
+    if sink not in SINKS or len(rest) > (2 if sink == "serve" else 1):
+        raise InvalidFlags(f"--rerun takes {forms}, got {' '.join(args.rerun)}")
+    if sink == "save" and not rest:
+        raise InvalidFlags("--rerun save needs a FILE.rrd to write")
+    if sink == "spawn" and rest:
+        raise InvalidFlags(f"--rerun spawn takes no argument, got {rest[0]!r}")
+    if sink == "serve":
+        if not all(port.isdigit() and 0 < int(port) < 65536 for port in rest):
+            raise InvalidFlags(f"--rerun serve takes up to two TCP ports (1-65535), gRPC then web viewer, "
+                                f"got {' '.join(rest)}")
+        ports = [int(port) for port in rest] + [None] * (2 - len(rest))
+        return sink, (tuple(ports) if rest else None)
+    return sink, (rest[0] if rest else None)
+
+
+class EpisodeOutput:
+    """What --rerun and --save-episodes ask of an evaluation or a replay."""
+
+    def __init__(self, args):
+        self.sink, self.target = rerun_sink(args)
+        self.directory = getattr(args, "save_episodes", None)
+        if self.directory is not None:
+            check_output_dir(self.directory, "--save-episodes")
+        if self.sink == "save":
+            check_output_file(self.target, "--rerun save")
+        self.recording = self.logger = None
+        if self.sink is not None:
+            from ..viz.rerun import EpisodeLogger, open_recording
+
+            self.recording, self.sink = open_recording(self.sink, self.target,
+                                                       announce=lambda line: print(line, file=sys.stderr))
+            self.logger = EpisodeLogger(self.recording)
+
+    def recorder(self):
+        """An `EpisodeRecorder` logging live, or None when nothing is asked for."""
+        if self.logger is None and self.directory is None:
+            return None
+        from ..episodes import EpisodeRecorder
+
+        return EpisodeRecorder([self.logger.log_row] if self.logger is not None else [])
+
+    def finish(self, episodes):
+        """Store `episodes` where --save-episodes asks, end the rerun recording, and say where each went."""
+        if self.directory is not None:
+            from ..episodes import save_episode
+
+            for episode in episodes:
+                save_episode(episode, self.directory)
+            print(f"marjam: saved {len(episodes)} episode(s) to {self.directory}/episode_<seed>.npz "
+                  f"(`marjam replay {self.directory}` replays them)", file=sys.stderr)
+        if self.recording is not None:
+            from ..viz.rerun import wait_while_served
+
+            self.recording.flush()
+            seeds = ", ".join(str(episode.seed) for episode in episodes)
+            what = (f"{len(episodes)} episodes (seeds {seeds}), a tab each" if len(episodes) > 1 else
+                    f"1 episode (seed {seeds})")
+            if self.sink == "save":
+                print(f"marjam: wrote the rerun recording of {what} to {self.target} (open it with "
+                      f"`rerun {self.target}`)", file=sys.stderr)
+            elif self.sink == "spawn":
+                print(f"marjam: streamed {what} to the rerun viewer spawned here", file=sys.stderr)
+            elif self.sink == "connect":
+                print(f"marjam: streamed {what} to the rerun viewer at "
+                      f"{self.target or 'its default address, 127.0.0.1:9876'}", file=sys.stderr)
+            wait_while_served(self.sink)
+            self.recording.disconnect()
+
+
+def evaluate_with_output(scenario, policy, args):
+    output = EpisodeOutput(args)
+    recorder = output.recorder()
+    results = evaluate(scenario, policy, episodes=args.episodes, seed=args.seed, progress=True, recorder=recorder)
+    if recorder is not None:
+        output.finish(recorder.episodes)
+    return results
+
+
+def changed_scenario(spec, args):
+    """The scenario named or loaded, with --weights and --no-jamming applied."""
+    return load_scenario(spec).changed(args.weights, jamming=not args.no_jamming)
+
+

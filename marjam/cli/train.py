@@ -1,0 +1,168 @@
+"""`marjam train SCENARIO`: train a learner, then compare it with random and hover.  Its flags for the
+training settings are generated from `marjam.runs.settings`: each field's flag, type, bounds and help."""
+
+import argparse
+import os
+import sys
+
+from ..evaluation import format_comparison, format_results
+from ..files import check_output_dir, path_safe
+from .common import (
+    EXIT_OK,
+    InvalidFlags,
+    add_scenario_changes,
+    changed_scenario,
+    discount,
+)
+
+def _bounded(kind, checks):
+    """An argparse type: text read as `kind` (int or float), within a field's bounds (`checks`)."""
+    from ..validation import shown
+
+    noun = "an integer" if kind is int else "a number"
+
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+        for bound, holds, sign in (("ge", value.__ge__, ">="), ("gt", value.__gt__, ">"), ("le", value.__le__, "<="),
+                                   ("lt", value.__lt__, "<")):
+            if bound in checks and not holds(checks[bound]):
+                raise argparse.ArgumentTypeError(f"must be {sign} {checks[bound]:,}, got {shown(value)}")
+        return value
+
+    parse.__name__ = "integer" if kind is int else "number"
+    return parse
+
+
+def add_setting_flags(p):
+    """One flag per training setting (`marjam.runs.settings.TrainConfig`), its type, bounds,
+    choices and help taken from the field; every default None, so that a flag not given is told
+    apart from one given at the default."""
+    import types
+    import typing
+
+    from ..runs.settings import TrainConfig, field_help, flag, train_fields
+
+    hints, helps = typing.get_type_hints(TrainConfig), field_help()
+    for f in train_fields():
+        kind, default = hints[f.name], f.default
+        if isinstance(kind, types.UnionType):  # X | None: None is "not given"
+            kind = next(a for a in typing.get_args(kind) if a is not type(None))
+        number = isinstance(default, (int, float)) and not isinstance(default, bool) and not f.name.endswith("seed")
+        shown = "" if default is None or "default" in helps[f.name].lower() else (
+            f" (default {default:,})" if number else f" (default {default})")
+        options = {"default": None, "help": helps[f.name] + shown, "dest": f.name}
+        if kind is bool:
+            options["action"] = argparse.BooleanOptionalAction
+        elif typing.get_origin(kind) is typing.Literal or f.metadata["choices"]:
+            options["choices"] = f.metadata["choices"] or typing.get_args(kind)
+        else:
+            options.update(type=_bounded(kind, f.metadata), metavar=f.metadata["metavar"] or "N")
+        p.add_argument(flag(f), **options)
+
+
+def _starting_settings(args, given):
+    """The `Preset` a new run starts from: --preset's, or --config's file (whose one algorithm,
+    where it names one, is the run's when --algo is not given: `given` gains it)."""
+    from ..experiments import load_training_config
+    from ..runs.settings import Preset, preset
+
+    if args.config is None:
+        return preset(args.preset)
+    if args.preset is not None:
+        raise InvalidFlags("--config and --preset both set the run's settings: name the preset in the config "
+                            "file (its `preset:` key), or drop one")
+    train, algo_config = load_training_config(args.config)
+    if "algo" not in given and len(algo_config) == 1:
+        given["algo"] = next(iter(algo_config))
+    return Preset(f"the config file {args.config}", train, algo_config)
+
+
+def _train(args):
+    from ..learning.defaults import algo_config_for
+    from ..learning.trainer import Trainer, evaluate_beside_baselines
+    from ..runs.settings import TrainConfig, flag, train_fields
+
+    given = {f.name: getattr(args, f.name) for f in train_fields()
+             if f.name != "steps" and getattr(args, f.name) is not None}
+    if args.resume:
+        if args.out is None:
+            raise InvalidFlags("--resume needs --out DIR, the run folder to continue")
+        for option in ("preset", "config"):
+            if getattr(args, option) is not None:
+                raise InvalidFlags(f"--{option} starts a run; --resume continues one with the settings it was "
+                                   f"started with: drop --{option}")
+        device = given.pop("device", None)  # where a run continues is not one of its settings
+        expect = {flag(k): v for k, v in given.items()}
+        if args.gamma is not None:
+            expect["--gamma"] = args.gamma
+        if args.scenario is not None:
+            expect["SCENARIO"] = changed_scenario(args.scenario, args)
+        elif args.weights is not None or args.no_jamming:
+            raise InvalidFlags("--weights and --no-jamming change the scenario, which --resume takes from the "
+                                "checkpoint: drop them (or give the SCENARIO they apply to, to check it agrees)")
+        trainer = Trainer.resume(args.out, steps=args.steps, expect=expect, device=device)
+        if trainer.resume_note:
+            print(f"marjam: warning: {trainer.resume_note}", file=sys.stderr)
+    else:
+        if args.scenario is None:
+            raise InvalidFlags("train needs a SCENARIO (a shipped name or a YAML file)")
+        scenario = changed_scenario(args.scenario, args)
+        chosen = _starting_settings(args, given)
+        config = TrainConfig(steps=args.steps or TrainConfig.steps, **{**chosen.train, **given})
+        condition = "" if scenario.jamming else "-nojam"
+        out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
+        check_output_dir(out, "run folder")
+        trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, chosen.algorithm.get(config.algo),
+                                                                            gamma=args.gamma))
+        resolved = trainer.config
+        print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
+              f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
+              f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}); "
+              f"run folder {out}", file=sys.stderr)
+    result = trainer.train()
+    ends = result["policy_env_steps"]
+    print(f"checkpoint: {trainer.out / 'checkpoint.pt'} (latest)" + (
+        f"; the run ends with best.pt, from env step {ends:,} (its best evaluation on the validation seeds)"
+        if ends != trainer.env_steps else ""), file=sys.stderr)
+    if args.no_compare:
+        print(format_results(result))
+    else:
+        print(format_comparison(evaluate_beside_baselines(trainer.scenario, result)))
+    return EXIT_OK
+
+
+def add_train(subparsers):
+    from ..runs.settings import PRESETS
+
+    p = subparsers.add_parser(
+        "train", help="train a controller (sac-cvae, sac, ddpg, td3, ppo) on a scenario",
+        description="Train centrally on many simulated episodes at once; evaluate every --eval-every env steps "
+                    "on the validation seeds (2000 on), write metrics.jsonl and checkpoint.pt to the run folder, "
+                    "and end with the trained policy beside the random and hover policies on the test seeds "
+                    "(1000-1009; docs/MODEL.md, 'Evaluation protocol').")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
+                   help="a shipped scenario name or a scenario YAML file (not needed with --resume)")
+    add_setting_flags(p)
+    add_scenario_changes(p)
+    p.add_argument("--gamma", type=discount, default=None, metavar="G",
+                   help="discount factor, overriding the algorithm's (default: the paper's 0.9, on every "
+                        "scenario: a longer one was screened for budgets that bind and lost, docs/training.md)")
+    p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS, the scenario "
+                                                "name made path-safe)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its latest checkpoint, exactly as if it had not stopped "
+                        "(--steps may extend it; any other flag must agree with the run's settings)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="start from a named set of settings, under the other flags: paper = "
+                        f"{PRESETS['paper'].description} (default: the fast defaults, docs/training.md)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="start from a training config file (YAML: train: TrainConfig fields, algo_config: "
+                        "{algorithm: its fields}, optional preset:), under the other flags; `marjam tune` "
+                        "writes one. Where it configures one algorithm and --algo is not given, that one")
+    p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")
+    p.set_defaults(func=_train)
