@@ -665,7 +665,8 @@ def pareto_figure(results, out, rows):
     return [(_save(fig, out / "pareto.png"), notes)]
 
 
-def upper_bound(results, out):
+def upper_bound_gap(results, out):
+    """The gap figure: each method's policy beside the offline upper bound of its episodes."""
     bounded = [r for r in results if r.upper_bound is not None]
     if not bounded:
         raise NoData("needs runs with an upper_bound.json (marjam.analysis.upper_bound)")
@@ -725,7 +726,7 @@ def draw_all(results, out, pareto_rows=(), progress=True):
                ("fig11", lambda: jamming_vs_nonjamming(results, out, multi_eve=True)),
                ("ablation", lambda: ablation(results, out)), ("predictor_error", lambda: predictor_error(results, out)),
                ("pareto", lambda: pareto_figure(results, out, pareto_rows)),
-               ("upper_bound", lambda: upper_bound(results, out)), ("layouts", lambda: layouts(results, out))]
+               ("upper_bound", lambda: upper_bound_gap(results, out)), ("layouts", lambda: layouts(results, out))]
     written, skipped, captions = {}, {}, {}
     for name, draw in tqdm(figures, desc="figures", unit="figure", disable=not progress, leave=False):
         try:
