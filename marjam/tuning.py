@@ -8,8 +8,8 @@ lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into
 (`sampler_seed`), so processes sharing a study do not repeat each other's points; a trial is
 reproduced from its recorded settings, not from the sampler.
 
-**What it is judged on.**  Each periodic evaluation (SPEC 12's protocol on the validation seeds,
-2000 on) is reported to the trial as an intermediate value at its env step, and Optuna's
+**What it is judged on.**  Each periodic evaluation (docs/MODEL.md's "Evaluation protocol" on
+the validation seeds, 2000 on) is reported to the trial as an intermediate value at its env step, and Optuna's
 `MedianPruner` stops a trial whose evaluation falls below the median of the earlier trials' at
 the same step.  The trial's value is its best periodic evaluation, the one a run with
 ``final_policy: best`` ends with.  A trial's closing evaluation is moved onto those validation

@@ -1,10 +1,10 @@
-"""The `marjam` command line (SPEC 12).
+"""The `marjam` command line.
 
     marjam scenarios                      list the shipped scenarios
     marjam check FILE                     validate a scenario file and summarise it
     marjam run SCENARIO --policy NAME     evaluate an untrained policy (table, or --json)
     marjam train SCENARIO --algo ALGO     train sac-cvae, sac, ddpg, td3 or ppo, then compare with random and hover
-    marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by SPEC 12's protocol
+    marjam eval CHECKPOINT | --policy P   evaluate a checkpoint (or a named policy) by the evaluation protocol
     marjam replay FILE_OR_DIR             log stored episodes to rerun, or draw them (--png, --video)
     marjam experiment FILE                run a grid of training runs, resuming where it stopped
     marjam report RESULTS_DIR             tables and figures from an experiment's runs

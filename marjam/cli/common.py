@@ -51,7 +51,7 @@ def mib(text):
 
 
 def weights_pair(text):
-    """'W1,W2': the reward weights w_secrecy, w_energy (SPEC 7)."""
+    """'W1,W2': the reward weights w_secrecy, w_energy (docs/MODEL.md, "Reward and penalties")."""
     parts = text.split(",")
     try:
         if len(parts) != 2:

@@ -50,7 +50,7 @@ file sets and the algorithm's resolved config.  Two scenario files of the same n
 different content so get different folders, and a changed config a new folder, never a stale one.
 
 Each run trains with `marjam.learning.Trainer` into its folder (``config.json``,
-``metrics.jsonl``, ``checkpoint.pt``), is evaluated (SPEC 12's protocol) into ``eval.json`` with
+``metrics.jsonl``, ``checkpoint.pt``), is evaluated (docs/MODEL.md, "Evaluation protocol") into ``eval.json`` with
 every evaluation episode kept under ``episodes/`` (`marjam.episodes`), and, once finished,
 writes ``run.json`` (the grid point, its identity and recorded configuration, its final
 evaluation and its training time) last; both JSON files are checksummed and written atomically
