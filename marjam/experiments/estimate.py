@@ -9,17 +9,17 @@ DEFAULT_SAMPLES_PER_STEP = 0.125 * 256
 """Replay samples per env step at the off-policy defaults (updates per step x batch), at which the
 methods' `train_rate`s were measured."""
 FIT_S_PER_EVE = 16.0
-"""The predictor's fitting, once per scenario content (approach, 1 Eve: 16 s; extended, 3 Eves: 40 s)."""
+"""CPU-seconds of the predictor's fitting per Eve, once per scenario content (measured in
+benchmarks/README.md, "Design choices, measured")."""
 RATE_SHORTFALL = 2.0
-"""How much longer runs take than the methods' `train_rate`s say, which come from the CPU-seconds of short runs
-on one boot: the 55 runs of experiments/claims.yaml at 120,000 env steps and more (2 workers
-on the 2-core machine, several boots) took 2.0x the rates' times pooled (median 1.9x, 1.5x to 2.7x
-from the 10th to the 90th percentile).  Sharing the machine is not what costs: a paper-preset
-SAC-CVAE run ran at 57-68 env steps/s beside another run and 59 alone (2026-12-18)."""
+"""How much longer long runs take than the methods' `train_rate`s say, which come from the
+CPU-seconds of short runs on one boot: what the long runs of experiments/claims.yaml took over
+their rates, pooled (benchmarks/README.md, "Design choices, measured"); not the cost of sharing
+the machine, which was measured to be small."""
 
 
 def estimated_seconds(plan, train):
-    """CPU-seconds one planned run takes to train and evaluate, from the methods' `train_rate`s: an estimate."""
+    """CPU-seconds one planned run takes to train and evaluate, from its method's `train_rate`: an estimate."""
     episodes = train.get("eval_episodes", TrainConfig.eval_episodes)
     run, scenario = plan.run, plan.scenario
     if not run.trained:
