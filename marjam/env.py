@@ -130,14 +130,12 @@ class MarjamParallelEnv(ParallelEnv):
 
     def _stream_episode(self):
         """Start logging the new episode to rerun (opening the viewer or the server the first time)."""
-        import sys
-
         from .episodes import EpisodeRecorder
-        from .viz.rerun import EpisodeLogger, open_recording
+        from .viz.rerun import open_logger
 
         if self._recording is None:
-            self._recording, _ = open_recording("spawn", announce=lambda line: print(line, file=sys.stderr))
-            self._recorder = EpisodeRecorder([EpisodeLogger(self._recording).log_row])
+            self._recording, _, logger = open_logger("spawn")
+            self._recorder = EpisodeRecorder([logger.log_row])
         self._recorder.begin(self._sim, self._sim.base_seed, "env", self.estimator)
 
     def close(self):

@@ -128,11 +128,9 @@ class EpisodeOutput:
             check_output_file(self.target, "--rerun save")
         self.recording = self.logger = None
         if self.sink is not None:
-            from ..viz.rerun import EpisodeLogger, open_recording
+            from ..viz.rerun import open_logger
 
-            self.recording, self.sink = open_recording(self.sink, self.target,
-                                                       announce=lambda line: print(line, file=sys.stderr))
-            self.logger = EpisodeLogger(self.recording)
+            self.recording, self.sink, self.logger = open_logger(self.sink, self.target)
 
     def recorder(self):
         """An `EpisodeRecorder` logging live, or None when nothing is asked for."""

@@ -314,6 +314,13 @@ def open_recording(sink, target=None, application_id="marjam", announce=print):
     return recording, sink
 
 
+def open_logger(sink, target=None):
+    """(recording, what was done, its `EpisodeLogger`): `open_recording` announcing on stderr, and
+    the logger every live view (the command line's --rerun, the env's render mode) logs through."""
+    recording, sink = open_recording(sink, target, announce=lambda line: print(line, file=sys.stderr))
+    return recording, sink, EpisodeLogger(recording)
+
+
 def wait_while_served(sink, stream=sys.stderr):
     """After logging to a served recording, keep serving until Ctrl-C (viewers connect later)."""
     if sink != "serve":
