@@ -4,7 +4,7 @@
 # (budget_share).  The screen runs every combination once at 20,000 env steps; the winner is
 # confirmed at 50,000 env steps on 3 seeds with the project's defaults (gammas and budget_share
 # left null: the fair share on, gamma 0.9), beside hover, random, greedy and the heuristic.
-# README, "Pacing a budget that binds", has the tables.
+# docs/training.md, "Pacing a budget that binds", has the tables.
 #   marjam experiment experiments/budget.yaml && marjam report results/budget
 # Trained before the fast defaults (issue 14): `preset: paper` keeps these runs' settings.
 name: budget

@@ -2,8 +2,8 @@
 study database, ending with the best settings as a training config file.
 
 **What is searched.**  `SEARCH_SPACES` holds, per algorithm, the ranges of its config fields
-(``algo_config``) and of the `TrainConfig` fields that pace its training (``train``); the README
-lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into its own folder
+(``algo_config``) and of the `TrainConfig` fields that pace its training (``train``);
+docs/tuning.md lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into its own folder
 ``trial-NNNN`` under the tuning folder.  Each process draws its settings from its own stream
 (`sampler_seed`), so processes sharing a study do not repeat each other's points; a trial is
 reproduced from its recorded settings, not from the sampler.
@@ -283,7 +283,7 @@ class Tuning:
 
 
 def search_space_table():
-    """The search spaces as Markdown table rows (the README's)."""
+    """The search spaces as Markdown table rows (docs/tuning.md's)."""
     rows = ["| algorithm | searched (train: a TrainConfig field) |", "|---|---|"]
     for algo, space in SEARCH_SPACES.items():
         rows.append(f"| {algo} | " + "; ".join(f"{'train.' if r.train else ''}{name} {r.shown()}"

@@ -41,7 +41,7 @@ def add_experiment(subparsers):
         "experiment", help="run a grid of training runs (scenarios x algorithms x ... x seeds)",
         description="Train every point of an experiment file's grid into its own run folder, several at once on "
                     "a process pool; finished runs are skipped, so a stopped experiment resumes (the file format "
-                    "is in marjam/experiments.py and the README).")
+                    "is in docs/experiments.md and marjam/experiments/).")
     p.add_argument("file", metavar="FILE", help="an experiment YAML file")
     p.add_argument("--out", metavar="DIR", help="results folder (default results/NAME)")
     p.add_argument("--workers", type=int_at_least(1), metavar="W",

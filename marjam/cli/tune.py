@@ -33,7 +33,7 @@ def add_tune(subparsers):
 
     p = subparsers.add_parser(
         "tune", help="tune a learner's settings with Optuna; writes the best as a config file",
-        description="Search the algorithm's config fields (ranges in the README, 'Tuning') with Optuna: each "
+        description="Search the algorithm's config fields (ranges in docs/tuning.md) with Optuna: each "
                     "trial trains BUDGET env steps, is judged and pruned on its periodic evaluations on the "
                     "validation seeds (never the test seeds 1000-1009), and the best trial's settings are "
                     "written to best.yaml, which `marjam train --config` and experiment files (config:) take. "

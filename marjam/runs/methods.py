@@ -38,7 +38,7 @@ class Method:
     """(colour, matplotlib line style) of a planner's reference line in the convergence figures."""
     train_rate: float | None = None
     """Env steps of training per CPU-second at the defaults on approach (2 UAVs), one thread: what
-    the experiment estimate plans with (measured in benchmarks/README.md, "Training throughput")."""
+    the experiment estimate plans with (measured in benchmarks/README.md, "Design choices, measured")."""
     eval_s_per_episode: float | None = None
     """A planner's CPU-seconds per evaluation episode, for the experiment estimate."""
 

@@ -156,7 +156,7 @@ PACE = {False: {"envs": 32, "updates_per_step": 0.125}, True: {"envs": 8, "updat
 """{the scenario's budget binds: the copies and the updates per env step}: the defaults of
 `TrainConfig.envs` and `TrainConfig.updates_per_step`.  Where the budget binds the fast pace
 trained below hover, and the paper's pace (8 copies, one update per env step) above it
-(benchmarks/README.md, "Pacing a budget that binds")."""
+(docs/training.md, "Pacing a budget that binds")."""
 
 
 def pace(scenario):
