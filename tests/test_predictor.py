@@ -137,7 +137,7 @@ def test_a_window_with_nothing_seen_is_predicted_from_the_learnt_prior(predictor
 
 def test_fine_tuning_returns_a_finite_mean_loss_and_keeps_the_estimates_sound(scenario, held_out):
     hist, target, _ = held_out
-    model = train_predictor(scenario, epochs=1, data=(hist, target))
+    model = train_predictor(scenario, episodes=None, epochs=1, data=(hist, target))  # with data, episodes is unused
     loss = fine_tune(model, hist, target, steps=5)
     assert np.isfinite(loss) and loss >= 0
     assert np.all(np.isfinite(model.estimate(hist)))

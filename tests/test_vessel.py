@@ -1,4 +1,4 @@
-"""The vessel model (SPEC 5): route following, wave response, limits, seeding, output layout."""
+"""The vessel model (docs/MODEL.md, "The vessel"): route following, wave response, limits, seeding, output layout."""
 
 import math
 from types import SimpleNamespace
@@ -7,8 +7,18 @@ import numpy as np
 import pytest
 
 from marjam.physics.vessel import (
+    ETA_DOWN,
+    ETA_ROLL,
     HULL,
+    ROW_ATTITUDE,
+    ROW_BODY_VELOCITY,
+    ROW_POSITION,
+    ROW_SIZE,
+    ROW_WORLD_VELOCITY,
     VESSEL_COLUMNS,
+    Disturbances,
+    Patrol,
+    TimeGrid,
     bank_rng,
     hull_model,
     integrate_ned,
@@ -82,14 +92,16 @@ def test_default_hull_has_small_boat_natural_periods():
 
 
 def _free_decay(index, offset, seconds=20.0, dt=0.05):
-    """Integrate the calm, stopped boat from a displaced roll (3) or down (2) state; return that coordinate."""
+    """Integrate the calm, stopped boat from a displaced roll or down state; return that coordinate."""
     model = hull_model(100.0, 300.0, 150.0, HULL)
     state0, route_ne, wp0 = start_state((0.0, 0.0, 0.0), ((0.0, 500.0),), 0.0)
     state0[index] = offset
     steps = int(seconds / dt)
     zeros = np.zeros(HULL.wave_components)
-    states = integrate_ned(state0, route_ne, wp0, 0.0, 0.5, model, steps, 1, dt, np.zeros(steps), 0.0,
-                           np.zeros(2), zeros, np.ones(HULL.wave_components), zeros, zeros, zeros)
+    calm = Disturbances(wave_amplitude_m=zeros, wave_omega_rps=np.ones(HULL.wave_components), wave_number_pm=zeros,
+                        wave_direction_rad=zeros, wave_phase_rad=zeros, wind_direction_rad=0.0,
+                        wind_speed_mps=np.zeros(steps), current_ne_mps=(0.0, 0.0))
+    states = integrate_ned(state0, Patrol(route_ne, wp0, 0.0, 0.5), model, TimeGrid(steps, 1, dt), calm)
     return states[:, index], dt
 
 
@@ -101,10 +113,10 @@ def _period_from_upward_crossings(signal, dt):
 
 
 def test_free_roll_and_heave_decay_at_their_natural_periods():
-    roll, dt = _free_decay(3, 0.1)
+    roll, dt = _free_decay(ETA_ROLL, 0.1)
     assert _period_from_upward_crossings(roll, dt) == pytest.approx(natural_periods_s(100.0, 300.0)["roll"], rel=0.03)
     assert abs(roll[-1]) < 0.5 * 0.1  # damped
-    down, dt = _free_decay(2, -0.1, seconds=4.0, dt=0.01)
+    down, dt = _free_decay(ETA_DOWN, -0.1, seconds=4.0, dt=0.01)
     # Heave is ~0.3 of critical: its damped period is ~5 % longer than the undamped one.
     assert _period_from_upward_crossings(down, dt) == pytest.approx(natural_periods_s(100.0, 300.0)["heave"], rel=0.1)
 
@@ -174,6 +186,15 @@ def test_output_layout_finite_float64_starting_level_at_the_start():
     assert np.all((col(traj, "yaw_rad") > -math.pi) & (col(traj, "yaw_rad") <= math.pi))
     bank = vessel_bank(v, 50, 0.7, 3, seed=0)
     assert bank.shape == (3, 51, 15) and bank.dtype == np.float64 and np.isfinite(bank).all()
+
+
+def test_the_row_offsets_name_the_columns():
+    assert len(VESSEL_COLUMNS) == ROW_SIZE
+    assert VESSEL_COLUMNS[ROW_POSITION:ROW_POSITION + 3] == ("x_m", "y_m", "z_m")
+    assert VESSEL_COLUMNS[ROW_ATTITUDE:ROW_ATTITUDE + 3] == ("roll_rad", "pitch_rad", "yaw_rad")
+    assert VESSEL_COLUMNS[ROW_BODY_VELOCITY:ROW_BODY_VELOCITY + 6] == (
+        "u_mps", "v_mps", "w_mps", "p_rps", "q_rps", "r_rps")
+    assert VESSEL_COLUMNS[ROW_WORLD_VELOCITY:ROW_WORLD_VELOCITY + 3] == ("vx_mps", "vy_mps", "vz_mps")
 
 
 def test_route_without_a_far_waypoint_is_rejected():

@@ -1,4 +1,5 @@
-"""The marine user (vessel): a 6-DOF Fossen-style boat on a patrol route (SPEC 5, paper III-B).
+"""The marine user (vessel): a 6-DOF Fossen-style boat on a patrol route (docs/MODEL.md, "The vessel";
+paper III-B).
 
 Model (paper Eqs. (vessel-location1), (vessel-location2)), integrated with RK4 sub-steps::
 
@@ -42,12 +43,18 @@ Model (paper Eqs. (vessel-location1), (vessel-location2)), integrated with RK4 s
   the first waypoint farther than the acceptance radius (so a first waypoint
   equal to the start is skipped) with surge speed = target, all else at rest.
 
-Output convention (SPEC 1): the world frame is ENU, ``x = E``, ``y = N``,
-``z = -D`` (sea surface ``z = 0``); the world yaw is measured from ``+x``
-counter-clockwise, ``yaw = wrap(pi/2 - psi_ned)`` in (-pi, pi]. Roll and
-pitch keep the marine sign convention: roll > 0 is starboard down, pitch > 0
-is bow up. ``u..r`` are the marine body velocities; ``vx, vy, vz`` the ENU
-velocity.
+Output convention (docs/MODEL.md, "World, time and agents"): the world frame
+is ENU, ``x = E``, ``y = N``, ``z = -D`` (sea surface ``z = 0``); the world yaw
+is measured from ``+x`` counter-clockwise, ``yaw = wrap(pi/2 - psi_ned)`` in
+(-pi, pi]. Roll and pitch keep the marine sign convention: roll > 0 is
+starboard down, pitch > 0 is bow up. ``u..r`` are the marine body velocities;
+``vx, vy, vz`` the ENU velocity. ``ROW_*`` say where each block of a row
+starts, ``ETA_*`` and ``NU_*`` name the entries of the integrator's NED / body
+state: both are read by name, never by number.
+
+What the compiled integrator reads travels in named tuples (numba takes them as
+arguments): `HullModel` (the hull's coefficients), `Patrol` (route and set-points),
+`TimeGrid` (slots and RK4 sub-steps) and `Disturbances` (the seeded sea and wind).
 
 Random draws (all from the caller's ``numpy.random.Generator``, always the
 same count for a given ``slots, slot_s`` whatever the sea state, so the same
@@ -73,6 +80,18 @@ VESSEL_COLUMNS: tuple[str, ...] = (
 )
 """Columns of a vessel trajectory: pose in world ENU (roll/pitch marine sign),
 body velocities (marine body frame), world-frame ENU velocity."""
+
+# Where each block of a trajectory row (VESSEL_COLUMNS) starts.
+ROW_POSITION = 0  # x_m, y_m, z_m: world ENU
+ROW_ATTITUDE = 3  # roll_rad, pitch_rad (marine signs), yaw_rad (world, from +x)
+ROW_BODY_VELOCITY = 6  # u_mps, v_mps, w_mps, p_rps, q_rps, r_rps: marine body frame
+ROW_WORLD_VELOCITY = 12  # vx_mps, vy_mps, vz_mps: world ENU
+ROW_SIZE = 15
+
+# The integrator's state x = [eta, nu]: NED pose, then marine body velocities.
+ETA_NORTH, ETA_EAST, ETA_DOWN, ETA_ROLL, ETA_PITCH, ETA_YAW = range(6)
+NU_SURGE, NU_SWAY, NU_HEAVE, NU_ROLL_RATE, NU_PITCH_RATE, NU_YAW_RATE = range(6, 12)
+STATE_SIZE = 12
 
 
 @dataclass(frozen=True)
@@ -221,6 +240,23 @@ class Disturbances(NamedTuple):
     current_ne_mps: tuple[float, float]  # current velocity (north, east)
 
 
+class Patrol(NamedTuple):
+    """What the autopilot steers by: the route (NED) and its two set-points."""
+
+    waypoints_ne_m: np.ndarray  # (W, 2) north, east
+    first_waypoint: int  # index of the first target (`start_state`)
+    surge_speed_mps: float  # target surge speed
+    max_yaw_rate_rps: float  # clip of the yaw-rate command
+
+
+class TimeGrid(NamedTuple):
+    """The integration's steps: rows are kept at slot boundaries, each slot split into RK4 sub-steps."""
+
+    slots: int
+    substeps: int  # per slot
+    dt_s: float  # one sub-step
+
+
 @numba.njit(cache=True)
 def _gauss_markov(first: float, decay: float, scale: float, noise: np.ndarray) -> np.ndarray:
     """x[0] = first, x[k+1] = decay * x[k] + scale * noise[k]; len(noise) + 1 values."""
@@ -279,6 +315,29 @@ def draw_disturbances(
 
 # --------------------------------------------------------------------------
 # Compiled physics. Vectors are tuples of floats (no allocation in the loop).
+
+
+class _Sea(NamedTuple):
+    """The disturbances that hold over a whole trajectory, as `_derivative` reads them (built once
+    by `integrate_ned`, which computes the directions' cosines and sines)."""
+
+    wave_amplitude_m: np.ndarray  # (K,)
+    wave_omega_rps: np.ndarray  # (K,)
+    wave_number_pm: np.ndarray  # (K,)
+    wave_cos_direction: np.ndarray  # (K,)
+    wave_sin_direction: np.ndarray  # (K,)
+    wave_phase_rad: np.ndarray  # (K,)
+    current_north_mps: float
+    current_east_mps: float
+
+
+class _Forcing(NamedTuple):
+    """What is held over one sub-step: the autopilot's thrust and the wind (NED)."""
+
+    thrust_surge_n: float
+    thrust_yaw_nm: float
+    wind_north_mps: float
+    wind_east_mps: float
 
 
 @numba.njit(cache=True)
@@ -369,13 +428,15 @@ def _restoring(rot, down, phi, theta, model):
 
 
 @numba.njit(cache=True)
-def _wave_elevation(north, east, t, amp, omega, wavenumber, cos_dir, sin_dir, phase):
+def _wave_elevation(north, east, t, sea):
     """Elevation zeta (up, m) and its gradient (d zeta / dN, d zeta / dE) at a point."""
+    amp, omega, wavenumber = sea.wave_amplitude_m, sea.wave_omega_rps, sea.wave_number_pm
+    cos_dir, sin_dir = sea.wave_cos_direction, sea.wave_sin_direction
     zeta = 0.0
     d_north = 0.0
     d_east = 0.0
     for i in range(amp.size):
-        chi = omega[i] * t - wavenumber[i] * (north * cos_dir[i] + east * sin_dir[i]) + phase[i]
+        chi = omega[i] * t - wavenumber[i] * (north * cos_dir[i] + east * sin_dir[i]) + sea.wave_phase_rad[i]
         zeta += amp[i] * math.cos(chi)
         slope = amp[i] * wavenumber[i] * math.sin(chi)
         d_north += slope * cos_dir[i]
@@ -415,13 +476,14 @@ def _wrap(angle):
 
 
 @numba.njit(cache=True)
-def _autopilot(x, wp_north, wp_east, surge_speed, max_yaw_rate, model):
+def _autopilot(x, wp_north, wp_east, patrol, model):
     """tau_thrust = (surge force, yaw moment): damping feed-forward + proportional, LOS heading."""
-    u, r = x[6], x[11]
+    u, r = x[NU_SURGE], x[NU_YAW_RATE]
+    surge_speed, max_yaw_rate = patrol.surge_speed_mps, patrol.max_yaw_rate_rps
     surge = (model.d_lin[0] + model.d_quad[0] * abs(surge_speed)) * surge_speed
     surge += model.surge_gain * model.m_total[0] * (surge_speed - u)
-    heading = math.atan2(wp_east - x[1], wp_north - x[0])
-    rate_cmd = model.heading_gain * _wrap(heading - x[5])
+    heading = math.atan2(wp_east - x[ETA_EAST], wp_north - x[ETA_NORTH])
+    rate_cmd = model.heading_gain * _wrap(heading - x[ETA_YAW])
     rate_cmd = min(max(rate_cmd, -max_yaw_rate), max_yaw_rate)
     yaw = (model.d_lin[5] + model.d_quad[5] * abs(rate_cmd)) * rate_cmd
     yaw += model.yaw_rate_gain * model.m_total[5] * (rate_cmd - r)
@@ -429,73 +491,75 @@ def _autopilot(x, wp_north, wp_east, surge_speed, max_yaw_rate, model):
 
 
 @numba.njit(cache=True)
-def _derivative(x, t, tau_surge, tau_yaw, wind_north, wind_east, cur_north, cur_east,
-                amp, omega, wavenumber, cos_dir, sin_dir, phase, model, out):
-    """out = d/dt [eta, nu] for the state x = [eta, nu] (NED / body)."""
-    phi, theta, psi = x[3], x[4], x[5]
-    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+def _derivative(x, t, forcing, sea, model, out):
+    """out = d/dt [eta, nu] for the state x = [eta, nu] (NED / body) at time t (s)."""
+    phi, theta, psi = x[ETA_ROLL], x[ETA_PITCH], x[ETA_YAW]
+    u, v, w = x[NU_SURGE], x[NU_SWAY], x[NU_HEAVE]
+    p, q, r = x[NU_ROLL_RATE], x[NU_PITCH_RATE], x[NU_YAW_RATE]
     rot = _rotation(phi, theta, psi)
     # Kinematics, eta_dot = J(eta) nu.
-    out[0], out[1], out[2] = _body_to_ned(rot, u, v, w)
-    out[3], out[4], out[5] = _euler_rates(phi, theta, p, q, r)
+    out[ETA_NORTH], out[ETA_EAST], out[ETA_DOWN] = _body_to_ned(rot, u, v, w)
+    out[ETA_ROLL], out[ETA_PITCH], out[ETA_YAW] = _euler_rates(phi, theta, p, q, r)
     # Kinetics.
     nu = (u, v, w, p, q, r)
     c_rb = _coriolis_rigid_body(nu, model.m_rb)
     c_a = _coriolis_added_mass(nu, model.m_added)
-    cu, cv, cw = _ned_to_body(rot, cur_north, cur_east, 0.0)
+    cu, cv, cw = _ned_to_body(rot, sea.current_north_mps, sea.current_east_mps, 0.0)
     damp = _damping((u - cu, v - cv, w - cw, p, q, r), model.d_lin, model.d_quad)
-    rest = _restoring(rot, x[2], phi, theta, model)
-    zeta, d_north, d_east = _wave_elevation(x[0], x[1], t, amp, omega, wavenumber, cos_dir, sin_dir, phase)
+    rest = _restoring(rot, x[ETA_DOWN], phi, theta, model)
+    zeta, d_north, d_east = _wave_elevation(x[ETA_NORTH], x[ETA_EAST], t, sea)
     wave = _wave_force(rot, psi, zeta, d_north, d_east, model)
-    wind = _wind_force(rot, u, v, wind_north, wind_east, model)
-    thrust = (tau_surge, 0.0, 0.0, 0.0, 0.0, tau_yaw)
+    wind = _wind_force(rot, u, v, forcing.wind_north_mps, forcing.wind_east_mps, model)
+    thrust = (forcing.thrust_surge_n, 0.0, 0.0, 0.0, 0.0, forcing.thrust_yaw_nm)
     for i in range(6):
         tau = wind[i] + wave[i] + thrust[i]
-        out[6 + i] = (tau - c_rb[i] - c_a[i] - damp[i] - rest[i]) / model.m_total[i]
+        out[NU_SURGE + i] = (tau - c_rb[i] - c_a[i] - damp[i] - rest[i]) / model.m_total[i]
 
 
 @numba.njit(cache=True)
-def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, model, slots, substeps, dt,
-                  wind_speed, wind_direction, current_ne, amp, omega, wavenumber, direction, phase):
-    """RK4-integrate one trajectory; returns (slots + 1, 12) [eta, nu] (NED / body) at slot boundaries.
+def integrate_ned(state0, patrol, model, grid, disturbances):
+    """RK4-integrate one trajectory from the state ``state0`` = [eta, nu] (NED / body) along
+    `patrol` (a `Patrol`) on `grid` (a `TimeGrid`) under `disturbances` (`Disturbances`, with
+    one wind speed per sub-step); returns (slots + 1, 12) [eta, nu] at slot boundaries.
 
-    ``waypoints_ne``: (W, 2) route in NED (north, east); ``waypoint0``: index of the first target.
-    ``wind_speed``: one value per sub-step (held over it). Thrust is held over each sub-step too.
+    The thrust and the wind are held over each sub-step.
     """
-    out = np.empty((slots + 1, 12))
+    out = np.empty((grid.slots + 1, STATE_SIZE))
     x = state0.copy()
     out[0] = x
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    cos_dir, sin_dir = np.cos(direction), np.sin(direction)
-    wind_cos, wind_sin = math.cos(wind_direction), math.sin(wind_direction)
-    cur_n, cur_e = current_ne[0], current_ne[1]
+    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    tmp = np.empty(STATE_SIZE)
+    direction = disturbances.wave_direction_rad
+    sea = _Sea(disturbances.wave_amplitude_m, disturbances.wave_omega_rps, disturbances.wave_number_pm,
+               np.cos(direction), np.sin(direction), disturbances.wave_phase_rad,
+               disturbances.current_ne_mps[0], disturbances.current_ne_mps[1])
+    wind_speed = disturbances.wind_speed_mps
+    wind_cos, wind_sin = math.cos(disturbances.wind_direction_rad), math.sin(disturbances.wind_direction_rad)
+    waypoints_ne = patrol.waypoints_ne_m
     n_wp = waypoints_ne.shape[0]
-    wp = waypoint0
+    wp = patrol.first_waypoint
     radius2 = model.acceptance_radius * model.acceptance_radius
+    dt = grid.dt_s
     step = 0
-    for n in range(slots):
-        for _ in range(substeps):
+    for n in range(grid.slots):
+        for _ in range(grid.substeps):
             t = step * dt
-            dn, de = waypoints_ne[wp, 0] - x[0], waypoints_ne[wp, 1] - x[1]
+            dn, de = waypoints_ne[wp, 0] - x[ETA_NORTH], waypoints_ne[wp, 1] - x[ETA_EAST]
             if dn * dn + de * de < radius2:
                 wp = (wp + 1) % n_wp  # patrol: after the last waypoint, back to the first
-            tau_s, tau_y = _autopilot(x, waypoints_ne[wp, 0], waypoints_ne[wp, 1], surge_speed, max_yaw_rate, model)
-            wn, we = wind_speed[step] * wind_cos, wind_speed[step] * wind_sin
-            _derivative(x, t, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir, sin_dir,
-                        phase, model, k1)
-            for i in range(12):
+            tau_s, tau_y = _autopilot(x, waypoints_ne[wp, 0], waypoints_ne[wp, 1], patrol, model)
+            forcing = _Forcing(tau_s, tau_y, wind_speed[step] * wind_cos, wind_speed[step] * wind_sin)
+            _derivative(x, t, forcing, sea, model, k1)
+            for i in range(STATE_SIZE):
                 tmp[i] = x[i] + 0.5 * dt * k1[i]
-            _derivative(tmp, t + 0.5 * dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, model, k2)
-            for i in range(12):
+            _derivative(tmp, t + 0.5 * dt, forcing, sea, model, k2)
+            for i in range(STATE_SIZE):
                 tmp[i] = x[i] + 0.5 * dt * k2[i]
-            _derivative(tmp, t + 0.5 * dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, model, k3)
-            for i in range(12):
+            _derivative(tmp, t + 0.5 * dt, forcing, sea, model, k3)
+            for i in range(STATE_SIZE):
                 tmp[i] = x[i] + dt * k3[i]
-            _derivative(tmp, t + dt, tau_s, tau_y, wn, we, cur_n, cur_e, amp, omega, wavenumber, cos_dir,
-                        sin_dir, phase, model, k4)
-            for i in range(12):
+            _derivative(tmp, t + dt, forcing, sea, model, k4)
+            for i in range(STATE_SIZE):
                 x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             step += 1
         out[n + 1] = x
@@ -505,16 +569,18 @@ def integrate_ned(state0, waypoints_ne, waypoint0, surge_speed, max_yaw_rate, mo
 @numba.njit(cache=True)
 def ned_to_world_rows(states):
     """(T, 12) [eta, nu] NED/body -> (T, 15) rows in VESSEL_COLUMNS order (ENU pose and velocity)."""
-    rows = np.empty((states.shape[0], 15))
+    rows = np.empty((states.shape[0], ROW_SIZE))
     for n in range(states.shape[0]):
         s = states[n]
-        rot = _rotation(s[3], s[4], s[5])
-        vn, ve, vd = _body_to_ned(rot, s[6], s[7], s[8])
-        rows[n, 0], rows[n, 1], rows[n, 2] = s[1], s[0], -s[2]
-        rows[n, 3], rows[n, 4], rows[n, 5] = s[3], s[4], _wrap(0.5 * math.pi - s[5])
+        rot = _rotation(s[ETA_ROLL], s[ETA_PITCH], s[ETA_YAW])
+        vn, ve, vd = _body_to_ned(rot, s[NU_SURGE], s[NU_SWAY], s[NU_HEAVE])
+        row = rows[n]
+        row[ROW_POSITION], row[ROW_POSITION + 1], row[ROW_POSITION + 2] = s[ETA_EAST], s[ETA_NORTH], -s[ETA_DOWN]
+        row[ROW_ATTITUDE], row[ROW_ATTITUDE + 1] = s[ETA_ROLL], s[ETA_PITCH]
+        row[ROW_ATTITUDE + 2] = _wrap(0.5 * math.pi - s[ETA_YAW])
         for i in range(6):
-            rows[n, 6 + i] = s[6 + i]
-        rows[n, 12], rows[n, 13], rows[n, 14] = ve, vn, -vd
+            row[ROW_BODY_VELOCITY + i] = s[NU_SURGE + i]
+        row[ROW_WORLD_VELOCITY], row[ROW_WORLD_VELOCITY + 1], row[ROW_WORLD_VELOCITY + 2] = ve, vn, -vd
     return rows
 
 
@@ -538,10 +604,10 @@ def start_state(start_enu, route_enu, surge_speed_mps: float, hull: HullConstant
         )
     wp0 = int(far[0])
     psi = math.atan2(route_ne[wp0, 1] - east, route_ne[wp0, 0] - north)
-    state = np.zeros(12)
-    state[:3] = north, east, down
-    state[5] = psi
-    state[6] = surge_speed_mps
+    state = np.zeros(STATE_SIZE)
+    state[ETA_NORTH], state[ETA_EAST], state[ETA_DOWN] = north, east, down
+    state[ETA_YAW] = psi
+    state[NU_SURGE] = surge_speed_mps
     return state, route_ne, wp0
 
 
@@ -551,19 +617,14 @@ def _substeps(slot_s: float, hull: HullConstants) -> int:
 
 def _simulate(vessel, slots, slot_s, rng, model, state0, route_ne, wp0, hull):
     substeps = _substeps(slot_s, hull)
-    dt = slot_s / substeps
+    grid = TimeGrid(int(slots), substeps, slot_s / substeps)
+    patrol = Patrol(route_ne, wp0, float(vessel.surge_speed_mps), float(vessel.max_yaw_rate_rps))
     sea = vessel.sea_state
     dist = draw_disturbances(
         sea.wind_speed_mps, sea.current_speed_mps, sea.wave_height_m, sea.wave_period_s,
-        slots * substeps, dt, rng, hull,
+        grid.slots * grid.substeps, grid.dt_s, rng, hull,
     )
-    states = integrate_ned(
-        state0, route_ne, wp0, float(vessel.surge_speed_mps), float(vessel.max_yaw_rate_rps), model,
-        int(slots), substeps, dt, dist.wind_speed_mps, dist.wind_direction_rad,
-        np.array(dist.current_ne_mps), dist.wave_amplitude_m, dist.wave_omega_rps, dist.wave_number_pm,
-        dist.wave_direction_rad, dist.wave_phase_rad,
-    )
-    return ned_to_world_rows(states)
+    return ned_to_world_rows(integrate_ned(state0, patrol, model, grid, dist))
 
 
 def simulate_vessel(vessel, slots: int, slot_s: float, rng: np.random.Generator,
@@ -590,7 +651,7 @@ def vessel_bank(vessel, slots: int, slot_s: float, size: int, seed: int,
     """(size, slots + 1, 15) float64: trajectory k is ``simulate_vessel(vessel, slots, slot_s, bank_rng(seed, k))``."""
     model = hull_model(vessel.mass_kg, vessel.inertia_h_kgm2, vessel.inertia_v_kgm2, hull)
     state0, route_ne, wp0 = start_state(vessel.start, vessel.route, vessel.surge_speed_mps, hull)
-    bank = np.empty((size, slots + 1, len(VESSEL_COLUMNS)))
+    bank = np.empty((size, slots + 1, ROW_SIZE))
     for k in range(size):
         bank[k] = _simulate(vessel, slots, slot_s, bank_rng(seed, k), model, state0, route_ne, wp0, hull)
     return bank

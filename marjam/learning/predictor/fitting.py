@@ -20,6 +20,7 @@ import math
 import sys
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -92,27 +93,48 @@ class _TorchThreads:
             torch.set_num_threads(self.before)
 
 
-def _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1.0, progress=False,
-         threads=1):
-    """Adam on random minibatches for `steps` steps, lr decaying (cosine) to lr * final_lr_frac;
-    the mean training loss.  One torch thread by default: minibatches this small gain
-    nothing from more (measured on 2 cores: 10 ms a step either way), and several threads
-    slow down many times over when another process shares the cores."""
+class _Windows(NamedTuple):
+    """What a fit trains on: hist [S, Z, 4] (as observed), target [S, 3] (true positions, m) and
+    eve [S] (each window's Eve index; None: unknown)."""
+
+    hist: np.ndarray
+    target: np.ndarray
+    eve: np.ndarray | None
+
+
+class _FitSettings(NamedTuple):
+    """How a fit runs: `steps` Adam steps on minibatches of `batch_size` drawn from `seed`, the
+    learning rate decaying (cosine) from `lr` to lr * final_lr_frac."""
+
+    steps: int
+    batch_size: int
+    lr: float
+    seed: int
+    final_lr_frac: float = 1.0
+
+
+def _fit(predictor, windows, settings, progress=False, threads=1):
+    """Adam on random minibatches of `windows` as `settings` say; the mean training loss.  One
+    torch thread by default: minibatches this small gain nothing from more (measured on 2
+    cores: 10 ms a step either way), and several threads slow down many times over when
+    another process shares the cores."""
     with _TorchThreads(threads):
-        return _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress)
+        return _fit_steps(predictor, windows, settings, progress)
 
 
-def _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac, progress):
+def _fit_steps(predictor, windows, settings, progress):
     device = predictor.world_low_m.device
-    hist_t = torch.as_tensor(np.asarray(hist), dtype=torch.float32)
-    target_t = torch.as_tensor(np.asarray(target), dtype=torch.float32)
+    hist_t = torch.as_tensor(np.asarray(windows.hist), dtype=torch.float32)
+    target_t = torch.as_tensor(np.asarray(windows.target), dtype=torch.float32)
     size = hist_t.shape[0]
+    eve = windows.eve
     eve_t = torch.full((size,), -1, dtype=torch.long) if eve is None else torch.as_tensor(np.asarray(eve)).long()
-    generator = torch.Generator().manual_seed(int(seed))
-    optimiser = torch.optim.Adam(predictor.parameters(), lr=lr)
+    steps, final_lr_frac = settings.steps, settings.final_lr_frac
+    generator = torch.Generator().manual_seed(int(settings.seed))
+    optimiser = torch.optim.Adam(predictor.parameters(), lr=settings.lr)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimiser, lambda k: final_lr_frac + (1 - final_lr_frac) * 0.5 * (1 + math.cos(math.pi * k / steps)))
-    batch_size = min(int(batch_size), size)
+    batch_size = min(int(settings.batch_size), size)
     total, order, cursor = 0.0, torch.randperm(size, generator=generator), 0
     bar = None
     if progress:
@@ -140,17 +162,19 @@ def _fit_steps(predictor, hist, target, eve, steps, batch_size, lr, seed, final_
     return total / max(steps, 1)
 
 
-def train_predictor(scenario, episodes=200, epochs=20, seed=0, hidden=64, batch_size=256, lr=3e-3,
+def train_predictor(scenario, episodes, epochs, seed=0, hidden=64, batch_size=256, lr=3e-3,
                     progress=False, data=None, threads=1):
     """An `EvePredictor` trained on `episodes` episodes of the scenario's own Eves.
 
     Adam, minibatches of `batch_size`, `epochs` passes over the windows, the
-    learning rate decaying (cosine) from `lr` to lr / 30.  `data` may hold
+    learning rate decaying (cosine) from `lr` to lr / 30.  `episodes` and `epochs`
+    have no default here: a training run's are `TrainConfig.predictor_episodes`
+    and `predictor_epochs` (`marjam.runs.settings`), the one place they are set.  `data` may hold
     ``(hist, target)`` or ``(hist, target, eve)`` collected beforehand (then
     `episodes` is unused).  The initial weights come from `seed` without
     touching torch's global generator; `threads` torch threads train (None: as
-    set).  On the base scenario (200 episodes: 20,200 windows, 1,580 steps) the
-    defaults take about 10 s on two CPU cores, the `extended` one (3 Eves) 30 s."""
+    set).  On the base scenario (200 episodes: 20,200 windows, 1,580 steps at 20
+    epochs) this takes about 10 s on two CPU cores, the `extended` one (3 Eves) 30 s."""
     s = load_scenario(scenario)
     if data is None:
         hist, target, _, eve = collect_histories(s, episodes, seed, with_eve=True)
@@ -160,8 +184,8 @@ def train_predictor(scenario, episodes=200, epochs=20, seed=0, hidden=64, batch_
         torch.manual_seed(seed)
         predictor = EvePredictor(s, hidden=hidden)
     steps = max(1, int(epochs) * math.ceil(len(hist) / batch_size))
-    _fit(predictor, hist, target, eve, steps, batch_size, lr, seed, final_lr_frac=1 / 30, progress=progress,
-         threads=threads)
+    _fit(predictor, _Windows(hist, target, eve), _FitSettings(steps, batch_size, lr, seed, final_lr_frac=1 / 30),
+         progress=progress, threads=threads)
     return predictor
 
 
@@ -171,16 +195,17 @@ def fine_tune(predictor, hist, target, steps=50, lr=3e-4, batch_size=256, seed=0
     optionally eve [S] (each history's Eve index).  Returns the mean loss."""
     if len(hist) == 0:
         raise ValueError("fine_tune needs at least one history")
-    return _fit(predictor, hist, target, eve, int(steps), batch_size, lr, seed, threads=threads)
+    return _fit(predictor, _Windows(hist, target, eve), _FitSettings(int(steps), batch_size, lr, seed), threads=threads)
 
 
 CACHE_VERSION = 1
 """Part of a cached predictor's key: raised when the fitting changes, so old fits are not reused."""
 
 
-def cached_predictor(scenario, episodes=200, epochs=20, cache=None, threads=1):
+def cached_predictor(scenario, episodes, epochs, cache=None, threads=1):
     """`train_predictor` for `scenario`, fitted once per scenario content and fitting settings:
     with a `cache` folder, a predictor fitted there before (by any run) is loaded instead.
+    `episodes` and `epochs` are the trainer's (`TrainConfig.predictor_episodes`, `predictor_epochs`).
 
     The fit depends on the scenario's Eve patterns, never on a run's seed (it draws from seed 0),
     so the runs of a seed grid share one.  A cached file that fails its checksum is fitted again."""
