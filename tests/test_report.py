@@ -291,7 +291,7 @@ def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figur
     results = load_results(tmp_path)
     budgets = {(r.method, r.run.steps) for r in default_point(results, "approach") if r.run.trained}
     assert budgets == {("SAC-CVAE", 10_000), ("SAC", 10_000), ("DDPG", 10_000), ("TD3", 10_000), ("PPO", 60_000)}
-    assert {r.run.steps for r in default_point(results, "approach", budget=10_000) if r.run.trained} == {10_000}
+    assert {r.run.steps for r in default_point(results, "approach", steps=10_000) if r.run.trained} == {10_000}
     claims = {c["claim"]: c for c in check_claims(results)}
     against_ppo = claims["SAC-CVAE above PPO in total secrecy"]
     assert not against_ppo["holds"]  # 100 against the longer run's 401, not the short run's 20

@@ -32,7 +32,7 @@ import numpy as np
 from ..evaluation import is_above
 from ..tables import table
 from ..runs.methods import METHODS, OURS, PAPER_METHODS
-from .results import budget_note, default_point, scenarios_of
+from .results import steps_note, default_point, scenarios_of
 
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
@@ -92,7 +92,7 @@ def decision(*compared):
 
 def _row(scenario, claim, holds, evidence, *compared):
     decided, why = decision(*compared)
-    budgets = budget_note([r for runs in compared for r in runs])
+    budgets = steps_note([r for runs in compared for r in runs])
     if budgets:
         evidence += f" ({budgets})"
     return {"scenario": scenario, "claim": claim, "holds": bool(holds), "evidence": evidence,

@@ -54,13 +54,13 @@ from ..files import write_figure  # noqa: E402
 from ..runs.methods import FLOORS, METHODS, PAPER_METHODS, PLANNERS  # noqa: E402
 from ..runs.methods import label as method_label  # noqa: E402
 from .results import (  # noqa: E402
-    budget_note,
+    steps_note,
     default_point,
     groups,
     mean_ci95,
     scenario_name,
     scenarios_of,
-    shared_budget,
+    shared_steps,
 )
 
 DPI = 110
@@ -287,9 +287,9 @@ def _missing(present_algos, results, scenario, algos, what="bar"):
     return notes
 
 
-def _budget_notes(runs):
+def _steps_notes(runs):
     """A note saying which budget each trained method of `runs` was read at, where they differ."""
-    note = budget_note(runs)
+    note = steps_note(runs)
     return [f"Each learner at its own largest budget: {note}."] if note else []
 
 
@@ -365,7 +365,7 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
         if algos:
             panels.append((scenario, algos, jam, nojam))
             notes += [f"{scenario}: {note}" for note in
-                      _budget_notes([r for r in jam + nojam if r.run.algo in algos])]
+                      _steps_notes([r for r in jam + nojam if r.run.algo in algos])]
             one_way = [method_label(a) for a in dict.fromkeys(r.run.algo for r in jam)
                        if a not in algos and a in PAPER_METHODS]
             if one_way:
@@ -413,7 +413,7 @@ def objectives(results, out):
         axes[1].set_title("total propulsion energy (lower is better)", fontsize=10)
         fig.suptitle(f"{scenario}: objectives by method")
         notes = _missing({r.run.algo for r in point}, results, scenario, PAPER_METHODS + FLOORS)
-        notes += _budget_notes(point) + _seed_notes(methods) + _zero_notes(zip(labels, secrecy), "total secrecy rate")
+        notes += _steps_notes(point) + _seed_notes(methods) + _zero_notes(zip(labels, secrecy), "total secrecy rate")
         notes += _cut_notes(labels, members, "total_secrecy_rate") + _cut_notes(labels, members, "total_energy_j")
         if bottom > 0:
             notes.append(f"The energy axis starts at {bottom:g} kJ.")
@@ -501,7 +501,7 @@ def convergence(results, out):
             notes.append(f"No curve for {', '.join(missing_curves)}: no training curve (metrics.jsonl) in every "
                          "seed's run.")
         notes += _missing(present, results, scenario, PLANNERS, "line")
-        notes += _budget_notes(point) + _seed_notes(methods)
+        notes += _steps_notes(point) + _seed_notes(methods)
         drawn.append((_save(fig, out / f"fig06_07_convergence_{scenario}.png"), notes))
     if not drawn:
         raise NoData("needs trained runs with jamming on")
@@ -578,11 +578,11 @@ def ablation(results, out):
     panels = []
     for scenario in scenarios_of(results):
         def variant(algo, predictor):
-            return lambda budget: [r for r in default_point(results, scenario, True, predictor=predictor, budget=budget)
+            return lambda budget: [r for r in default_point(results, scenario, True, predictor=predictor, steps=budget)
                                    if r.run.algo == algo and r.run.trained]
 
         chosen = {label: variant(*key) for key, label in ABLATION.items()}
-        budget = shared_budget(results, scenario, chosen.values())
+        budget = shared_steps(results, scenario, chosen.values())
         variants, absent = [], []
         for label, runs_at in chosen.items():
             runs = runs_at(budget)
@@ -701,11 +701,11 @@ def layouts(results, out):
         pairs = []
         for algo in dict.fromkeys(r.run.algo for r in results if r.run.trained):
             def side(actor, algo=algo):
-                return lambda budget: [r for r in default_point(results, scenario, True, actor=actor, budget=budget)
+                return lambda budget: [r for r in default_point(results, scenario, True, actor=actor, steps=budget)
                                        if r.run.algo == algo and r.run.trained]
 
             layouts_at = [side(a) for a in ("per-agent", "joint")]
-            budget = shared_budget(results, scenario, layouts_at)
+            budget = shared_steps(results, scenario, layouts_at)
             sides = [runs_at(budget) for runs_at in layouts_at]
             if all(sides):
                 pairs += [(f"{method_label(algo)}\n{a}\n{budget:,} steps", s)

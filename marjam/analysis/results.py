@@ -23,11 +23,11 @@ from scipy import stats
 from ..errors import BadFile, InvalidInput
 from ..experiments import RUN_MARKER, settings_text
 from ..runs.grid import Run
-from ..runs.methods import FLOORS, METHODS
+from ..runs.methods import METHODS
 from ..runs.methods import label as method_name_label
 from ..runs.settings import evaluation_only_fields
 from ..files import read_json, read_jsonl
-from ..validation import parse_config, setting
+from ..validation import parse_config
 
 TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate",
                  "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
@@ -314,7 +314,7 @@ def default_weights(results, scenario):
     return max(set(pool), key=pool.count)
 
 
-def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent", budget=None):
+def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent", steps=None):
     """The scenario's runs at its default point: the scenario's own reward weights, the
     predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
     the actor layout asked (default per-agent), the default discount, and the training budget
@@ -330,12 +330,12 @@ def default_point(results, scenario, jamming=True, predictor=None, actor="per-ag
     largest = {}
     for r in trained:
         largest[r.method] = max(largest.get(r.method, 0), r.run.steps)
-    return ([r for r in trained if r.run.steps == (largest[r.method] if budget is None else budget)]
+    return ([r for r in trained if r.run.steps == (largest[r.method] if steps is None else steps)]
             + [r for r in pick if not r.run.trained])
 
 
-def budget_note(runs):
-    """"" when the trained `runs` share one budget; else which budget each method was read at
+def steps_note(runs):
+    """"" when the trained `runs` share one training budget (env steps); else which each method was read at
     ("PPO at 600,000 env steps; the others at 40,000"), for a figure's or claim's text."""
     budgets = {}  # {env steps: {method: None}}, the methods in the order met
     for r in runs:
@@ -349,7 +349,7 @@ def budget_note(runs):
     return f"{rest}; the others at {common:,}"
 
 
-def shared_budget(results, scenario, variants):
+def shared_steps(results, scenario, variants):
     """The training budget at which the most of `variants` (functions from a budget to that
     variant's runs) have runs, the largest such: a comparison of variants at one budget, never
     across budgets (None when the scenario has no trained run)."""
