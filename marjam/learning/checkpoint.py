@@ -13,12 +13,8 @@ from pathlib import Path
 
 from ..errors import BadFile
 from ..files import UncheckedFile, is_tensor_file, read_tensors, write_tensors
+from ..runs.folder import BEST_NAME, CHECKPOINT_NAME, REPLAY_NAME
 
-CHECKPOINT_NAME = "checkpoint.pt"
-"""The latest checkpoint of a run: what ``--resume`` continues from."""
-BEST_NAME = "best.pt"
-"""The model whose evaluation on the validation seeds was the run's highest (no loop state)."""
-REPLAY_NAME = "replay_buffer.safetensors"
 FORMAT = 3
 """Version of the training checkpoint's layout (3: safetensors; 2: a torch archive, still read)."""
 READS = (2, 3)
@@ -81,3 +77,7 @@ def load_training_checkpoint(path, device="cpu", policy=False):
     if missing:
         raise BadFile(f"{checkpoint_path(path)}: missing {', '.join(missing)} (not a complete training checkpoint)")
     return saved
+
+
+__all__ = ["BEST_NAME", "CHECKPOINT_NAME", "FORMAT", "READS", "REPLAY_NAME", "checkpoint_path", "load_checkpoint",
+           "load_training_checkpoint", "save_checkpoint"]  # the run folder's names (`marjam.runs.folder`) too
