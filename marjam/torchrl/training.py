@@ -1,17 +1,17 @@
 """What the TorchRL learners share, written once: the run's settings, periodic evaluations under
 marjam's protocol into ``metrics.jsonl``, the best policy kept, the run folder.
 
-A run folder of a TorchRL learner holds what `marjam.learning.Trainer`'s does, in the same
-formats: ``config.json``, ``metrics.jsonl`` (one line per evaluation: ``env_steps``, ``updates``,
-``episodes``, ``wall_s``, ``eval_s``, ``train`` and ``eval``, the SPEC 12 metrics on the
-validation seeds), ``eval.json`` (the final evaluation on the test seeds, with
-``policy_env_steps``), and instead of ``checkpoint.pt`` the actors' weights,
-``torchrl_policy.pt`` (`load_torchrl_policy`).  A run cannot be resumed.
+A run folder of a TorchRL learner holds what `marjam.learning.Trainer`'s does, written by the
+same code (`marjam.runs.folder`): ``config.json``, ``metrics.jsonl`` (one line per evaluation:
+``env_steps``, ``updates``, ``episodes``, ``wall_s``, ``eval_s``, ``train`` and ``eval``, the
+metrics of docs/MODEL.md, "Evaluation protocol", on the validation seeds), ``eval.json`` (the
+final evaluation on the test seeds, with ``policy_env_steps``), and instead of ``checkpoint.pt``
+the actors' weights, ``torchrl_policy.pt`` (`load_torchrl_policy`).  A run cannot be resumed.
+A line's ``train`` holds ``episode_secrecy_rate`` None: the collectors keep the episodes' reward only.
 """
 
 import copy
 import dataclasses
-import json
 import logging
 import os
 import sys
@@ -25,12 +25,20 @@ from tqdm import tqdm
 
 from ..errors import InvalidInput
 from ..evaluation import evaluate
-from ..files import atomic_write, write_json
 from ..learning.config import TrainConfig, resolve_device
 from ..learning.defaults import pace
+from ..runs.folder import (
+    TORCHRL_POLICY_NAME,
+    final_evaluation,
+    metrics_line,
+    write_config,
+    write_eval,
+    write_metrics,
+)
 from .policy import TorchRLPolicy
 
-POLICY_FILE = "torchrl_policy.pt"
+POLICY_FILE = TORCHRL_POLICY_NAME
+"""The policy file's name as `marjam.torchrl.algorithms` imports it (`marjam.runs.folder` owns it)."""
 
 
 def check_train_config(train, algo):
@@ -61,8 +69,8 @@ def episode_returns(rewards, done, running):
 
 
 class RunLog:
-    """A TorchRL learner's run: evaluations every `eval_every` env steps (`TrainConfig`; SPEC 12's
-    protocol on the validation seeds), each a ``metrics.jsonl`` line, the policy of the best kept
+    """A TorchRL learner's run: evaluations every `eval_every` env steps (`TrainConfig`; the
+    evaluation protocol on the validation seeds), each a ``metrics.jsonl`` line, the policy of the best kept
     (``final_policy: best``), and at the end the final evaluation on the test seeds.
 
     `actor` is the trained module (`TorchRLPolicy` plays it); `out` the run folder, or None.
@@ -77,17 +85,15 @@ class RunLog:
         self.next_eval = train.eval_every
         self.best = None  # (total reward, env steps, the actor's weights)
         self.ends_with = None
+        self.config_record = None
+        """The ``config.json`` record, where the run has a folder (the policy file holds it too)."""
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
-            write_json(self.out / "config.json", self.record())
+            self.config_record = write_config(self.out, train, {"name": algo, **asdict(algo_config)}, scenario)
         if "RL_LOGGING_LEVEL" not in os.environ:  # TorchRL's INFO lines (a storage's first fill) go to
             logging.getLogger("torchrl").setLevel(logging.WARNING)  # stdout, between the progress bars
         self.bar = tqdm(total=train.steps, unit="step", desc=f"{algo} on {scenario.name}", file=sys.stderr,
                         disable=not progress, dynamic_ncols=True)
-
-    def record(self):
-        return {"train": asdict(self.train), "algorithm": {"name": self.algo, **asdict(self.algo_config)},
-                "scenario": self.scenario.to_dict()}
 
     def policy(self):
         return TorchRLPolicy(self.actor, name=self.algo)
@@ -110,16 +116,12 @@ class RunLog:
         reward = result["metrics"]["total_reward"]["mean"]
         if self.best is None or reward > self.best[0]:
             self.best = (reward, env_steps, copy.deepcopy(self.actor.state_dict()))
-        self.metrics.append({
-            "env_steps": env_steps, "updates": self.updates, "episodes": self.episodes,
-            "wall_s": round(time.perf_counter() - self.started, 2), "eval_s": round(self.eval_s, 2),
-            "train": {"episode_reward": float(np.mean(self.recent)) if self.recent else None,
-                      **{k: float(v) for k, v in stats.items()}},
-            "eval": result["metrics"]})
+        self.metrics.append(metrics_line(
+            env_steps, self.updates, self.episodes, time.perf_counter() - self.started, self.eval_s,
+            {"episode_reward": float(np.mean(self.recent)) if self.recent else None, **stats}, result["metrics"]))
         self.bar.set_postfix(eval_reward=f"{reward:.1f}", refresh=False)
         if self.out is not None:
-            atomic_write(self.out / "metrics.jsonl",
-                         "".join(json.dumps(line, allow_nan=False) + "\n" for line in self.metrics))
+            write_metrics(self.out, self.metrics)
 
     def finish(self, env_steps):
         """End the run: the best policy put back (``final_policy: best``), its weights saved, the
@@ -129,12 +131,12 @@ class RunLog:
         if self.train.final_policy == "best" and self.best is not None:
             self.actor.load_state_dict(self.best[2])
             self.ends_with = self.best[1]
-        final = {**self.evaluate(self.train.test_seed), "policy_env_steps": self.ends_with}
-        if self.out is not None:
-            torch.save({**self.record(), "policy_env_steps": self.ends_with, "actor": self.actor.state_dict()},
-                       self.out / POLICY_FILE)
-            write_json(self.out / "eval.json", final)
-        return final
+        result = self.evaluate(self.train.test_seed)
+        if self.out is None:
+            return final_evaluation(result, self.ends_with)
+        torch.save({**self.config_record, "policy_env_steps": self.ends_with, "actor": self.actor.state_dict()},
+                   self.out / TORCHRL_POLICY_NAME)
+        return write_eval(self.out, result, self.ends_with)
 
 
 def prepare(train, algo, scenario):
