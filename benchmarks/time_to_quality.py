@@ -158,7 +158,7 @@ def marjam_settings(subject, seed):
     """(TrainConfig, the algorithm's config) of a marjam subject: the defaults, then its preset,
     then its own fields."""
     from marjam.learning.defaults import algo_config_for
-    from marjam.learning.presets import preset
+    from marjam.runs.settings import preset
     from marjam.learning.trainer import TrainConfig
 
     chosen = preset(subject.preset)
@@ -174,14 +174,14 @@ def _run_marjam(subject, scenario, seed, curve, folder):
     config, algo_config = marjam_settings(subject, seed)
 
     class Watch(Callback):
-        seen = 0
+        """Adds each evaluation to the curve; ends the run once it is done (reached, or out of time)."""
 
-        def on_step(self, trainer):
-            if len(trainer.metrics) > self.seen:
-                self.seen = len(trainer.metrics)
-                line = trainer.metrics[-1]
-                curve.add(line["env_steps"], line["eval_s"], line["eval"]["total_reward"]["mean"])
-            trainer.stop_requested = curve.done()
+        def on_step(self, step):
+            return not curve.done()
+
+        def on_evaluation(self, line):
+            curve.add(line["env_steps"], line["eval_s"], line["eval"]["total_reward"]["mean"])
+            return not curve.done()
 
     trainer = Trainer(scenario, config, algo_config=algo_config, out=folder / "run", progress=False)
     final = trainer.train(callbacks=[Watch()])

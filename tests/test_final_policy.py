@@ -29,22 +29,28 @@ def _same_networks(a, b):
     return all(torch.equal(a[k], b[k]) for k in a)
 
 
-class Sabotage(Callback):
-    """After the evaluation at env step 96, wrecks the networks: the later evaluations fall below
-    the earlier ones (this run's, unsabotaged, rise at every evaluation)."""
+def sabotage(trainer, after):
+    """Wreck `trainer`'s networks before its first update past env step `after` (its evaluation
+    there done): the later evaluations fall below the earlier ones (this run's, unsabotaged, rise at
+    every evaluation).  The learner is wrapped, since callbacks only observe."""
+    learn = trainer.learner.learn
 
-    def on_step(self, trainer):
-        if trainer.env_steps == 96:
+    def wreck_then_learn(env_steps):
+        if env_steps == after + trainer.config.envs:
             with torch.no_grad():
                 for parameter in trainer.agent.parameters():
                     parameter.mul_(-3.0)
+        return learn(env_steps)
+
+    trainer.learner.learn = wreck_then_learn
 
 
 @pytest.fixture(scope="module")
 def best_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("best")
     trainer = Trainer(SHORT, TrainConfig(**RUN), out=folder, progress=False)
-    return folder, trainer, trainer.train(callbacks=[Sabotage()])
+    sabotage(trainer, after=96)
+    return folder, trainer, trainer.train()
 
 
 def test_a_run_ends_with_its_best_validation_evaluation(best_run):
@@ -109,20 +115,38 @@ def test_train_with_the_paper_preset_records_its_settings(tmp_path, capsys):
 
 
 class StopAt(Callback):
-    def __init__(self, step):
-        self.step = step
+    """Ends the run at env step `step`, from `on_step` (or, with `evaluation`, from `on_evaluation`)."""
 
-    def on_step(self, trainer):
-        trainer.stop_requested = trainer.env_steps >= self.step
+    def __init__(self, step, evaluation=False):
+        self.step, self.evaluation = step, evaluation
+        self.ended_with = None
+
+    def on_step(self, step):
+        return self.evaluation or step.env_steps < self.step
+
+    def on_evaluation(self, line):
+        return not self.evaluation or line["env_steps"] < self.step
+
+    def on_end(self, final):
+        self.ended_with = final
 
 
 def test_a_callback_can_end_a_run_early_with_its_closing_evaluations(tmp_path):
     trainer = Trainer(SHORT, TrainConfig(**RUN), out=tmp_path, progress=False)
-    final = trainer.train(callbacks=[StopAt(50)])
+    stop = StopAt(50)
+    final = trainer.train(callbacks=[stop])
     lines = _lines(tmp_path)
     assert trainer.env_steps == 50 and [line["env_steps"] for line in lines] == [24, 48, 50]
     assert load_checkpoint(tmp_path / CHECKPOINT_NAME)["env_steps"] == 50  # checkpointed where it stopped
     assert final["seed"] == 1000 and (tmp_path / "eval.json").is_file()
+    assert stop.ended_with == final
+
+
+def test_a_callback_can_end_a_run_at_an_evaluation(tmp_path):
+    trainer = Trainer(SHORT, TrainConfig(**RUN), out=tmp_path, progress=False)
+    final = trainer.train(callbacks=[StopAt(48, evaluation=True)])
+    assert [line["env_steps"] for line in _lines(tmp_path)] == [24, 48]  # no closing evaluation needed
+    assert trainer.env_steps == 48 and final["policy_env_steps"] in (24, 48)
 
 
 def test_train_paces_a_binding_budget_as_the_paper_unless_told_otherwise(tmp_path):

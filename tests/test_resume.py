@@ -7,7 +7,7 @@ import pytest
 from test_learning import tiny_config
 
 from marjam.cli import main
-from marjam.files import read_json
+from marjam.files import read_json, write_tensors
 from marjam.learning.checkpoint import CHECKPOINT_NAME, REPLAY_NAME, load_checkpoint
 from marjam.learning.trainer import TrainConfig, Trainer
 
@@ -121,32 +121,55 @@ def test_replay_buffer_round_trips_exactly():
         assert np.array_equal(value.numpy(), b.sample(5)[key].numpy()) or key  # same draws, same rows
 
 
-def test_the_loop_calls_a_users_callbacks_after_its_own(tmp_path):
-    from marjam.learning.callbacks import Callback, EvaluateAndCheckpoint
+def test_a_users_callbacks_see_every_step_each_evaluation_after_its_step_and_the_end(tmp_path):
+    from marjam.learning.callbacks import Callback, ProgressBar
 
     class Log(Callback):
         def __init__(self):
             self.calls = []
 
-        def on_start(self, trainer):
-            self.calls.append(("start", trainer.env_steps))
+        def on_start(self, run):
+            self.calls.append(("start", run.env_steps, run.steps))
 
-        def on_step(self, trainer):
-            self.calls.append(("step", trainer.env_steps, len(trainer.metrics)))
+        def on_step(self, step):
+            self.calls.append(("step", step.env_steps))
 
-        def on_end(self, trainer):
-            self.calls.append(("end", trainer.env_steps))
+        def on_evaluation(self, line):
+            self.calls.append(("evaluation", line["env_steps"]))
+            line["env_steps"] = -1  # its own copy: the run's line stays
+
+        def on_end(self, final):
+            self.calls.append(("end", final["policy_env_steps"], final["seed"]))
 
     log = Log()
     trainer = Trainer(SHORT, TrainConfig(algo="sac", steps=96, predictor=False, **RUN), out=tmp_path, progress=False)
-    trainer.train(callbacks=[log])
-    assert log.calls[0] == ("start", 0) and log.calls[-1] == ("end", 96)
-    steps = [c for c in log.calls if c[0] == "step"]
-    assert [c[1] for c in steps] == list(range(2, 97, 2))
-    # the evaluation at env step 48 has run (and its metrics line exists) when the user's callback sees step 48
-    assert ("step", 48, 1) in steps and ("step", 46, 0) in steps
-    assert isinstance(trainer.callbacks[-2], Callback) and any(isinstance(c, EvaluateAndCheckpoint)
-                                                               for c in trainer.callbacks)
+    final = trainer.train(callbacks=[log])
+    assert log.calls[0] == ("start", 0, 96) and log.calls[-1] == ("end", final["policy_env_steps"], 1000)
+    assert [c[1] for c in log.calls if c[0] == "step"] == list(range(2, 97, 2))
+    # each evaluation is handed over right after its step's on_step
+    assert log.calls[log.calls.index(("step", 48)) + 1] == ("evaluation", 48)
+    assert [c[1] for c in log.calls if c[0] == "evaluation"] == [48, 96]
+    assert [line["env_steps"] for line in trainer.metrics] == [48, 96]
+    assert isinstance(trainer.callbacks[0], ProgressBar) and trainer.callbacks[-1] is log  # the trainer's own first
+
+
+def test_a_checkpoint_from_before_the_trainer_did_its_callbacks_work_resumes_exactly(tmp_path):
+    """A checkpoint written while the evaluations and the predictor's fine-tuning were callbacks
+    keeps their state under the callbacks' class names: a resume reads it there."""
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    _train(whole, "sac-cvae", 96, True)
+    _train(parts, "sac-cvae", 48, True)
+    saved = load_checkpoint(parts)
+    progress = saved["progress"]
+    progress["callbacks"] = {"FineTunePredictor": progress.pop("eve_histories"),
+                             "EvaluateAndCheckpoint": {"best": progress.pop("best_evaluation")},
+                             **progress["callbacks"]}
+    write_tensors(parts / CHECKPOINT_NAME, saved)
+    resumed = Trainer.resume(parts, steps=96, progress=False)
+    assert resumed.resume_note is None
+    resumed.train()
+    assert _metrics_without_wall_clock(parts) == _metrics_without_wall_clock(whole)
+    assert (parts / "eval.json").read_bytes() == (whole / "eval.json").read_bytes()
 
 
 def test_resume_may_move_a_run_to_another_device_but_not_change_its_settings(tmp_path, capsys):

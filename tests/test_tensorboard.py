@@ -8,18 +8,23 @@ import numpy as np
 import pytest
 from test_learning import tiny_config
 
-from marjam.learning.callbacks import TENSORBOARD_FOLDER, Callback, TensorBoardLog, TensorBoardMissing
+from marjam.learning.callbacks import Callback, TensorBoardLog, TensorBoardMissing
 from marjam.learning.trainer import TrainConfig, Trainer
+from marjam.runs.folder import TENSORBOARD_FOLDER
 
 SHORT = {"time": {"slots": 12}}  # episodes of 12 slots: with 2 copies, two end every 24 env steps
 RUN = dict(algo="sac-cvae", predictor=False, envs=2, eval_every=48, eval_episodes=2, learning_starts=24,
            updates_per_step=1.0)
 
 
-def _train(folder, steps, callbacks=(), **trainer):
-    trainer = Trainer(SHORT, TrainConfig(steps=steps, **RUN), algo_config=tiny_config("sac-cvae"), out=folder,
-                      progress=False, **trainer)
-    trainer.train(callbacks=callbacks)
+def _trainer(folder, steps, **trainer):
+    return Trainer(SHORT, TrainConfig(steps=steps, **RUN), algo_config=tiny_config("sac-cvae"), out=folder,
+                   progress=False, **trainer)
+
+
+def _train(folder, steps, **trainer):
+    trainer = _trainer(folder, steps, **trainer)
+    trainer.train()
     return trainer
 
 
@@ -76,23 +81,24 @@ class Killed(Exception):
 
 
 class KillAt(Callback):
-    """Kills the run at env step `at`, its log's points so far on disk (the worst case: the
-    points after the last checkpoint are there for the resumed run to duplicate)."""
+    """Kills `trainer`'s run at env step `at`, its log's points so far on disk (the worst case:
+    the points after the last checkpoint are there for the resumed run to duplicate)."""
 
-    def __init__(self, at):
-        self.at = at
+    def __init__(self, trainer, at):
+        self.trainer, self.at = trainer, at
 
-    def on_step(self, trainer):
-        if trainer.env_steps == self.at:
-            next(c for c in trainer.callbacks if isinstance(c, TensorBoardLog)).writer.flush()
+    def on_step(self, step):
+        if step.env_steps == self.at:
+            next(c for c in self.trainer.callbacks if isinstance(c, TensorBoardLog)).writer.flush()
             raise Killed
 
 
 def test_a_killed_and_resumed_run_continues_its_log_with_no_step_twice_or_out_of_order(tmp_path):
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     _train(whole, 144)
+    killed = _trainer(parts, 144)
     with pytest.raises(Killed):
-        _train(parts, 144, callbacks=[KillAt(70)])  # 22 env steps past the checkpoint of step 48
+        killed.train(callbacks=[KillAt(killed, 70)])  # 22 env steps past the checkpoint of step 48
     Trainer.resume(parts, progress=False).train()
     stopped_and_resumed, uninterrupted = _log(parts), _log(whole)
     assert set(stopped_and_resumed) == set(uninterrupted)

@@ -1,15 +1,20 @@
-"""The training loop's periodic side jobs, as small objects the loop calls (as SB3's callbacks).
+"""What watches a training run from outside, as small objects the trainer hands what happened:
+BenchMARL's callbacks, with SB3's way to stop early.
 
-`Trainer.train` steps the copies, hands the transitions to its learner, lets it learn, then
-calls every callback's `on_step` in order; `on_start` before the first step and `on_end` after
-the last, and `on_checkpoint` just before each checkpoint is taken.  A callback with state a
-resumed run must continue from gives it in `state_dict` (kept in the checkpoint's progress) and
-takes it back in `load_state_dict`.
+`marjam.learning.Trainer.train` does the run's work itself (stepping, learning, the predictor's
+fine-tuning, evaluations and checkpoints, the best model, the final policy), and hands each
+callback, in order: a `RunStart` before the first step (`on_start`), a `StepInfo` after every
+step (`on_step`), each periodic evaluation's ``metrics.jsonl`` line before its checkpoint is
+taken (`on_evaluation`), and the final evaluation, as ``eval.json`` holds it (`on_end`).  What a
+callback is handed is its own copy: it observes and cannot change the run, except to end it early,
+by returning False from `on_step` or `on_evaluation`.  A callback with state a resumed run must
+continue from gives it in `state_dict` (kept in the checkpoint's progress under its class name)
+and takes it back in `load_state_dict`, before `on_start`.
 """
 
 import time
 import warnings
-from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,22 +22,69 @@ from tqdm import tqdm
 
 from ..errors import Notice
 from ..evaluation import METRICS
+from ..runs.folder import EPISODE_MEANS
+
+
+@dataclass(frozen=True)
+class RunStart:
+    """The run as it starts or resumes."""
+
+    algo: str
+    scenario: str
+    """The scenario's name."""
+    steps: int
+    """The run's budget, in env steps summed over the copies."""
+    env_steps: int
+    """The env steps taken already (0, or a resumed run's)."""
+    eval_s: float
+    """The seconds spent evaluating so far."""
+    metrics: tuple
+    """The ``metrics.jsonl`` lines so far (a resumed run's)."""
+    starting: np.ndarray
+    """bool [copies]: the copies whose episode starts now (a resumed run's others are in progress)."""
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """One step of every copy, after the learner's update (and the predictor's fine-tuning, when due)."""
+
+    env_steps: int
+    episodes: int
+    """The training episodes finished so far."""
+    reward: np.ndarray
+    """[copies] the team reward of this step."""
+    secrecy: np.ndarray
+    """[copies] the secrecy rate of this step (bit/s/Hz)."""
+    energy_j: np.ndarray
+    """[copies] the propulsion energy of this step, summed over the UAVs (J)."""
+    ended: np.ndarray
+    """bool [copies]: the copies whose episode ended at this step (and began again)."""
+    recent_rewards: tuple
+    """The total rewards of the latest training episodes (up to 20)."""
+    recent_secrecy: tuple
+    """Their total secrecy rates (bit/s/Hz)."""
+    stats: dict
+    """The learner's statistics of its latest update (and ``predictor_loss``)."""
+    eval_s: float
+    """The seconds spent evaluating so far."""
 
 
 class Callback:
-    """Does nothing; subclasses override what they need."""
+    """Does nothing; subclasses override what they need.  `on_step` and `on_evaluation` may return
+    False to end the run after this step (anything else, None included, lets it go on)."""
 
-    def on_start(self, trainer):
-        pass
+    def on_start(self, run):
+        """Before the first step: `run`, a `RunStart`."""
 
-    def on_step(self, trainer):
-        pass
+    def on_step(self, step):
+        """After each step: `step`, a `StepInfo`."""
 
-    def on_end(self, trainer):
-        pass
+    def on_evaluation(self, line):
+        """After each evaluation, before its checkpoint: `line`, its ``metrics.jsonl`` line.  What
+        this callback's `state_dict` holds is brought up to this step here."""
 
-    def on_checkpoint(self, trainer):
-        """Just before the checkpoint of this step is taken: bring what it writes up to this step."""
+    def on_end(self, final):
+        """After the final evaluation: `final`, the ``eval.json`` record (`marjam.runs.folder.write_eval`)."""
 
     def state_dict(self):
         return {}
@@ -45,123 +97,32 @@ def _next_multiple(steps, every):
     return (steps // every + 1) * every
 
 
-class FineTunePredictor(Callback):
-    """Keeps the latest Eve histories met in training with the true positions, and fine-tunes the
-    LSTM predictor on them every `every` env steps (the paper's periodic fine-tuning)."""
-
-    def __init__(self, every, capacity=20_000):
-        self.every, self.capacity = every, capacity
-        self.hist, self.target, self.size = deque(), deque(), 0
-
-    def on_start(self, trainer):
-        self.next = _next_multiple(trainer.env_steps, self.every)
-
-    def on_step(self, trainer):
-        sim = trainer.sim
-        self.hist.append(sim.eve_hist.reshape(-1, *sim.eve_hist.shape[2:]).astype(np.float32))
-        self.target.append(sim.eve_pos.reshape(-1, 3).astype(np.float32))
-        self.size += len(self.hist[-1])
-        while self.size > self.capacity:
-            self.size -= len(self.hist.popleft())
-            self.target.popleft()
-        if trainer.env_steps >= self.next:
-            from .predictor import (
-                fine_tune,  # the LSTM's fitting, only for runs that have one
-            )
-
-            trainer.stats["predictor_loss"] = fine_tune(trainer.predictor, np.concatenate(self.hist),
-                                                        np.concatenate(self.target))
-            self.next += self.every
-
-    def state_dict(self):
-        return {"hist": list(self.hist), "target": list(self.target), "size": self.size}
-
-    def load_state_dict(self, state):
-        self.hist = deque(np.asarray(h) for h in state["hist"])
-        self.target = deque(np.asarray(t) for t in state["target"])
-        self.size = int(state["size"])
-
-
-class EvaluateAndCheckpoint(Callback):
-    """Every `every` env steps, and at the last: evaluate on the validation seeds, add the line
-    to the run's metrics and checkpoint the run (`Trainer.save`).  An evaluation above every
-    earlier one keeps the model as the run's best (`Trainer.keep_best`); with
-    ``final_policy='best'`` the run ends with that model (`Trainer.restore_best`)."""
-
-    def __init__(self, every):
-        self.every = every
-        self.last = None
-        """The latest evaluation (the progress bar shows it)."""
-        self.best = None
-        """{'env_steps', 'total_reward'} of the best evaluation so far (None before the first)."""
-
-    def on_start(self, trainer):
-        self.next = _next_multiple(trainer.env_steps, self.every)
-
-    def on_step(self, trainer):
-        if trainer.env_steps >= self.next or trainer.env_steps >= trainer.config.steps:
-            self._evaluate(trainer)
-            self.next += self.every
-
-    def _evaluate(self, trainer):
-        begun = time.perf_counter()
-        self.last = trainer.evaluate()
-        trainer.eval_s += time.perf_counter() - begun
-        trainer.wall_s = trainer.clock()
-        reward = self.last["metrics"]["total_reward"]["mean"]
-        if self.best is None or reward > self.best["total_reward"]:
-            self.best = {"env_steps": trainer.env_steps, "total_reward": reward}
-            if trainer.config.final_policy == "best":
-                trainer.keep_best()
-        trainer.metrics.append(trainer.metrics_line(self.last))
-        for callback in trainer.callbacks:
-            callback.on_checkpoint(trainer)
-        trainer.save(trainer.progress())
-
-    def on_end(self, trainer):
-        if not trainer.metrics or trainer.metrics[-1]["env_steps"] != trainer.env_steps:  # stopped early
-            self._evaluate(trainer)
-        if trainer.config.final_policy == "best" and self.best is not None:
-            trainer.ends_with = self.best["env_steps"]
-            if self.best["env_steps"] != trainer.env_steps:
-                trainer.restore_best()
-
-    def state_dict(self):
-        return {"best": self.best}
-
-    def load_state_dict(self, state):
-        self.best = state.get("best")
-
-
 class ProgressBar(Callback):
     """A tqdm bar of env steps, with the recent training reward and secrecy and the last evaluation."""
 
-    def __init__(self, evaluations, enabled=True):
-        self.evaluations, self.enabled = evaluations, enabled
+    def __init__(self, enabled=True):
+        self.enabled = enabled
+        self.post = {}
 
-    def on_start(self, trainer):
-        c = trainer.config
-        self.bar = tqdm(total=c.steps, initial=trainer.env_steps, unit="step", desc=f"{c.algo} on {trainer.scenario.name}",
+    def on_start(self, run):
+        self.bar = tqdm(total=run.steps, initial=run.env_steps, unit="step", desc=f"{run.algo} on {run.scenario}",
                         disable=not self.enabled, dynamic_ncols=True)
-        self.shown = trainer.env_steps
+        self.shown = run.env_steps
 
-    def on_step(self, trainer):
-        self.bar.update(trainer.env_steps - self.shown)
-        self.shown = trainer.env_steps
-        post, recent = {}, trainer.recent
-        if recent["reward"]:
-            post["reward"] = f"{np.mean(recent['reward']):.1f}"
-            post["secrecy"] = f"{np.mean(recent['secrecy']):.1f} bit/s/Hz"
-        if self.evaluations.last is not None:
-            post["eval_reward"] = f"{self.evaluations.last['metrics']['total_reward']['mean']:.1f}"
-        self.bar.set_postfix(post, refresh=False)
+    def on_step(self, step):
+        self.bar.update(step.env_steps - self.shown)
+        self.shown = step.env_steps
+        if step.recent_rewards:
+            self.post["reward"] = f"{np.mean(step.recent_rewards):.1f}"
+            self.post["secrecy"] = f"{np.mean(step.recent_secrecy):.1f} bit/s/Hz"
+        self.bar.set_postfix(self.post, refresh=False)
 
-    def on_end(self, trainer):
+    def on_evaluation(self, line):
+        self.post["eval_reward"] = f"{line['eval']['total_reward']['mean']:.1f}"
+        self.bar.set_postfix(self.post, refresh=False)
+
+    def on_end(self, final):
         self.bar.close()
-
-
-TENSORBOARD_FOLDER = "tensorboard"
-"""In a run folder: the run's TensorBoard log (`TensorBoardLog`)."""
 
 
 class TensorBoardMissing(Notice):
@@ -201,7 +162,7 @@ class TensorBoardLog(Callback):
     run's record; this log is a view of the same numbers (as float32) and a few more.
 
     A resumed run continues the log.  Every point up to a checkpoint is written and flushed before
-    the checkpoint is taken (`on_checkpoint`); the resumed run's writer opens with ``purge_step``
+    the checkpoint is taken (`on_evaluation`); the resumed run's writer opens with ``purge_step``
     one past the checkpoint's step, so TensorBoard drops the points the stopped run wrote after the
     checkpoint, and the resumed run writes them again: no step twice.  A resume from a checkpoint
     without this log's state (a run trained without the log) starts the log again (``purge_step``
@@ -216,7 +177,7 @@ class TensorBoardLog(Callback):
         self.writer = None
         self._restored = None
 
-    def on_start(self, trainer):
+    def on_start(self, run):
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
@@ -224,37 +185,55 @@ class TensorBoardLog(Callback):
                           "(metrics.jsonl has the evaluations): pip install 'marjam[tensorboard]'",
                           TensorBoardMissing, stacklevel=2)
             return
-        step, restored, self._restored = trainer.env_steps, self._restored, None
+        step, restored, self._restored = run.env_steps, self._restored, None
         if restored is not None:  # the log is written up to this checkpoint's step
             self.totals = {k: np.asarray(v, dtype=np.float64).copy() for k, v in restored.items()}
-            purge_step, self.lines_logged = step + 1, len(trainer.metrics)
+            purge_step = step + 1
         else:  # a fresh run, or a resumed one that kept no log: start it again
-            unknown = np.where(trainer.sim.slot == 0, 0.0, np.nan)  # an episode whose start was not seen
+            unknown = np.where(run.starting, 0.0, np.nan)  # an episode whose start was not seen
             self.totals = {name: unknown.copy() for name in _EPISODE_TOTALS}
-            purge_step, self.lines_logged = 0, 0
+            purge_step = 0
         self.writer = SummaryWriter(self.folder, purge_step=purge_step)
         self.seen = step  # the env step whose points are written
         self.stats_step = step if restored is not None else -1  # the same, for the learner's statistics
         self.next_point = _next_multiple(step, self.every)
-        self.clock = (step, time.perf_counter(), trainer.eval_s)
+        self.clock = (step, time.perf_counter(), run.eval_s)
         if restored is None:  # the evaluations so far filled in, with the statistics their lines hold
-            for line in trainer.metrics:
-                self._log_statistics(line["env_steps"], {k: v for k, v in line["train"].items() if k not in
-                                                         ("episode_reward", "episode_secrecy_rate") and v is not None})
-        self._log_evaluations(trainer)
+            for line in run.metrics:
+                self._log_statistics(line["env_steps"], _statistics(line))
+            for line in run.metrics:
+                self._log_evaluation(line)
 
-    def on_step(self, trainer):
-        if self.writer is not None:
-            self._catch_up(trainer)
+    def on_step(self, step):
+        """Write this step's points, each once: the episodes that ended, and the learner's
+        statistics when due."""
+        if self.writer is None:
+            return
+        if step.env_steps > self.seen:
+            self.seen = step.env_steps
+            self.totals["total_reward"] += step.reward
+            self.totals["total_secrecy_rate"] += step.secrecy
+            self.totals["total_energy_j"] += step.energy_j
+            if step.ended.any():
+                for name, total in self.totals.items():
+                    known = total[step.ended][np.isfinite(total[step.ended])]
+                    if known.size:
+                        self.writer.add_scalar(f"train_episode/{_named(name, METRICS[name][1])}", known.mean(),
+                                               step.env_steps)
+                    total[step.ended] = 0.0
+        if step.env_steps >= self.next_point:
+            self._log_statistics(step.env_steps, step.stats, step.eval_s)
 
-    def on_checkpoint(self, trainer):
-        if self.writer is not None:
-            self._catch_up(trainer, point=True)
-            self.writer.flush()
+    def on_evaluation(self, line):
+        """The evaluation, and the learner's statistics at its step, written and flushed before the checkpoint."""
+        if self.writer is None:
+            return
+        self._log_statistics(line["env_steps"], _statistics(line), line["eval_s"])
+        self._log_evaluation(line)
+        self.writer.flush()
 
-    def on_end(self, trainer):
+    def on_end(self, final):
         if self.writer is not None:
-            self._catch_up(trainer)
             self.writer.close()
             self.writer = None
 
@@ -264,29 +243,9 @@ class TensorBoardLog(Callback):
     def load_state_dict(self, state):
         self._restored = state.get("totals")
 
-    def _catch_up(self, trainer, point=False):
-        """Write this step's points, each once: the episodes that ended, the learner's statistics
-        when due (or at a checkpoint: `point`), and the evaluations not yet logged."""
-        step, sim = trainer.env_steps, trainer.sim
-        if step > self.seen:
-            self.seen = step
-            self.totals["total_reward"] += sim.reward
-            self.totals["total_secrecy_rate"] += sim.secrecy
-            self.totals["total_energy_j"] += sim.energy_j.sum(axis=1)
-            ended = sim.slot == 0  # the copies whose episode ended at this step (and began again)
-            if ended.any():
-                for name, total in self.totals.items():
-                    known = total[ended][np.isfinite(total[ended])]
-                    if known.size:
-                        self.writer.add_scalar(f"train_episode/{_named(name, METRICS[name][1])}", known.mean(), step)
-                    total[ended] = 0.0
-        if point or step >= self.next_point:
-            self._log_statistics(step, trainer.stats, trainer.eval_s)
-        self._log_evaluations(trainer)
-
     def _log_statistics(self, step, stats, eval_s=None):
-        """The learner's statistics at `step` and, with `eval_s` (the run's evaluation seconds so
-        far), the training speed since the previous point."""
+        """The learner's statistics at `step` (once) and, with `eval_s` (the run's evaluation
+        seconds so far), the training speed since the previous point."""
         if step <= self.stats_step:
             return
         self.stats_step, self.next_point = step, _next_multiple(step, self.every)
@@ -300,12 +259,15 @@ class TensorBoardLog(Callback):
                 self.writer.add_scalar("time/env_steps_per_s", (step - steps_then) / seconds, step)
             self.clock = (step, now, eval_s)
 
-    def _log_evaluations(self, trainer):
-        """The evaluations of the metrics.jsonl lines not yet logged."""
-        for line in trainer.metrics[self.lines_logged:]:
-            step = line["env_steps"]
-            for name, summary in line["eval"].items():
-                tag = _named(name, METRICS.get(name, ("", ""))[1])
-                for statistic, value in summary.items():
-                    self.writer.add_scalar(f"eval/{tag}/{statistic}", value, step)
-        self.lines_logged = len(trainer.metrics)
+    def _log_evaluation(self, line):
+        """The evaluation of a metrics.jsonl line."""
+        step = line["env_steps"]
+        for name, summary in line["eval"].items():
+            tag = _named(name, METRICS.get(name, ("", ""))[1])
+            for statistic, value in summary.items():
+                self.writer.add_scalar(f"eval/{tag}/{statistic}", value, step)
+
+
+def _statistics(line):
+    """The learner's statistics a metrics.jsonl line holds: its ``train`` but the episodes' means."""
+    return {k: v for k, v in line["train"].items() if k not in EPISODE_MEANS and v is not None}

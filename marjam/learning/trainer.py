@@ -1,13 +1,14 @@
 """The centralised trainer: many simulated episodes at once, one replay buffer, periodic evaluation.
 
-Budgets are env steps summed over the copies stepped at once (SPEC 11):
-``steps=50_000, envs=8`` is 50,000 env steps in all, and with
-``updates_per_step=1`` as many gradient updates.  A run folder holds
+Budgets are env steps summed over the copies stepped at once (docs/MODEL.md, "Algorithms",
+budgets and seeds): ``steps=50_000, envs=8`` is 50,000 env steps in all, and with
+``updates_per_step=1`` as many gradient updates.  A run folder (`marjam.runs.folder`) holds
 ``config.json``, ``metrics.jsonl`` (one line per evaluation), ``checkpoint.pt``
 (the latest, written atomically; `marjam.learning.checkpoint`), beside it
-``replay_buffer.safetensors`` (off-policy, while it fits `replay_save_mib`),
-``eval.json`` (the final evaluation) and ``tensorboard/`` (the curves as a TensorBoard log, where
-the `tensorboard` package is installed: `marjam.learning.callbacks.TensorBoardLog`).
+``replay_buffer.safetensors`` (off-policy, while it fits `replay_save_mib`), ``best.pt`` (the
+best evaluation's model), ``eval.json`` (the final evaluation) and ``tensorboard/`` (the curves
+as a TensorBoard log, where the `tensorboard` package is installed:
+`marjam.learning.callbacks.TensorBoardLog`).
 
 **Resume is exact.**  A checkpoint holds everything the run continues from: the
 networks and optimiser, the normalisers, the predictor and its history pool, every
@@ -21,17 +22,18 @@ whole and atomically from the checkpoint's lines, so a crash at any point leaves
 line duplicated or missing.
 Every algorithm of `marjam.learning.algorithms` runs through this one loop, on
 the same budget, inputs and evaluation; how each learns from the transitions
-is its learner's business (`marjam.learning.learners`), and the periodic side
-jobs (evaluation and checkpoint, the predictor's fine-tuning, the progress bar)
-are the callbacks' (`marjam.learning.callbacks`).  A fresh run, a resumed one
-and a loaded policy are built by one constructor, `Trained.build`
-(`marjam.learning.trained`).
+is its learner's business (`marjam.learning.learners`).  The loop's periodic work is its own:
+the predictor's fine-tuning, the evaluations with their checkpoints, the best model kept and the
+policy the run ends with.  Callbacks (`marjam.learning.callbacks`: the progress bar, the
+TensorBoard log, a user's) only observe: they are handed each step, each evaluation's line and
+the final evaluation, and may end the run early.  A fresh run, a resumed one and a loaded policy
+are built by one constructor, `Trained.build` (`marjam.learning.trained`).
 """
 
 import copy
 import dataclasses
-import json
 import time
+from collections import deque
 from dataclasses import asdict
 from pathlib import Path
 
@@ -40,30 +42,34 @@ import torch
 
 from ..errors import InvalidInput
 from ..evaluation import evaluate
-from ..files import atomic_write, read_jsonl, read_tensors, write_json, write_tensors
+from ..files import read_tensors, write_tensors
 from ..policies import make_policy
+from ..runs.folder import (
+    BEST_NAME,
+    CHECKPOINT_NAME,
+    REPLAY_NAME,
+    TENSORBOARD_FOLDER,
+    final_evaluation,
+    metrics_line,
+    read_metrics,
+    write_config,
+    write_eval,
+    write_metrics,
+)
 from ..scenario import Scenario, load_scenario
 from ..sim.layout import uav_names
 from ..sim.simulator import BatchedSimulator
 from ..validation import parse_config, shown
 from .actors import ACTOR_LAYOUTS
 from .algorithms import ALGORITHMS, algorithm
-from .callbacks import TENSORBOARD_FOLDER, EvaluateAndCheckpoint, FineTunePredictor, ProgressBar, TensorBoardLog
-from .checkpoint import (
-    BEST_NAME,
-    CHECKPOINT_NAME,
-    FORMAT,
-    REPLAY_NAME,
-    load_training_checkpoint,
-    save_checkpoint,
-)
+from .callbacks import ProgressBar, RunStart, StepInfo, TensorBoardLog
+from .checkpoint import FORMAT, load_training_checkpoint, save_checkpoint
 from .config import TrainConfig, resolve_device
 from .defaults import algo_config_for, resolve_train_config
 from .inputs import NetworkInputs
 from .learners import make_learner
 from .replay import ReplayBuffer
 from .trained import LearnedPolicy, Trained
-
 
 PREDICTOR_CACHE = ".predictors"
 """Beside a run folder: the predictors fitted for its runs and its siblings' (`cached_predictor`)."""
@@ -73,8 +79,8 @@ class Trainer:
     """Trains any algorithm of `ALGORITHMS` centrally on a scenario; see the module docstring
     for the run folder.  `algo_config` defaults to the algorithm's own defaults.  `model` (a
     `Trained`) and `resumed` (the step count, metrics and loop state of its checkpoint) are what
-    `resume` passes to continue a run rather than start one.  `tensorboard`: write the run's
-    TensorBoard log into its folder (`TensorBoardLog`)."""
+    `resume` passes to continue a run rather than start one.  `progress`: show a progress bar;
+    `tensorboard`: write the run's TensorBoard log into its folder (`TensorBoardLog`)."""
 
     def __init__(self, scenario, config=None, algo_config=None, out=None, progress=True, model=None, resumed=None,
                  tensorboard=True):
@@ -114,8 +120,12 @@ class Trainer:
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
         self.resume_note = None
         self.stats, self.wall_s, self.eval_s = {}, 0.0, 0.0
+        self.best_evaluation = None
+        """{'env_steps', 'total_reward'} of the run's best evaluation so far (None before the first)."""
         self.best_model = None
         """The checkpoint content of the best model kept (`keep_best`), in memory."""
+        self.eve_histories = EveHistories() if self.predictor is not None else None
+        """What the predictor is fine-tuned on (`fine_tune_predictor`); None without a predictor."""
         self.ends_with = None
         """The env step of the policy the run ends with (`TrainConfig.final_policy`)."""
 
@@ -166,8 +176,7 @@ class Trainer:
         torch.set_num_threads(config.threads)
         metrics = saved.get("metrics")
         if metrics is None:  # a format-2 checkpoint: its lines are in the folder's metrics.jsonl only
-            path = Path(run_dir) / "metrics.jsonl"
-            metrics = read_jsonl(path, "metrics file", required=("env_steps",)) if path.is_file() else []
+            metrics = read_metrics(run_dir)
         model = Trained.from_checkpoint(saved, Path(run_dir) / CHECKPOINT_NAME, resolve_device(config.device),
                                         configs=(config, algo_config, scenario))
         trainer = cls(scenario, out=run_dir, progress=progress, model=model, tensorboard=tensorboard, resumed={
@@ -205,7 +214,7 @@ class Trainer:
             return
         self._save_buffer()
         save_checkpoint(self.out / CHECKPOINT_NAME, self.checkpoint(progress))
-        atomic_write(self.out / "metrics.jsonl", "".join(json_line(line) + "\n" for line in self.metrics))
+        write_metrics(self.out, self.metrics)
 
     def _save_buffer(self):
         buffer, path = self.learner.buffer, self.out / REPLAY_NAME
@@ -225,13 +234,12 @@ class Trainer:
         return evaluate(self.scenario, self.policy(), episodes or c.eval_episodes,
                         c.eval_seed if seed is None else seed, progress=False)
 
-    def _callbacks(self):
-        evaluations = EvaluateAndCheckpoint(self.config.eval_every)
-        fine_tuning = [FineTunePredictor(self.config.predictor_finetune_every)] if self.predictor is not None else []
-        # ten points of the learner's statistics per evaluation interval
+    def _observers(self):
+        """The trainer's own callbacks: the progress bar, and the TensorBoard log (ten points of the
+        learner's statistics per evaluation interval) where the run has a folder."""
         board = ([TensorBoardLog(self.out / TENSORBOARD_FOLDER, max(1, self.config.eval_every // 10))]
                  if self.tensorboard and self.out is not None else [])
-        return fine_tuning + [evaluations, ProgressBar(evaluations, self.progress_bar)] + board
+        return [ProgressBar(self.progress_bar)] + board
 
     def _start(self):
         """The copies, fresh or restored exactly from the checkpoint resumed from; returns the
@@ -252,6 +260,13 @@ class Trainer:
         self.eval_s = float(saved.get("eval_s", 0.0))
         self._clock_origin = time.perf_counter() - self.wall_s
         self.learner.load_state_dict(saved["learner"])
+        # a checkpoint written while callbacks did this work keeps it under their class names
+        former = saved["callbacks"]
+        self.best_evaluation = (saved["best_evaluation"] if "best_evaluation" in saved
+                                else former.get("EvaluateAndCheckpoint", {}).get("best"))
+        if self.eve_histories is not None:
+            self.eve_histories.load_state_dict(saved["eve_histories"] if "eve_histories" in saved
+                                               else former["FineTunePredictor"])
         for callback in self.callbacks:
             callback.load_state_dict(saved["callbacks"].get(type(callback).__name__, {}))
         torch.set_rng_state(saved["torch_rng"])
@@ -265,37 +280,111 @@ class Trainer:
                 "episode_secrecy": self.episode_secrecy, "stats": self.stats, "wall_s": self.wall_s, "eval_s": self.eval_s,
                 "learner": self.learner.state_dict(), "torch_rng": torch.get_rng_state(),
                 "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
+                "best_evaluation": self.best_evaluation,
+                "eve_histories": None if self.eve_histories is None else self.eve_histories.state_dict(),
                 "callbacks": {type(cb).__name__: cb.state_dict() for cb in self.callbacks}}
 
     def train(self, callbacks=()):
         """Run to `config.steps` env steps; returns the final evaluation on the test seeds
-        (`test_seed` on, SPEC 12's shape).  The periodic evaluations in `metrics.jsonl` use the
-        validation seeds (`eval_seed` on).  `callbacks` (`marjam.learning.callbacks.Callback`s) are
-        called after the trainer's own, in order; one that sets ``trainer.stop_requested`` ends the
-        run after this step (as an SB3 callback returning False), with its closing evaluations."""
+        (`test_seed` on; docs/MODEL.md, "Evaluation protocol"), as ``eval.json`` holds it.
+
+        Every step: the copies act and their transitions are stored, the learner learns, the
+        predictor is fine-tuned when due (`fine_tune_predictor`), the callbacks see the step
+        (`Callback.on_step`), then every `eval_every` env steps and at the last the policy is
+        evaluated on the validation seeds and the run checkpointed (`evaluate_and_checkpoint`).
+        `callbacks` (`marjam.learning.callbacks.Callback`s) observe after the trainer's own
+        (`_observers`); one whose ``on_step`` or ``on_evaluation`` returns False ends the run after
+        this step (as an SB3 callback's), with its closing evaluation and checkpoint.  The run ends
+        with the policy `TrainConfig.final_policy` names (`_final_policy`)."""
         c = self.config
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
-            write_json(self.out / "config.json", {"train": asdict(c), "algorithm": asdict(self.algo_config),
-                                                  "scenario": self.scenario.to_dict()})
-        self.callbacks = self._callbacks() + list(callbacks)
+            write_config(self.out, c, asdict(self.algo_config), self.scenario)
+        self.callbacks = self._observers() + list(callbacks)
+        """What observes this run: the trainer's own callbacks, then `train`'s."""
         self.raw = self._start()
-        for callback in self.callbacks:
-            callback.on_start(self)
-        self.stop_requested = False
-        while self.env_steps < c.steps and not self.stop_requested:
+        self._next_evaluation = _next_multiple(self.env_steps, c.eval_every)
+        self._next_fine_tuning = _next_multiple(self.env_steps, c.predictor_finetune_every)
+        self._tell("on_start", RunStart(
+            algo=c.algo, scenario=self.scenario.name, steps=c.steps, env_steps=self.env_steps, eval_s=self.eval_s,
+            metrics=copy.deepcopy(tuple(self.metrics)), starting=self.sim.slot == 0))
+        carry_on = True
+        while self.env_steps < c.steps and carry_on:
             self.raw = self._step(self.raw)
             self.env_steps += c.envs
             self.stats = self.learner.learn(self.env_steps) or self.stats
-            for callback in self.callbacks:
-                callback.on_step(self)
-        self.ends_with = self.env_steps
-        for callback in self.callbacks:
-            callback.on_end(self)
-        final = {**self.evaluate(seed=c.test_seed), "policy_env_steps": self.ends_with}
-        if self.out is not None:
-            write_json(self.out / "eval.json", final)
+            if self.eve_histories is not None:
+                self.eve_histories.add(self.sim)
+                if self.env_steps >= self._next_fine_tuning:
+                    self.fine_tune_predictor()
+                    self._next_fine_tuning += c.predictor_finetune_every
+            carry_on = self._tell("on_step", self._step_info())
+            if self.env_steps >= self._next_evaluation or self.env_steps >= c.steps:
+                carry_on = self.evaluate_and_checkpoint() and carry_on
+                self._next_evaluation += c.eval_every
+        if not self.metrics or self.metrics[-1]["env_steps"] != self.env_steps:  # ended early
+            self.evaluate_and_checkpoint()
+        self.ends_with = self._final_policy()
+        result = self.evaluate(seed=c.test_seed)
+        final = (write_eval(self.out, result, self.ends_with) if self.out is not None
+                 else final_evaluation(result, self.ends_with))
+        self._tell("on_end", copy.deepcopy(final))
         return final
+
+    def _tell(self, hook, what):
+        """Hand `what` to every callback's `hook`, in order; False where one asked to end the run."""
+        answers = [getattr(callback, hook)(what) for callback in self.callbacks]
+        return all(answer is not False for answer in answers)
+
+    def _step_info(self):
+        """What the callbacks see of the step just taken (`StepInfo`): copies, never the trainer's arrays."""
+        sim = self.sim
+        return StepInfo(env_steps=self.env_steps, episodes=self.episodes, reward=sim.reward.copy(),
+                        secrecy=sim.secrecy.copy(), energy_j=sim.energy_j.sum(axis=1), ended=sim.slot == 0,
+                        recent_rewards=tuple(self.recent["reward"]), recent_secrecy=tuple(self.recent["secrecy"]),
+                        stats=dict(self.stats), eval_s=self.eval_s)
+
+    def fine_tune_predictor(self):
+        """Fine-tune the LSTM predictor on the latest Eve histories met in training, with the true
+        positions (docs/MODEL.md, "Eves: motion, observation and prediction"): its loss becomes the
+        learner's statistic ``predictor_loss``."""
+        from .predictor import (
+            fine_tune,  # the LSTM's fitting, only for runs that have one
+        )
+
+        self.stats["predictor_loss"] = fine_tune(self.predictor, *self.eve_histories.arrays())
+
+    def evaluate_and_checkpoint(self):
+        """Evaluate on the validation seeds, keep the model if it is the best so far (where the run
+        ends with its best: `keep_best`), add the metrics line, hand it to the callbacks, then
+        checkpoint (`save`).  Returns False where a callback asked to end the run."""
+        begun = time.perf_counter()
+        result = self.evaluate()
+        self.eval_s += time.perf_counter() - begun
+        self.wall_s = self.clock()
+        reward = result["metrics"]["total_reward"]["mean"]
+        if self.best_evaluation is None or reward > self.best_evaluation["total_reward"]:
+            self.best_evaluation = {"env_steps": self.env_steps, "total_reward": reward}
+            if self.config.final_policy == "best":
+                self.keep_best()
+        line = metrics_line(self.env_steps, self.agent.updates, self.episodes, self.wall_s, self.eval_s,
+                            {"episode_reward": _mean(self.recent["reward"]),
+                             "episode_secrecy_rate": _mean(self.recent["secrecy"]), **self.stats},
+                            result["metrics"])
+        self.metrics.append(line)
+        carry_on = self._tell("on_evaluation", copy.deepcopy(line))  # before the checkpoint: theirs is in it
+        self.save(self.progress())
+        return carry_on
+
+    def _final_policy(self):
+        """Put in place the policy the run ends with (`TrainConfig.final_policy`: its best
+        evaluation's, or the last); returns the env step it was met at."""
+        best = self.best_evaluation
+        if self.config.final_policy != "best" or best is None:
+            return self.env_steps
+        if best["env_steps"] != self.env_steps:
+            self.restore_best()
+        return best["env_steps"]
 
     def _step(self, raw):
         """One slot of every copy: act on `raw`, store the transitions, count finished episodes;
@@ -338,23 +427,8 @@ class Trainer:
         saved = self.best_model if self.best_model is not None else load_training_checkpoint(self.out / BEST_NAME)
         self.model.restore(saved)
 
-    def metrics_line(self, result):
-        """The metrics.jsonl line of an evaluation `result` at this step."""
-        return {"env_steps": self.env_steps, "updates": self.agent.updates, "episodes": self.episodes,
-                "wall_s": round(self.wall_s, 2), "eval_s": round(self.eval_s, 2),
-                "train": {"episode_reward": _mean(self.recent["reward"]),
-                          "episode_secrecy_rate": _mean(self.recent["secrecy"]),
-                          **{k: float(v) for k, v in self.stats.items()}},
-                "eval": {k: v for k, v in result["metrics"].items()}}
-
-
 def _shown(value):
     return f"{value.name!r} (as changed)" if isinstance(value, Scenario) else shown(value)
-
-
-def json_line(line):
-    """One metrics.jsonl line (no NaN or infinity: JSON has none)."""
-    return json.dumps(line, allow_nan=False)
 
 
 def available_memory(device):
@@ -382,13 +456,48 @@ def _mean(values):
     return float(np.mean(values)) if values else None
 
 
+def _next_multiple(steps, every):
+    return (steps // every + 1) * every
+
+
+class EveHistories:
+    """The latest Eve histories met in training (each Eve's history rows per copy, at most
+    `capacity`), with the Eves' true positions: what `Trainer.fine_tune_predictor` fits the LSTM
+    predictor on (the paper's periodic fine-tuning)."""
+
+    def __init__(self, capacity=20_000):
+        self.capacity = capacity
+        self.hist, self.target, self.size = deque(), deque(), 0
+
+    def add(self, sim):
+        """The histories and positions of this step of every copy of `sim`, the oldest dropped past `capacity`."""
+        self.hist.append(sim.eve_hist.reshape(-1, *sim.eve_hist.shape[2:]).astype(np.float32))
+        self.target.append(sim.eve_pos.reshape(-1, 3).astype(np.float32))
+        self.size += len(self.hist[-1])
+        while self.size > self.capacity:
+            self.size -= len(self.hist.popleft())
+            self.target.popleft()
+
+    def arrays(self):
+        """(histories, true positions), one row per Eve and step kept."""
+        return np.concatenate(self.hist), np.concatenate(self.target)
+
+    def state_dict(self):
+        return {"hist": list(self.hist), "target": list(self.target), "size": self.size}
+
+    def load_state_dict(self, state):
+        self.hist = deque(np.asarray(h) for h in state["hist"])
+        self.target = deque(np.asarray(t) for t in state["target"])
+        self.size = int(state["size"])
+
+
 def train(scenario, out=None, progress=True, algo_config=None, **config):
     """Train with `TrainConfig(**config)`; returns (trainer, final evaluation)."""
     trainer = Trainer(scenario, TrainConfig(**config), algo_config=algo_config, out=out, progress=progress)
     return trainer, trainer.train()
 
 
-__all__ = ["ALGORITHMS", "ACTOR_LAYOUTS", "LearnedPolicy", "TrainConfig", "Trainer", "train"]
+__all__ = ["ACTOR_LAYOUTS", "ALGORITHMS", "LearnedPolicy", "TrainConfig", "Trainer", "train"]
 
 
 def evaluate_beside_baselines(scenario, trained_result, baselines=("random", "hover")):
