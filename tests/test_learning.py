@@ -9,13 +9,14 @@ import pytest
 import torch
 
 import marjam
+from marjam.errors import InvalidConfig
 from marjam.learning.actors import per_agent_specs
 from marjam.learning.algorithms import ALGORITHMS, algorithm
 from marjam.learning.checkpoint import load_checkpoint, save_checkpoint
 from marjam.learning.ddpg import DDPG, TD3
 from marjam.learning.networks import CVAE
 from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
-from marjam.learning.sac import SAC, SACConfig
+from marjam.learning.sac import SAC, SACCVAE, SACConfig, SACCVAEConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
 
@@ -100,9 +101,9 @@ def test_the_lstm_predictor_shrinks_the_inputs_and_trains_along(tmp_path):
     assert trainer.env_steps == 96
 
 
-def small_agent(use_cvae, **changes):
-    config = SACConfig(use_cvae=use_cvae, hidden=(32, 32), cvae_hidden=(32, 32), **changes)
-    return SAC(6, per_agent_specs({"alice": 5, "bob_0": 4}), config)
+def small_agent(cls, **changes):
+    config = cls.config_class(hidden=(32, 32), cvae_hidden=(32, 32), **changes)
+    return cls(6, per_agent_specs({"alice": 5, "bob_0": 4}), config)
 
 
 def random_batch(n=16, seed=0):
@@ -122,14 +123,15 @@ def changed(before, module):
     return all(not torch.equal(b, p) for b, p in zip(before, module.parameters()))
 
 
-@pytest.mark.parametrize("use_cvae", [True, False])
-def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_update(use_cvae):
-    agent = small_agent(use_cvae)
-    before = {name: parameters(getattr(agent, name)) for name in ("value", "q", "actor", "cvae")}
+@pytest.mark.parametrize("cls", [SACCVAE, SAC])
+def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_update(cls):
+    agent = small_agent(cls)
+    learners = ("value", "q", "actor") + (("cvae",) if cls is SACCVAE else ())
+    before = {name: parameters(getattr(agent, name)) for name in learners}
     target_before = parameters(agent.value_target)
     alpha_before = agent.log_alpha.item()
     agent.update(random_batch())
-    for name in ("value", "q", "actor") + (("cvae",) if use_cvae else ()):
+    for name in learners:
         assert changed(before[name], getattr(agent, name)), name
     assert agent.log_alpha.item() != alpha_before
     tau = agent.config.tau
@@ -138,21 +140,37 @@ def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_updat
 
 
 def test_sac_cvae_reports_the_batchs_mean_advantage_condition_and_its_regulariser():
-    agent, batch = small_agent(True), random_batch()
+    agent, batch = small_agent(SACCVAE), random_batch()
     with torch.no_grad():  # zeta = tanh(min Q(s, a) - V(s)) (Eq. 26) before the update moves the critics
         zeta = torch.tanh(agent.q(batch["state"], batch["action"]).min(0).values - agent.value(batch["state"]).squeeze(-1))
     stats = agent.update(batch)
     assert stats["zeta"] == pytest.approx(zeta.mean().item(), rel=1e-5)
     assert stats["regulariser"] > 0
-    assert "zeta" not in small_agent(False).update(batch)
+    assert "zeta" not in small_agent(SAC).update(batch)
 
 
 def test_the_cvae_is_frozen_after_its_first_k_updates():
-    agent = small_agent(True, cvae_updates=1)
+    agent = small_agent(SACCVAE, cvae_updates=1)
     agent.update(random_batch(seed=1))
     frozen = parameters(agent.cvae)
     agent.update(random_batch(seed=2))
     assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvae.parameters()))
+
+
+def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by_the_class():
+    # asdict(config) is hashed into run identities: SAC's keeps SAC-CVAE's fields, both keep use_cvae first
+    sac, sac_cvae = (dataclasses.asdict(algorithm(name).config()) for name in ("sac", "sac-cvae"))
+    assert list(sac) == list(sac_cvae) == [
+        "use_cvae", "batch_size", "gamma", "hidden", "lr", "tau", "initial_alpha", "target_entropy_per_dim",
+        "cvae_hidden", "latent_per_action", "latent_scale", "cvae_updates", "kl_weight", "q_scale", "zeta_star"]
+    assert sac_cvae == {**sac, "use_cvae": True} and sac["use_cvae"] is False
+    assert type(algorithm("sac-cvae").config()) is SACCVAEConfig and type(algorithm("sac").config()) is SACConfig
+    assert algorithm("sac-cvae").config(use_cvae=True).use_cvae  # a saved config states it: still read
+    for name, wrong in (("sac-cvae", False), ("sac", True)):
+        with pytest.raises(InvalidConfig, match="use_cvae.*choose the algorithm"):
+            algorithm(name).config(use_cvae=wrong)
+    with pytest.raises(ValueError, match="SACCVAE takes a SACCVAEConfig"):
+        SACCVAE(6, per_agent_specs({"alice": 5}), SACConfig())
 
 
 def deterministic_agent(cls):

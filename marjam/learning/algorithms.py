@@ -1,14 +1,14 @@
 """The algorithms the centralised trainer runs, by the names the command line uses.
 
-=========== ================================= ==========================================
-name        agent (module)                    what
-=========== ================================= ==========================================
-sac-cvae    `SAC` (sac), ``use_cvae=True``    the paper's method: SAC whose actor picks CVAE latents
-sac         `SAC` (sac), ``use_cvae=False``   conventional SAC with its state-value net
-ddpg        `DDPG` (ddpg)                     deterministic actor, one critic
-td3         `TD3` (ddpg)                      DDPG + twin critics, target smoothing, delayed actor
-ppo         `PPO` (ppo)                       on-policy, clipped surrogate, GAE
-=========== ================================= ==========================================
+=========== ================= ==========================================
+name        agent (module)    what
+=========== ================= ==========================================
+sac-cvae    `SACCVAE` (sac)   the paper's method: SAC whose actor picks CVAE latents
+sac         `SAC` (sac)       conventional SAC with its state-value net
+ddpg        `DDPG` (ddpg)     deterministic actor, one critic
+td3         `TD3` (ddpg)      DDPG + twin critics, target smoothing, delayed actor
+ppo         `PPO` (ppo)       on-policy, clipped surrogate, GAE
+=========== ================= ==========================================
 """
 
 import dataclasses
@@ -18,7 +18,7 @@ from ..errors import InvalidConfig
 from ..validation import parse_config
 from .ddpg import DDPG, TD3
 from .ppo import PPO
-from .sac import SAC
+from .sac import SAC, SACCVAE
 
 
 @dataclass(frozen=True)
@@ -39,8 +39,8 @@ class Algorithm:
 
 
 ALGORITHMS = {a.name: a for a in (
-    Algorithm("sac-cvae", SAC, {"use_cvae": True}),
-    Algorithm("sac", SAC, {"use_cvae": False}),
+    Algorithm("sac-cvae", SACCVAE),
+    Algorithm("sac", SAC),
     Algorithm("ddpg", DDPG),
     Algorithm("td3", TD3),
     Algorithm("ppo", PPO),

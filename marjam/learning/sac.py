@@ -1,16 +1,14 @@
-"""SAC-CVAE (paper Section V-C, Algorithms 1-2) and the conventional SAC it refines (V-B).
+"""The conventional SAC of paper Section V-B and SAC-CVAE (V-C, Algorithms 1-2), which refines it.
 
-One class serves both: with ``use_cvae=False`` it is the paper's conventional
-SAC with its state-value net (Haarnoja et al. 2018); with ``use_cvae=True``
-the actor becomes a latent Gaussian policy whose latents an
-advantage-conditioned CVAE decodes into actions.  The two differ only where
-the paper says they do: the actor's loss and what the actor outputs.
-Equation numbers are those of ``paper.tex``: J_V (22), J_Q (23), J_pi (24),
-the condition c (25), the advantage zeta (26), J_C (27), the refined J_pi (29).
+`SAC` is the paper's conventional SAC with its state-value net (Haarnoja et al. 2018).
+`SACCVAE` keeps its critics and overrides what the paper changes (docs/MODEL.md, "Algorithms"):
+the actor becomes a latent Gaussian policy whose latents an advantage-conditioned CVAE decodes
+into actions, its loss is the refined J_pi, and the CVAE trains by J_C for the first K updates.
+Equation numbers are those of ``paper.tex``: J_V (22), J_Q (23), J_pi (24), the condition c
+(25), the advantage zeta (26), J_C (27), the refined J_pi (29).
 
-V(s) and the twin Q(s, a) are centralised (global state, joint action); in
-the ``per-agent`` actor layout each UAV's CVAE reads its own observation too,
-with the condition c_i = o_i || zeta.
+V(s) and the twin Q(s, a) are centralised (global state, joint action); in the ``per-agent``
+actor layout each UAV's CVAE reads its own observation too, with the condition c_i = o_i || zeta.
 """
 
 import copy
@@ -19,17 +17,24 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ..validation import setting
+from ..validation import CROSS_CHECKS, setting
 from .agent import Agent, frozen, soft_update
 from .networks import CVAE, QEnsemble, SquashedGaussian, mlp
 
 
 @dataclass
 class SACConfig:
-    """Hyper-parameters of SAC and SAC-CVAE; defaults are the paper's where it states them."""
+    """Hyper-parameters of SAC; defaults are the paper's where it states them.
 
-    use_cvae: bool = True
-    """SAC-CVAE (True) or the conventional SAC (False)."""
+    A config's `asdict` is hashed into its run's identity and saved in checkpoints and records,
+    so SAC's stays the dict it was when one config served both algorithms: it holds SAC-CVAE's
+    fields too (SAC ignores them), and `use_cvae`.  `SACCVAEConfig` differs in that field only.
+    """
+
+    use_cvae: bool = False
+    """Which algorithm the config is for, fixed by its class (SAC: false, `SACCVAEConfig`: true),
+    not a switch: the class picks the algorithm.  Kept, and still accepted at its one value, so
+    that saved configs and run identities, which hold it, read as before."""
     batch_size: int = setting(256, ge=1, le=65_536)
     """Minibatch size (the paper: 128, its preset `marjam.learning.presets`; 256 with 1/8 of an
     update per env step reached quality sooner, measured)."""
@@ -46,63 +51,75 @@ class SACConfig:
     target_entropy_per_dim: float = -1.0
     """Target entropy per latent (SAC-CVAE) or action (SAC) dimension: -dim, as usual."""
     cvae_hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
-    """Hidden layers of the CVAE's encoder and decoder (ours; A2PO uses 750)."""
+    """SAC-CVAE: hidden layers of the CVAE's encoder and decoder (ours; A2PO uses 750)."""
     latent_per_action: int = setting(2, ge=1, le=64)
-    """Latent dimensions per action dimension (A2PO: twice the action size)."""
+    """SAC-CVAE: latent dimensions per action dimension (A2PO: twice the action size)."""
     latent_scale: float = setting(2.0, gt=0)
-    """The actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
+    """SAC-CVAE: the actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
     cvae_updates: int = setting(50_000, ge=0)
-    """K: the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours: the
-    length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
+    """SAC-CVAE: K, the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours:
+    the length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
     kl_weight: float = setting(0.1, ge=0)
-    """iota, the KL weight of J_C.  Ours: A2PO's offline 1.0 collapsed the posterior online
-    (the decoder ignored the latent, leaving the actor no say: no learning in 20,000 steps,
+    """SAC-CVAE: iota, the KL weight of J_C.  Ours: A2PO's offline 1.0 collapsed the posterior
+    online (the decoder ignored the latent, leaving the actor no say: no learning in 20,000 steps,
     measured), 0.1 keeps the latent informative."""
     q_scale: float = setting(2.5, ge=0)
-    """lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
+    """SAC-CVAE: lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
     zeta_star: float = 1.0
-    """The optimal advantage condition zeta* (paper: 1)."""
+    """SAC-CVAE: the optimal advantage condition zeta* (paper: 1)."""
+
+
+@dataclass
+class SACCVAEConfig(SACConfig):
+    """Hyper-parameters of SAC-CVAE: `SACConfig`'s fields, the CVAE's among them used."""
+
+    use_cvae: bool = True
+
+
+def _fixed_use_cvae(config):
+    """`use_cvae` at any value but its class's is refused, never obeyed: the algorithm decides."""
+    fixed = type(config).use_cvae
+    if config.use_cvae != fixed:
+        yield "use_cvae", config.use_cvae, (f"fixed to {str(fixed).lower()} in {type(config).__name__}: "
+                                            "choose the algorithm instead (sac-cvae or sac)")
+
+
+CROSS_CHECKS.update({SACConfig: _fixed_use_cvae, SACCVAEConfig: _fixed_use_cvae})
 
 
 class SAC(Agent):
-    """Centralised critics, one actor (and, in SAC-CVAE, one CVAE) per `ActorSpec`."""
+    """Centralised critics, one actor per `ActorSpec`."""
 
     config_class = SACConfig
 
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
         config = config or self.config_class()
+        if config.use_cvae != self.config_class.use_cvae:
+            raise ValueError(f"{type(self).__name__} takes a {self.config_class.__name__} (use_cvae "
+                             f"{self.config_class.use_cvae}), got a {type(config).__name__} with use_cvae {config.use_cvae}")
         super().__init__(actor_specs, config)
         self.value = mlp(state_dim, 1, config.hidden)
         self.value_target = copy.deepcopy(self.value).requires_grad_(False)
         self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2)
-        n, width, a = len(self.actor_specs), self.input_width, self.member_action_dim
-        if config.use_cvae:  # the actor reads c = input || zeta and picks latents the CVAE decodes
-            latent = config.latent_per_action * a
-            self.cvae = CVAE(a, width + 1, latent, config.cvae_hidden, n=n)
-            self.actor = SquashedGaussian(width + 1, latent, config.hidden, scale=config.latent_scale, n=n)
-        else:
-            self.cvae = nn.Module()  # none: SAC's actor outputs the action itself
-            self.actor = SquashedGaussian(width, a, config.hidden, n=n)
-        self.target_entropy = config.target_entropy_per_dim * n * (latent if config.use_cvae else a)
+        sampled = self._build_policy()
+        self.target_entropy = config.target_entropy_per_dim * len(self.actor_specs) * sampled
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
-        learners = [self.value, self.q, self.actor, self.cvae]  # a CVAE past its K updates: no gradient
-        self._finish([p for m in learners for p in m.parameters()] + [self.log_alpha], device, config.lr)
+        self._finish([p for m in self._learners() for p in m.parameters()] + [self.log_alpha], device, config.lr)
+
+    def _build_policy(self):
+        """The actors, a ~ pi(. | x); returns the width per actor of what they sample (the target entropy's)."""
+        self.actor = SquashedGaussian(self.input_width, self.member_action_dim, self.config.hidden,
+                                      n=len(self.actor_specs))
+        return self.member_action_dim
+
+    def _learners(self):
+        """The networks the optimiser moves, in its order (a checkpoint keeps its state by position)."""
+        return [self.value, self.q, self.actor]
 
     # --- acting ---------------------------------------------------------------
-    def _condition(self, x, zeta):
-        """c = x || zeta (Eq. 25) for every actor: x [n, B, W], zeta [B, 1] -> [n, B, W + 1]."""
-        return torch.cat([x, zeta.unsqueeze(0).expand(x.shape[0], -1, -1)], dim=-1)
-
-    def _actors(self, x, deterministic=False, zeta=None):
-        """Every actor's action and log-density.  SAC: a ~ pi(. | x).  SAC-CVAE: z ~ pi(. | c)
-        with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's."""
-        if not self.config.use_cvae:
-            return self.actor(x, deterministic)
-        if zeta is None:
-            zeta = torch.full((x.shape[1], 1), self.config.zeta_star, device=x.device)
-        c = self._condition(x, zeta)
-        latent, log_prob = self.actor(c, deterministic)
-        return self.cvae.decode(latent, c), log_prob
+    def _actors(self, x, deterministic=False):
+        """Every actor's action a ~ pi(. | x) and its log-density."""
+        return self.actor(x, deterministic)
 
     # --- learning -------------------------------------------------------------
     @property
@@ -119,64 +136,103 @@ class SAC(Agent):
         decoders frozen), so this is the same step as one backward per loss.
         """
         cfg = self.config
-        state, action = batch["state"], batch["action"]
+        state = batch["state"]
         x = self.stack_inputs(batch)
         alpha = self.alpha.detach()
 
         value = self.value(state).squeeze(-1)
-        q_buffer = self.q(state, action)
+        q_buffer = self.q(state, batch["action"])
         with torch.no_grad():
             # Q_hat = r + gamma V_target(s') (Eq. 23)
             q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * \
                 self.value_target(batch["next_state"]).squeeze(-1)
-            # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
-            zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
-        with frozen(self.q, self.cvae):  # the actor's losses move the actor only
-            if cfg.use_cvae:
-                # a*: z* ~ pi(.|c*) with c* = s || zeta*, and a_zeta: z ~ pi(.|s || zeta), both decoded,
-                # in one pass over the batch twice
-                n_batch = len(state)
-                both, log_prob = self._actors(torch.cat([x, x], dim=1),
-                                              zeta=torch.cat([torch.full_like(zeta, cfg.zeta_star), zeta]))
-                new_action, conditioned_action = (self.joint_action(a) for a in both.split(n_batch, dim=1))
-                log_prob = log_prob[:, :n_batch].sum(0)
-            else:  # a ~ pi(.|s)
-                new_action, log_prob = self._actors(x)
-                new_action, log_prob = self.joint_action(new_action), log_prob.sum(0)
-            q_new = self.q(state, new_action).min(0).values
+        losses, q_new, log_prob, stats = self._policy_losses(batch, x, value, q_buffer, alpha)
 
         # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
         value_loss = 0.5 * ((value - (q_new - alpha * log_prob).detach()) ** 2).mean()
         # J_Q (Eq. 23): the soft Bellman residual of both Q networks
         q_loss = 0.5 * ((q_buffer - q_target) ** 2).mean(-1).sum()
-        if cfg.use_cvae:
-            # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
-            scale = cfg.q_scale / q_new.abs().mean().detach().clamp_min(1e-6)
-            regulariser = ((action - conditioned_action) ** 2).sum(-1)
-            actor_loss = (-scale * q_new + regulariser + alpha * log_prob).mean()
-        else:
-            # J_pi (Eq. 24): alpha log pi(f(eps; s) | s) - Q(s, f(eps; s))
-            actor_loss = (alpha * log_prob - q_new).mean()
         alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-        total = value_loss + q_loss + actor_loss + alpha_loss
-        stats = {}
-        if cfg.use_cvae and self.updates < cfg.cvae_updates:  # Algorithm 2: J_C (Eq. 27) for the first K
-            # summed over the actors' CVAEs, each on c = its own input || zeta
-            reconstruction, kl = self.cvae.terms(self.split_action(action), self._condition(x, zeta))
-            cvae_loss = reconstruction + cfg.kl_weight * kl
-            total = total + cvae_loss
-            stats.update(cvae_loss=cvae_loss.item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
-        if cfg.use_cvae:  # what the refined J_pi saw: the batch's mean condition and behaviour-cloning term
-            stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item())
 
         self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        (value_loss + q_loss + alpha_loss + sum(losses.values())).backward()
         self.optimizer.step()
         soft_update(self.value_target, self.value, cfg.tau)
         self.updates += 1
-        stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=actor_loss.item(),
+        stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=losses["actor_loss"].item(),
                      alpha=alpha.item(), entropy=-log_prob.mean().item())
         return stats
 
+    def _policy_losses(self, batch, x, value, q_buffer, alpha):
+        """The policy's losses by name ('actor_loss': J_pi), and from the same sample what J_V and
+        the temperature need: min Q(s, a ~ pi) and the summed log pi [B]; and its statistics."""
+        with frozen(self.q):  # the actor's loss moves the actor only
+            # a ~ pi(.|s)
+            actions, log_prob = self._actors(x)
+            q_new = self.q(batch["state"], self.joint_action(actions)).min(0).values
+        log_prob = log_prob.sum(0)
+        # J_pi (Eq. 24): alpha log pi(f(eps; s) | s) - Q(s, f(eps; s))
+        return {"actor_loss": (alpha * log_prob - q_new).mean()}, q_new, log_prob, {}
 
-__all__ = ["SAC", "SACConfig"]
+
+class SACCVAE(SAC):
+    """SAC whose actors pick latents, one advantage-conditioned CVAE per `ActorSpec` decoding them."""
+
+    config_class = SACCVAEConfig
+
+    def _build_policy(self):
+        """The CVAEs, then actors reading c = x || zeta (Eq. 25) that pick their latents; returns the latent width."""
+        cfg, n, a = self.config, len(self.actor_specs), self.member_action_dim
+        latent = cfg.latent_per_action * a
+        self.cvae = CVAE(a, self.input_width + 1, latent, cfg.cvae_hidden, n=n)
+        self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, n=n)
+        return latent
+
+    def _learners(self):
+        return [*super()._learners(), self.cvae]  # a CVAE past its K updates: no gradient
+
+    # --- acting ---------------------------------------------------------------
+    def _condition(self, x, zeta):
+        """c = x || zeta (Eq. 25) for every actor: x [n, B, W], zeta [B, 1] -> [n, B, W + 1]."""
+        return torch.cat([x, zeta.unsqueeze(0).expand(x.shape[0], -1, -1)], dim=-1)
+
+    def _actors(self, x, deterministic=False, zeta=None):
+        """z ~ pi(. | c) with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's."""
+        if zeta is None:
+            zeta = torch.full((x.shape[1], 1), self.config.zeta_star, device=x.device)
+        c = self._condition(x, zeta)
+        latent, log_prob = self.actor(c, deterministic)
+        return self.cvae.decode(latent, c), log_prob
+
+    # --- learning -------------------------------------------------------------
+    def _policy_losses(self, batch, x, value, q_buffer, alpha):
+        """The refined J_pi and, for the first K updates, J_C (Algorithm 2), with the batch's mean
+        condition and behaviour-cloning term (what the refined J_pi saw) among the statistics."""
+        cfg, action = self.config, batch["action"]
+        with torch.no_grad():
+            # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
+            zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
+        with frozen(self.q, self.cvae):  # the actor's loss moves the actor only
+            # a*: z* ~ pi(.|c*) with c* = s || zeta*, and a_zeta: z ~ pi(.|s || zeta), both decoded,
+            # in one pass over the batch twice
+            n_batch = len(action)
+            both, log_prob = self._actors(torch.cat([x, x], dim=1),
+                                          zeta=torch.cat([torch.full_like(zeta, cfg.zeta_star), zeta]))
+            new_action, conditioned_action = (self.joint_action(a) for a in both.split(n_batch, dim=1))
+            q_new = self.q(batch["state"], new_action).min(0).values
+        log_prob = log_prob[:, :n_batch].sum(0)
+        # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
+        scale = cfg.q_scale / q_new.abs().mean().detach().clamp_min(1e-6)
+        regulariser = ((action - conditioned_action) ** 2).sum(-1)
+        losses = {"actor_loss": (-scale * q_new + regulariser + alpha * log_prob).mean()}
+        stats = {}
+        if self.updates < cfg.cvae_updates:
+            # J_C (Eq. 27): summed over the actors' CVAEs, each on c = its own input || zeta
+            reconstruction, kl = self.cvae.terms(self.split_action(action), self._condition(x, zeta))
+            losses["cvae_loss"] = reconstruction + cfg.kl_weight * kl
+            stats.update(cvae_loss=losses["cvae_loss"].item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
+        stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item())
+        return losses, q_new, log_prob, stats
+
+
+__all__ = ["SAC", "SACCVAE", "SACCVAEConfig", "SACConfig"]
