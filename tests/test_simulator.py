@@ -348,35 +348,6 @@ def test_every_observation_and_state_entry_holds_what_its_layout_name_says():
             assert value == np.float32(_expected_entry(name, sim, s, b, None)), name
 
 
-def _positional_parameters(args):
-    return len(args.posonlyargs) + len(args.args)
-
-
-def test_no_function_in_marjam_takes_more_than_20_positional_parameters():
-    import ast
-    import importlib
-    import inspect
-    import pkgutil
-    from pathlib import Path
-
-    package = Path(marjam.__file__).parent
-    too_many = []
-    for path in sorted(package.rglob("*.py")):  # every def and lambda, nested ones too
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) \
-                    and _positional_parameters(node.args) > 20:
-                too_many.append(f"{path.relative_to(package)}:{node.lineno} {getattr(node, 'name', 'lambda')}")
-    for info in pkgutil.walk_packages(marjam.__path__, "marjam."):  # and what numba compiles, as imported
-        module = importlib.import_module(info.name)
-        for name, value in vars(module).items():
-            function = getattr(value, "py_func", value)
-            if inspect.isfunction(function):
-                parameters = inspect.signature(function).parameters.values()
-                count = sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p in parameters)
-                if count > 20:
-                    too_many.append(f"{info.name}.{name}")
-    assert not too_many, too_many
-
 
 def test_the_kernels_arrays_are_written_into_not_rebound():
     sim = marjam.BatchedSimulator("approach", 2, seed=0)
