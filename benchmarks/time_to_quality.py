@@ -157,7 +157,7 @@ class _Curve:
 def marjam_settings(subject, seed):
     """(TrainConfig, the algorithm's config) of a marjam subject: the defaults, then its preset,
     then its own fields."""
-    from marjam.learning.defaults import algo_config_for
+    from marjam.learning.algorithms import algo_config_for
     from marjam.runs.settings import preset
     from marjam.learning.trainer import TrainConfig
 

@@ -43,7 +43,7 @@ import torch
 
 from marjam.learning import TrainConfig, Trainer
 from marjam.learning.algorithms import ALGORITHMS
-from marjam.learning.defaults import algo_config_for
+from marjam.learning.algorithms import algo_config_for
 from marjam.runs.settings import preset
 from marjam.learning.ppo import PPOConfig
 

@@ -23,7 +23,7 @@ import argparse
 import torch
 
 from marjam.evaluation import evaluate, format_comparison
-from marjam.learning.config import TrainConfig
+from marjam.runs.settings import TrainConfig
 from marjam.policies import make_policy
 from marjam.torchrl import MAPPOConfig, MASACConfig, train_mappo, train_masac
 

@@ -4,13 +4,13 @@ from .env import MarjamParallelEnv, env, parallel_env
 from .scenario import Scenario, ScenarioError, load_scenario, shipped_scenarios
 from .sim.simulator import BatchedSimulator
 
-__all__ = ["BatchedSimulator", "DDPGConfig", "DecentralisedPolicy", "MarjamParallelEnv", "PPOConfig", "SACConfig",
-           "Scenario", "ScenarioError", "TD3Config", "TrainConfig", "Trainer", "env", "load_scenario", "parallel_env",
-           "shipped_scenarios", "train"]
+__all__ = ["BatchedSimulator", "DDPGConfig", "DecentralisedPolicy", "MarjamParallelEnv", "PPOConfig", "SACCVAEConfig",
+           "SACConfig", "Scenario", "ScenarioError", "TD3Config", "TrainConfig", "Trainer", "env", "load_scenario",
+           "parallel_env", "shipped_scenarios", "train"]
 __version__ = "0.1.0"
 
-_LEARNING = {"DecentralisedPolicy", "Trainer", "TrainConfig", "SACConfig", "DDPGConfig", "TD3Config", "PPOConfig",
-             "train"}
+_LEARNING = {"DecentralisedPolicy", "Trainer", "TrainConfig", "SACConfig", "SACCVAEConfig", "DDPGConfig", "TD3Config",
+             "PPOConfig", "train"}
 
 
 def __getattr__(name):

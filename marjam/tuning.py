@@ -50,11 +50,11 @@ from tqdm import tqdm
 
 from .errors import InvalidInput
 from .experiments import settings_text, write_training_config
+from .learning.algorithms import algo_config_for
 from .learning.callbacks import Callback
 from .learning.checkpoint import CHECKPOINT_NAME
-from .learning.config import TrainConfig
-from .learning.defaults import algo_config_for
 from .learning.trainer import Trainer
+from .runs.settings import TrainConfig
 
 HEARTBEAT_S = 30
 """Seconds between a running trial's heartbeats in the study database."""

@@ -359,7 +359,8 @@ def test_a_joint_actor_cannot_act_decentralised(tmp_path):
 
 
 def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_binds():
-    from marjam.learning.defaults import algo_config_for, resolve_train_config
+    from marjam.learning.algorithms import algo_config_for
+    from marjam.runs.settings import resolve_train_config
 
     approach, budget = marjam.load_scenario("approach"), marjam.load_scenario("budget")
     for algo, lstm in (("sac-cvae", True), ("sac", False), ("ddpg", False), ("td3", False), ("ppo", False)):

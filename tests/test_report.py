@@ -415,7 +415,7 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
     """A tuned config's runs beside the defaults' (same scenario, algorithm, budget, seeds): two
     rows, the tuned one named by what it changed; evaluation-only fields change nothing."""
     from marjam.analysis.results import changed_settings
-    from marjam.learning.defaults import algo_config_for
+    from marjam.learning.algorithms import algo_config_for
 
     defaults = dataclasses.asdict(algo_config_for("sac"))
     for seed in range(2):

@@ -17,7 +17,7 @@ from marjam.analysis.results import load_results
 from marjam.evaluation import evaluate
 from marjam.experiments import ExperimentError, experiment_from_dict, train_run
 from marjam.files import read_json
-from marjam.learning.config import TrainConfig
+from marjam.runs.settings import TrainConfig
 from marjam.torchrl import (
     MAPPOConfig,
     MASACConfig,

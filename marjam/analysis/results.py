@@ -101,7 +101,7 @@ def changed_settings(run, saved, scenario):
     its ``algo_config`` fields that differ from the algorithm's defaults today (a grid's discount
     aside: that is `run.gamma`)."""
     from ..learning.algorithms import ALGORITHMS
-    from ..learning.defaults import algo_config_for
+    from ..learning.algorithms import algo_config_for
     from ..runs.settings import TrainConfig, resolve_train_config
 
     known = run.algo in ALGORITHMS  # else another library's learner (TorchRL's): every field it sets counts

@@ -15,6 +15,7 @@ from .common import (
     discount,
 )
 
+
 def _bounded(kind, checks):
     """An argparse type: text read as `kind` (int or float), within a field's bounds (`checks`)."""
     from ..validation import shown
@@ -83,7 +84,7 @@ def _starting_settings(args, given):
 
 
 def _train(args):
-    from ..learning.defaults import algo_config_for
+    from ..learning.algorithms import algo_config_for
     from ..learning.trainer import Trainer, evaluate_beside_baselines
     from ..runs.settings import TrainConfig, flag, train_fields
 

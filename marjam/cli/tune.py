@@ -10,7 +10,7 @@ from .common import EXIT_OK, int_at_least
 
 
 def _tune(args):
-    from ..learning.config import TrainConfig
+    from ..runs.settings import TrainConfig
     from ..tuning import Tuning
 
     scenario = load_scenario(args.scenario)
@@ -28,7 +28,7 @@ def _tune(args):
 
 
 def add_tune(subparsers):
-    from ..learning.config import TrainConfig
+    from ..runs.settings import TrainConfig
     from ..tuning import SEARCH_SPACES
 
     p = subparsers.add_parser(

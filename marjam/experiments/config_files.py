@@ -9,7 +9,7 @@ from ruamel.yaml import YAML
 
 from ..errors import InvalidInput
 from ..files import atomic_write
-from ..runs.methods import EXTERNAL, LEARNERS, PLANNERS
+from ..runs.methods import EXTERNAL, PLANNERS
 from ..runs.settings import TrainConfig, preset
 from ..validation import parse_config, shown
 from .schema import GRID_KEYS, GRID_TRAIN_FIELDS, ExperimentError
@@ -55,11 +55,8 @@ def parse_algo_config(algo_config, source):
         changes = {} if changes is None else changes
         if not isinstance(changes, dict):
             raise ExperimentError(f"{source}: {path}: {shown(changes)}: expected a mapping of {algo}'s config fields")
-        if algo in EXTERNAL:
-            config_class, defaults = external(algo, f"{source}: {path}").config_class, {}
-        else:
-            config_class, defaults = ALGORITHMS[algo].agent_class.config_class, ALGORITHMS[algo].defaults
-        parsed = parse_config(config_class, {**defaults, **changes}, source, error=ExperimentError, path=path)
+        config_class = (external(algo, f"{source}: {path}") if algo in EXTERNAL else ALGORITHMS[algo].agent_class).config_class
+        parsed = parse_config(config_class, changes, source, error=ExperimentError, path=path)
         out[algo] = {key: getattr(parsed, key) for key in changes}
     return out
 
@@ -81,7 +78,7 @@ def external(algo, where):
 
 
 def with_preset(name, train, algo_config, source):
-    """(train, algo_config) with the named preset's fields (`marjam.learning.presets`) under the
+    """(train, algo_config) with the named preset's fields (`marjam.runs.settings`) under the
     file's own: the file's value wins where it gives one."""
     try:
         chosen = preset(name)

@@ -118,7 +118,7 @@ class _Planner:
         return self.scenarios[key]
 
     def config(self, run):
-        from ..learning.defaults import algo_config_for
+        from ..learning.algorithms import algo_config_for
 
         if not run.trained:
             return None

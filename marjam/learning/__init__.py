@@ -14,6 +14,6 @@ from .predictor import (
                         rmse_report,
                         train_predictor,
 )
-from .sac import SAC, SACConfig
+from .sac import SAC, SACCVAE, SACCVAEConfig, SACConfig
 from .trained import DecentralisedPolicy, load_trained
 from .trainer import LearnedPolicy, TrainConfig, Trainer, train

@@ -11,7 +11,6 @@ ppo         `PPO` (ppo)       on-policy, clipped surrogate, GAE
 =========== ================= ==========================================
 """
 
-import dataclasses
 from dataclasses import dataclass
 
 from ..errors import InvalidConfig
@@ -25,13 +24,11 @@ from .sac import SAC, SACCVAE
 class Algorithm:
     name: str
     agent_class: type
-    defaults: dict = dataclasses.field(default_factory=dict)
-    """Config fields that set this algorithm apart from its class's defaults."""
 
     def config(self, source=None, **changes):
         """This algorithm's typed config (its class's `config_class`), with `changes` validated
         (types and bounds, `marjam.validation`); a refusal names `source` and the field."""
-        return config_from_dict(self.agent_class.config_class, {**self.defaults, **changes},
+        return config_from_dict(self.agent_class.config_class, changes,
                                 source or f"algorithm {self.name}")
 
     def build(self, state_dim, actor_specs, config=None, device="cpu"):
@@ -53,6 +50,15 @@ def algorithm(name):
     return ALGORITHMS[name]
 
 
+def algo_config_for(algo, changes=None, gamma=None):
+    """The algorithm's typed config as a run resolves it: its defaults, then `changes` (a preset's,
+    an experiment file's or a config file's fields), then `gamma` (``--gamma``, a grid's ``gammas``)."""
+    fields = dict(changes or {})
+    if gamma is not None:
+        fields["gamma"] = gamma
+    return algorithm(algo).config(**fields)
+
+
 def config_from_dict(config_class, data, source="<config>"):
     """A config dataclass validated from plain data: an experiment file's fields, or its `asdict`
     form (JSON and checkpoints keep tuples as lists).  Unknown fields, wrong types and values
@@ -60,4 +66,4 @@ def config_from_dict(config_class, data, source="<config>"):
     return parse_config(config_class, data, source, error=InvalidConfig)
 
 
-__all__ = ["ALGORITHMS", "Algorithm", "algorithm", "config_from_dict"]
+__all__ = ["ALGORITHMS", "Algorithm", "algo_config_for", "algorithm", "config_from_dict"]

@@ -31,7 +31,7 @@ class DDPGConfig:
     discount and networks, the same for every algorithm here (the paper's)."""
 
     batch_size: int = setting(256, ge=1, le=65_536)
-    """Minibatch size (the paper: 128, its preset `marjam.learning.presets`; 256 with 1/8 of an
+    """Minibatch size (the paper: 128, its preset `marjam.runs.settings`; 256 with 1/8 of an
     update per env step reached quality sooner, measured)."""
     gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (the paper's)."""

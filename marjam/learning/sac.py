@@ -36,7 +36,7 @@ class SACConfig:
     not a switch: the class picks the algorithm.  Kept, and still accepted at its one value, so
     that saved configs and run identities, which hold it, read as before."""
     batch_size: int = setting(256, ge=1, le=65_536)
-    """Minibatch size (the paper: 128, its preset `marjam.learning.presets`; 256 with 1/8 of an
+    """Minibatch size (the paper: 128, its preset `marjam.runs.settings`; 256 with 1/8 of an
     update per env step reached quality sooner, measured)."""
     gamma: float = setting(0.9, gt=0, lt=1)
     """Discount factor (paper)."""

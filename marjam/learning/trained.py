@@ -7,13 +7,13 @@ import numpy as np
 import torch
 
 from ..policies import Policy
+from ..runs.settings import TrainConfig
 from ..scenario import scenario_from_dict
 from ..validation import parse_config
 from .actors import actor_specs
 from .agent import Agent
 from .algorithms import algorithm, config_from_dict
 from .checkpoint import checkpoint_path, load_training_checkpoint
-from .config import TrainConfig
 from .inputs import build_inputs
 from .learners import normalise
 from .normaliser import RunningNormaliser
