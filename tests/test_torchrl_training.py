@@ -17,6 +17,7 @@ from marjam.analysis.results import load_results
 from marjam.evaluation import evaluate
 from marjam.experiments import ExperimentError, experiment_from_dict, train_run
 from marjam.files import read_json
+from marjam.runs.folder import EPISODE_MEANS
 from marjam.runs.settings import TrainConfig
 from marjam.torchrl import (
     MAPPOConfig,
@@ -48,6 +49,7 @@ def test_a_tiny_run_writes_marjams_run_folder_and_evaluates_under_its_protocol(t
     lines = metrics_lines(tmp_path)
     assert [line["env_steps"] for line in lines] == [128, 256]  # every eval_every env steps
     assert all(set(line) == LINE_KEYS for line in lines)
+    assert all(list(line["train"])[:2] == list(EPISODE_MEANS) for line in lines)  # as marjam's trainer's lines
     assert lines[-1]["updates"] > 0 and isinstance(lines[-1]["eval"]["total_reward"]["mean"], float)
     # the final evaluation: the test seeds 1000 ..., marjam's evaluation of the policy kept
     assert read_json(tmp_path / "eval.json", "evaluation") == final
