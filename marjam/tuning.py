@@ -131,19 +131,23 @@ def suggested(trial, algo):
 
 
 class _ReportEvaluations(Callback):
-    """Reports each periodic evaluation to the trial and stops a run Optuna's pruner prunes."""
+    """Reports each periodic evaluation to the trial and ends a run Optuna's pruner prunes."""
 
     def __init__(self, trial):
-        self.trial, self.reported, self.pruned_at = trial, 0, None
+        self.trial, self.pruned_at = trial, None
 
-    def on_step(self, trainer):
-        while self.reported < len(trainer.metrics):
-            line = trainer.metrics[self.reported]
-            self.reported += 1
-            self.trial.report(line["eval"]["total_reward"]["mean"], step=line["env_steps"])
-            if self.pruned_at is None and self.trial.should_prune():
-                self.pruned_at = line["env_steps"]
-                trainer.stop_requested = True
+    def on_start(self, run):
+        for line in run.metrics:  # a resumed trial: its evaluations so far, as before
+            self.on_evaluation(line)
+
+    def on_step(self, step):
+        return self.pruned_at is None
+
+    def on_evaluation(self, line):
+        self.trial.report(line["eval"]["total_reward"]["mean"], step=line["env_steps"])
+        if self.pruned_at is None and self.trial.should_prune():
+            self.pruned_at = line["env_steps"]
+        return self.pruned_at is None
 
 
 @dataclass
