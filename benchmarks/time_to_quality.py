@@ -30,7 +30,6 @@ of, so a benchmark stopped part-way resumes where it stopped on any machine.
 import argparse
 import dataclasses
 import datetime
-import json
 import os
 import platform
 import subprocess

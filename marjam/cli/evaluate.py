@@ -5,6 +5,7 @@ from pathlib import Path
 
 from ..evaluation import format_results
 from ..policies import POLICIES, make_policy
+from ..runs.folder import TORCHRL_POLICY_NAME
 from .common import (
     EXIT_OK,
     InvalidFlags,
@@ -21,8 +22,8 @@ from .common import (
 def _eval(args):
     if (args.checkpoint is None) == (args.policy is None):
         raise InvalidFlags("give either a CHECKPOINT (file or run folder) or --policy NAME")
-    if args.checkpoint is not None and (Path(args.checkpoint) / "torchrl_policy.pt").is_file():
-        from ..torchrl import load_torchrl_run  # a run of TorchRL's learners (marjam.torchrl.training's POLICY_FILE)
+    if args.checkpoint is not None and (Path(args.checkpoint) / TORCHRL_POLICY_NAME).is_file():
+        from ..torchrl import load_torchrl_run  # a run of TorchRL's learners
 
         policy, trained_on = load_torchrl_run(args.checkpoint)
         scenario = changed_scenario(args.scenario or trained_on, args)

@@ -2,16 +2,15 @@
 
 The file format and the rules it is checked by are in `marjam.experiments`' docstring."""
 
-import dataclasses
 import re
 from dataclasses import dataclass
 from itertools import product
-from typing import Any, Literal
+from typing import Any
 
 from ..errors import InvalidConfig, InvalidInput
 from ..runs.grid import Run, folder_name, run_identity
 from ..runs.methods import EXTERNAL, PLANNERS
-from ..validation import parse_config, setting, shown
+from ..validation import parse_config, shown
 from .config_files import external, load_training_config, merged, parse_algo_config, parse_train, read_yaml, with_preset
 from .schema import GRID_KEYS, GRID_HINTS, FILE_KEYS, ExperimentError, ExperimentFile, Grid
 

@@ -1,6 +1,7 @@
 """Running an experiment: each planned run trained (or, for a planner, taken) into its run folder and
 evaluated, the finished ones skipped, several at once on a process pool or Ray."""
 
+import os
 import shutil
 import sys
 import tempfile
@@ -12,13 +13,14 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..files import check_output_dir
+from ..runs.folder import EVAL_NAME, RUN_RECORD_NAME, write_eval
 from ..runs.methods import EXTERNAL
 from ..validation import shown
 from .pools import RayPool, process_pool, stop
 from .schema import ExperimentError
 
-RUN_MARKER = "run.json"
-EVAL_FILE = "eval.json"
+RUN_MARKER = RUN_RECORD_NAME
+EVAL_FILE = EVAL_NAME
 
 
 def is_finished(folder):
@@ -98,19 +100,20 @@ def train_run(plan, folder, train):
     if run.algo in EXTERNAL:
         from ..torchrl.algorithms import train_external
 
-        policy = train_external(run.algo, scenario, config, plan.algo_config, out=folder)
+        policy, policy_env_steps = train_external(run.algo, scenario, config, plan.algo_config, out=folder)
     elif run.trained:
         trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
         trainer.train()
-        policy = trainer.policy()
+        policy, policy_env_steps = trainer.policy(), trainer.ends_with
     else:
         policy, scenario = make_policy(run.algo, scenario, seed=run.seed)
+        policy_env_steps = 0  # no training made it
     train_s = time.perf_counter() - started
     recorder = EpisodeRecorder()
     result = evaluate(scenario, policy, config.eval_episodes, config.test_seed, progress=False, recorder=recorder)
     for episode in recorder.episodes:
         save_episode(episode, folder / "episodes")
-    write_json(folder / EVAL_FILE, result)
+    result = write_eval(folder, result, policy_env_steps)  # the one eval.json shape, whoever trained
     write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result))  # last: the run finished
     return result
 

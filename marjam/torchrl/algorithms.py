@@ -17,13 +17,13 @@ from pathlib import Path
 import torch
 
 from ..errors import BadFile, InvalidConfig
+from ..runs.folder import TORCHRL_POLICY_NAME
 from ..scenario import scenario_from_dict
 from ..validation import parse_config
 from .mappo import MAPPOConfig, train_mappo
 from .masac import MASACConfig, train_masac
 from .networks import untrained_actor
 from .policy import TorchRLPolicy
-from .training import POLICY_FILE
 
 
 @dataclass(frozen=True)
@@ -48,16 +48,17 @@ EXTERNAL_ALGORITHMS = {a.name: a for a in (
 
 
 def train_external(name, scenario, train, algo_config, out=None, progress=False):
-    """Train the TorchRL learner `name` into the run folder `out`; returns its `TorchRLPolicy`."""
-    policy, _ = EXTERNAL_ALGORITHMS[name].train(scenario, algo_config, train, out=out, progress=progress)
-    return policy
+    """Train the TorchRL learner `name` into the run folder `out`; returns its `TorchRLPolicy` and
+    the env step that policy comes from (``eval.json``'s ``policy_env_steps``)."""
+    policy, final = EXTERNAL_ALGORITHMS[name].train(scenario, algo_config, train, out=out, progress=progress)
+    return policy, final["policy_env_steps"]
 
 
 def load_torchrl_run(folder, device="cpu"):
     """(policy, scenario) of a TorchRL learner's run folder: the policy it ended with (its
     ``torchrl_policy.pt``), as a `TorchRLPolicy` for `marjam.evaluation.evaluate`, and the
     scenario it was trained on."""
-    path = Path(folder) / POLICY_FILE
+    path = Path(folder) / TORCHRL_POLICY_NAME
     if not path.is_file():
         raise BadFile(f"{path}: no such file: not the folder of a finished TorchRL run")
     saved = torch.load(path, map_location=device, weights_only=True)

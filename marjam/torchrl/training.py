@@ -37,9 +37,6 @@ from ..runs.folder import (
 )
 from .policy import TorchRLPolicy
 
-POLICY_FILE = TORCHRL_POLICY_NAME
-"""The policy file's name as `marjam.torchrl.algorithms` imports it (`marjam.runs.folder` owns it)."""
-
 
 def check_train_config(train, algo):
     """`train` (a `TrainConfig`) as a TorchRL learner runs it: the settings only marjam's own
