@@ -86,7 +86,7 @@ def _starting_settings(args, given):
 def _train(args):
     from ..learning.algorithms import algo_config_for
     from ..learning.trainer import Trainer, evaluate_beside_baselines
-    from ..runs.settings import TrainConfig, flag, train_fields
+    from ..runs.settings import TrainConfig, train_fields
 
     given = {f.name: getattr(args, f.name) for f in train_fields()
              if f.name != "steps" and getattr(args, f.name) is not None}
@@ -98,11 +98,11 @@ def _train(args):
                 raise InvalidFlags(f"--{option} starts a run; --resume continues one with the settings it was "
                                    f"started with: drop --{option}")
         device = given.pop("device", None)  # where a run continues is not one of its settings
-        expect = {flag(k): v for k, v in given.items()}
+        expect = dict(given)
         if args.gamma is not None:
-            expect["--gamma"] = args.gamma
+            expect["gamma"] = args.gamma
         if args.scenario is not None:
-            expect["SCENARIO"] = changed_scenario(args.scenario, args)
+            expect["scenario"] = changed_scenario(args.scenario, args)
         elif args.weights is not None or args.no_jamming:
             raise InvalidFlags("--weights and --no-jamming change the scenario, which --resume takes from the "
                                 "checkpoint: drop them (or give the SCENARIO they apply to, to check it agrees)")

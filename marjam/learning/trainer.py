@@ -56,16 +56,16 @@ from ..runs.folder import (
     write_eval,
     write_metrics,
 )
+from ..runs.settings import TrainConfig, flag, resolve_train_config
 from ..scenario import Scenario, load_scenario
 from ..sim.layout import uav_names
 from ..sim.simulator import BatchedSimulator
 from ..validation import parse_config, shown
 from .actors import ACTOR_LAYOUTS
-from .algorithms import ALGORITHMS, algorithm
+from .algorithms import ALGORITHMS, algo_config_for, algorithm
 from .callbacks import ProgressBar, RunStart, StepInfo, TensorBoardLog
 from .checkpoint import FORMAT, load_training_checkpoint, save_checkpoint
-from .config import TrainConfig, resolve_device
-from .defaults import algo_config_for, resolve_train_config
+from .device import resolve_device
 from .inputs import NetworkInputs
 from .learners import make_learner
 from .replay import ReplayBuffer
@@ -154,15 +154,14 @@ class Trainer:
         """Continue the run in `run_dir` from its latest checkpoint (to `steps` env steps in all),
         on `device` if given (else the run's own), its TensorBoard log too (`tensorboard`).
 
-        `expect` (what a command line gave beside ``--resume``, by flag: ``--algo``, ``--envs``, ...,
-        ``--gamma``, and ``SCENARIO`` a `Scenario`) must agree with the run: a contradiction raises
+        `expect` (what a command line gave beside ``--resume``: `TrainConfig` fields, ``gamma``, and
+        ``scenario`` a `Scenario`) must agree with the run: a contradiction raises
         `InvalidInput` naming each flag, before anything is allocated or written.
         `resume_note` says when the resume cannot be exact (no saved replay buffer)."""
         saved = load_training_checkpoint(run_dir)
         config, algo_config, scenario = Trained.configs(saved, Path(run_dir) / CHECKPOINT_NAME)
-        has = {**{f"--{k.replace('_', '-')}": v for k, v in asdict(config).items()},
-               "--gamma": algo_config.gamma, "SCENARIO": scenario}
-        contradictions = [f"{key} {_shown(value)} (the run has {_shown(has[key])})"
+        has = {**asdict(config), "gamma": algo_config.gamma, "scenario": scenario}
+        contradictions = [f"{_option(key)} {_shown(value)} (the run has {_shown(has[key])})"
                           for key, value in (expect or {}).items() if value != has[key]]
         if contradictions:
             raise InvalidInput(f"{run_dir}: --resume continues the run as it was configured, and these "
@@ -426,6 +425,11 @@ class Trainer:
         """Put the best model kept (`keep_best`; after a resume, the run folder's ``best.pt``) in place."""
         saved = self.best_model if self.best_model is not None else load_training_checkpoint(self.out / BEST_NAME)
         self.model.restore(saved)
+
+def _option(key):
+    """How the command line spells what `Trainer.resume`'s `expect` names."""
+    return {"gamma": "--gamma", "scenario": "SCENARIO"}.get(key) or flag(key)
+
 
 def _shown(value):
     return f"{value.name!r} (as changed)" if isinstance(value, Scenario) else shown(value)

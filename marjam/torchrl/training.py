@@ -25,8 +25,7 @@ from tqdm import tqdm
 
 from ..errors import InvalidInput
 from ..evaluation import evaluate
-from ..learning.config import TrainConfig, resolve_device
-from ..learning.defaults import pace
+from ..learning.device import resolve_device
 from ..runs.folder import (
     TORCHRL_POLICY_NAME,
     final_evaluation,
@@ -35,6 +34,7 @@ from ..runs.folder import (
     write_eval,
     write_metrics,
 )
+from ..runs.settings import TrainConfig, pace
 from .policy import TorchRLPolicy
 
 
@@ -138,7 +138,7 @@ class RunLog:
 
 def prepare(train, algo, scenario):
     """(train, device): `train` checked for a TorchRL learner, its pace (copies, updates per env
-    step: None) the scenario's default (`marjam.learning.defaults.pace`), torch's threads and seed set."""
+    step: None) the scenario's default (`marjam.runs.settings.pace`), torch's threads and seed set."""
     train = check_train_config(train, algo)
     unset = {key: value for key, value in pace(scenario).items() if getattr(train, key) is None}
     train = dataclasses.replace(train, algo=algo, **unset)

@@ -1,14 +1,15 @@
-"""Where a run's tensors live; the run's settings themselves are `marjam.runs.settings`."""
+"""Where a run's tensors live: its ``device`` setting (`marjam.runs.settings`) resolved against what
+torch sees."""
 
 import torch
 
 from ..errors import InvalidInput
-from ..runs.settings import ACTOR_LAYOUTS, TrainConfig
 
-__all__ = ["ACTOR_LAYOUTS", "TrainConfig", "resolve_device"]
+__all__ = ["resolve_device"]
 
 
 def resolve_device(name):
+    """'cpu', 'cuda' or 'auto' (CUDA where torch sees it) as a device name; CUDA asked for but absent is refused."""
     if name == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
