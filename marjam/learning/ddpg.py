@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import torch
 
 from ..validation import setting
-from .agent import Agent, frozen, soft_update
+from .actor_critic import ActorCritic, frozen, soft_update
 from .networks import QEnsemble, ensemble_mlp
 
 
@@ -57,7 +57,7 @@ class TD3Config(DDPGConfig):
     """The actor and the targets are updated once every this many critic updates."""
 
 
-class DDPG(Agent):
+class DDPG(ActorCritic):
     """Deterministic actors per `ActorSpec`, a centralised Q critic, soft target copies of both."""
 
     config_class = DDPGConfig

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from ..validation import setting
-from .agent import Agent
+from .actor_critic import ActorCritic
 from .networks import ensemble_mlp, mlp
 
 
@@ -67,7 +67,7 @@ def generalised_advantages(rewards, values, dones, last_value, gamma, lam):
     return advantages, advantages + values
 
 
-class PPO(Agent):
+class PPO(ActorCritic):
     """Gaussian actors per `ActorSpec`, a centralised V(s), the clipped surrogate objective."""
 
     config_class = PPOConfig

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from ..validation import CROSS_CHECKS, setting
-from .agent import Agent, frozen, soft_update
+from .actor_critic import ActorCritic, frozen, soft_update
 from .networks import CVAE, QEnsemble, SquashedGaussian, mlp
 
 
@@ -87,7 +87,7 @@ def _fixed_use_cvae(config):
 CROSS_CHECKS.update({SACConfig: _fixed_use_cvae, SACCVAEConfig: _fixed_use_cvae})
 
 
-class SAC(Agent):
+class SAC(ActorCritic):
     """Centralised critics, one actor per `ActorSpec`."""
 
     config_class = SACConfig

@@ -11,7 +11,7 @@ from ..runs.settings import TrainConfig
 from ..scenario import scenario_from_dict
 from ..validation import parse_config
 from .actors import actor_specs
-from .agent import Agent
+from .actor_critic import ActorCritic
 from .algorithms import algorithm, config_from_dict
 from .checkpoint import checkpoint_path, load_training_checkpoint
 from .inputs import build_inputs
@@ -31,7 +31,7 @@ class Trained:
     """The run's `TrainConfig`."""
     algo_config: object
     predictor: object
-    agent: Agent
+    agent: ActorCritic
     normalisers: dict
     saved: dict = None
     """The checkpoint it was loaded from, if any."""

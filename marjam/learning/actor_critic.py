@@ -1,6 +1,7 @@
-"""What every learning algorithm offers the trainer and the trained policies.
+"""What every learning algorithm offers the trainer and the trained policies: `ActorCritic` (named so
+that "agent" keeps its PettingZoo meaning, a UAV: alice, bob_0, ...).
 
-An `Agent` holds one actor per `ActorSpec` (see `marjam.learning.actors`) and
+An `ActorCritic` holds one actor per `ActorSpec` (see `marjam.learning.actors`) and
 centralised critics on the global state.  The trainer feeds it normalised
 inputs, ``{'state': [B, Ds], agent: [B, D_agent]}`` tensors, and asks for
 actions in [-1, 1]; off-policy agents learn from replay minibatches
@@ -16,7 +17,7 @@ import torch
 from torch import nn
 
 
-class Agent(nn.Module):
+class ActorCritic(nn.Module):
     """Actors per `ActorSpec`, critics, one optimiser; `updates` counts gradient updates.
 
     The actors are one ensemble (`marjam.learning.networks.ensemble_mlp`), member i
