@@ -2,6 +2,9 @@
 the episode outputs (--rerun, --save-episodes) and the exit codes."""
 
 import argparse
+import json
+import math
+import operator
 import sys
 
 from ..errors import InvalidInput
@@ -16,18 +19,34 @@ class InvalidFlags(InvalidInput):
     """A bad combination of flags or a missing path: exit status 2, one paragraph."""
 
 
-def int_at_least(lowest):
+_BOUNDS = {"ge": (operator.ge, "at least"), "gt": (operator.gt, "more than"), "le": (operator.le, "at most"),
+           "lt": (operator.lt, "less than")}
+
+
+def bounded(kind, **bounds):
+    """An argparse type: text read as `kind` (int or float), finite, within `bounds` (``ge``, ``gt``,
+    ``le``, ``lt``: a setting's checks, `marjam.validation.setting`)."""
+    noun = "an integer" if kind is int else "a number"
+
     def parse(text):
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < lowest:
-            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+        for name, bound in bounds.items():
+            holds, words = _BOUNDS[name]
+            if not holds(value, bound):
+                raise argparse.ArgumentTypeError(f"must be {words} {bound:g}, got {value:g}")
         return value
 
-    parse.__name__ = f"integer >= {lowest}"
+    parse.__name__ = noun.split()[-1]
     return parse
+
+
+def int_at_least(lowest):
+    return bounded(int, ge=lowest)
 
 
 def discount(text):
@@ -37,16 +56,6 @@ def discount(text):
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not 0.0 < value < 1.0:
         raise argparse.ArgumentTypeError(f"a discount must lie in (0, 1), got {value:g}")
-    return value
-
-
-def mib(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of MiB, got {text!r}") from None
-    if not 0.0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
@@ -166,6 +175,16 @@ class EpisodeOutput:
                       f"{self.target or 'its default address, 127.0.0.1:9876'}", file=sys.stderr)
             wait_while_served(self.sink)
             self.recording.disconnect()
+
+
+def evaluate_and_print(scenario, policy, args):
+    """Evaluate with --rerun and --save-episodes honoured, then print the results: one JSON object
+    with --json, else the table."""
+    from ..evaluation import format_results
+
+    results = evaluate_with_output(scenario, policy, args)
+    print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
+    return EXIT_OK
 
 
 def evaluate_with_output(scenario, policy, args):

@@ -1,19 +1,16 @@
 """`marjam eval CHECKPOINT | --policy P`: evaluate a trained run (or a named policy) by the evaluation protocol."""
 
-import json
 from pathlib import Path
 
-from ..evaluation import format_results
 from ..policies import POLICIES, make_policy
 from ..runs.folder import TORCHRL_POLICY_NAME
 from .common import (
-    EXIT_OK,
     InvalidFlags,
     add_candidates,
     add_episode_output,
     add_scenario_changes,
     changed_scenario,
-    evaluate_with_output,
+    evaluate_and_print,
     int_at_least,
     policy_options,
 )
@@ -45,9 +42,7 @@ def _eval(args):
             raise InvalidFlags("--policy needs --scenario SCENARIO")
         policy, scenario = make_policy(args.policy, changed_scenario(args.scenario, args),
                                        seed=args.seed, **policy_options(args))
-    results = evaluate_with_output(scenario, policy, args)
-    print(json.dumps(results, allow_nan=False) if args.json else format_results(results))
-    return EXIT_OK
+    return evaluate_and_print(scenario, policy, args)
 
 
 def add_eval(subparsers):

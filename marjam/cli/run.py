@@ -1,16 +1,13 @@
 """`marjam run SCENARIO --policy NAME`: evaluate an untrained policy (a table, or --json)."""
 
-import json
 
-from ..evaluation import format_results
 from ..policies import POLICIES, make_policy
 from .common import (
-    EXIT_OK,
     add_candidates,
     add_episode_output,
     add_scenario_changes,
     changed_scenario,
-    evaluate_with_output,
+    evaluate_and_print,
     int_at_least,
     policy_options,
 )
@@ -19,12 +16,7 @@ from .common import (
 def _run(args):
     scenario = changed_scenario(args.scenario, args)
     policy, scenario = make_policy(args.policy, scenario, seed=args.seed, **policy_options(args))
-    results = evaluate_with_output(scenario, policy, args)
-    if args.json:
-        print(json.dumps(results, allow_nan=False))
-    else:
-        print(format_results(results))
-    return EXIT_OK
+    return evaluate_and_print(scenario, policy, args)
 
 
 def add_run(subparsers):

@@ -11,32 +11,10 @@ from .common import (
     EXIT_OK,
     InvalidFlags,
     add_scenario_changes,
+    bounded,
     changed_scenario,
     discount,
 )
-
-
-def _bounded(kind, checks):
-    """An argparse type: text read as `kind` (int or float), within a field's bounds (`checks`)."""
-    from ..validation import shown
-
-    noun = "an integer" if kind is int else "a number"
-
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
-        if value != value or value in (float("inf"), float("-inf")):
-            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-        for bound, holds, sign in (("ge", value.__ge__, ">="), ("gt", value.__gt__, ">"), ("le", value.__le__, "<="),
-                                   ("lt", value.__lt__, "<")):
-            if bound in checks and not holds(checks[bound]):
-                raise argparse.ArgumentTypeError(f"must be {sign} {checks[bound]:,}, got {shown(value)}")
-        return value
-
-    parse.__name__ = "integer" if kind is int else "number"
-    return parse
 
 
 def add_setting_flags(p):
@@ -62,7 +40,8 @@ def add_setting_flags(p):
         elif typing.get_origin(kind) is typing.Literal or f.metadata["choices"]:
             options["choices"] = f.metadata["choices"] or typing.get_args(kind)
         else:
-            options.update(type=_bounded(kind, f.metadata), metavar=f.metadata["metavar"] or "N")
+            bounds = {name: f.metadata[name] for name in ("ge", "gt", "le", "lt") if name in f.metadata}
+            options.update(type=bounded(kind, **bounds), metavar=f.metadata["metavar"] or "N")
         p.add_argument(flag(f), **options)
 
 
