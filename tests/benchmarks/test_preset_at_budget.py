@@ -9,7 +9,7 @@ import pytest
 from marjam.files import write_json
 
 spec = importlib.util.spec_from_file_location("preset_at_budget",
-                                              Path(__file__).parents[1] / "benchmarks" / "preset_at_budget.py")
+                                              Path(__file__).parents[2] / "benchmarks" / "preset_at_budget.py")
 pab = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(pab)
 

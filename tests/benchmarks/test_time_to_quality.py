@@ -5,7 +5,7 @@ import importlib.util
 from pathlib import Path
 
 spec = importlib.util.spec_from_file_location("time_to_quality",
-                                              Path(__file__).parents[1] / "benchmarks" / "time_to_quality.py")
+                                              Path(__file__).parents[2] / "benchmarks" / "time_to_quality.py")
 ttq = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(ttq)
 

@@ -205,7 +205,7 @@ def test_run_folders_are_path_safe_whatever_the_scenario_file_is_called(tmp_path
 def test_every_shipped_experiment_file_loads_and_names_distinct_folders():
     from pathlib import Path
 
-    for path in sorted((Path(__file__).resolve().parents[1] / "experiments").glob("*.yaml")):
+    for path in sorted((Path(__file__).resolve().parents[2] / "experiments").glob("*.yaml")):
         experiment = load_experiment(path)
         assert len(set(experiment.folders)) == len(experiment.plans) > 0
         assert all(SAFE_FOLDER.fullmatch(folder) for folder in experiment.folders)

@@ -29,7 +29,7 @@ from marjam.experiments import (
 )
 from marjam.files import UncheckedFile, write_json
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _files(root):

@@ -10,7 +10,7 @@ from marjam.cli import main
 from marjam.experiments import load_experiment
 
 pytestmark = pytest.mark.slow
-SMOKE = Path(__file__).resolve().parents[1] / "experiments" / "smoke.yaml"
+SMOKE = Path(__file__).resolve().parents[2] / "experiments" / "smoke.yaml"
 
 
 def test_the_smoke_experiment_runs_and_its_report_draws_every_figure(tmp_path, capsys):

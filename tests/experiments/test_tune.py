@@ -139,4 +139,4 @@ def test_the_tuning_page_lists_the_search_spaces_as_they_are():
 
     from marjam.tuning import search_space_table
 
-    assert search_space_table() in (Path(__file__).parents[1] / "docs" / "tuning.md").read_text()
+    assert search_space_table() in (Path(__file__).parents[2] / "docs" / "tuning.md").read_text()

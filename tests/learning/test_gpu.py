@@ -1,6 +1,6 @@
 """The GPU path end to end: training, evaluation, checkpoint and resume on CUDA, and the checkpoint
 loaded on the CPU.  Skipped where torch sees no CUDA device (CI has none: the CPU path is the
-tested one); run on a GPU machine with ``pytest tests/test_gpu.py``."""
+tested one); run on a GPU machine with ``pytest tests/learning/test_gpu.py``."""
 
 import json
 

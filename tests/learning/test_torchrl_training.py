@@ -28,7 +28,7 @@ from marjam.torchrl import (
     train_masac,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = TrainConfig(steps=256, envs=4, eval_every=128, eval_episodes=2, learning_starts=64)
 TINY_MAPPO = MAPPOConfig(hidden=(32, 32), rollout_steps=128, epochs=1, minibatch_size=64)
 TINY_MASAC = MASACConfig(hidden=(32, 32), collect_steps=64, batch_size=32)
