@@ -1,5 +1,5 @@
-"""The package's shape, in one place: no alias modules, and the import-linter contracts in
-pyproject.toml hold (CI runs `lint-imports` too)."""
+"""The package's shape, in one place: no alias modules, the import-linter contracts in
+pyproject.toml hold (CI runs `lint-imports` too), and what some modules load when imported."""
 
 import ast
 import dataclasses
@@ -28,6 +28,12 @@ def test_what_a_run_is_loads_without_torch():
             "print('torch' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["False"], done.stderr
+
+
+def test_the_figures_take_their_colours_from_the_palette_not_from_the_rerun_module():
+    code = "import sys, marjam.viz.figure; print('marjam.viz.rerun' in sys.modules, 'rerun' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["False", "False"], done.stderr
 
 
 @pytest.mark.skipif(shutil.which("lint-imports") is None, reason="import-linter is a test extra")

@@ -224,12 +224,6 @@ def test_the_plots_and_the_scene_share_one_palette_and_only_agents_carry_drawn_l
         assert [v for k, v in row.items() if k.endswith(":show_labels")] == [[False]], path
 
 
-def test_the_figures_take_their_colours_from_the_palette_not_from_the_rerun_module():
-    code = "import sys, marjam.viz.figure; print('marjam.viz.rerun' in sys.modules, 'rerun' in sys.modules)"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.stdout.split() == ["False", "False"], done.stderr
-
-
 def test_the_png_is_drawn_at_its_size_and_is_not_blank(tmp_path, capsys):
     import matplotlib.image
 
