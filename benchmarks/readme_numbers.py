@@ -3,7 +3,7 @@
     python benchmarks/readme_numbers.py [--only NAME ...] [--out DIR]
 
 Each entry below names the page (README.md or a page under docs/) and the section of it, by its
-heading, that quotes it, and what it quotes (tests/test_readme.py checks that the page and the
+heading, that quotes it, and what it quotes (tests/docs/test_readme.py checks that the page and the
 heading exist).  Run it (all of it, about 40 minutes on 2 cores with nothing else running)
 whenever a change can move a quoted number: the model or its defaults, a learner, the trainer,
 the evaluation, or the policies.  Run folders go under `--out` (default a fresh temporary

@@ -35,7 +35,7 @@ by `marjam.physics.autograd.on_namespace`, so autograd gives the exact
 gradient of the formulas the simulator steps.  `actions_for` turns a
 solution back into simulator actions: replayed in a `BatchedSimulator` with
 fading off, shadowing 0 and static Eves it earns the same total reward
-(tests/test_upper_bound.py checks it).
+(tests/analysis/test_upper_bound.py checks it).
 
 **Solver.**  An augmented Lagrangian (Powell-Hestenes-Rockafellar, for the
 inequalities) whose inner problems scipy's L-BFGS-B solves, with the boxes
