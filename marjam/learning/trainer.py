@@ -308,7 +308,7 @@ class Trainer:
             algo=c.algo, scenario=self.scenario.name, steps=c.steps, env_steps=self.env_steps, eval_s=self.eval_s,
             metrics=copy.deepcopy(tuple(self.metrics)), starting=self.sim.slot == 0))
         carry_on = True
-        while self.env_steps < c.steps and carry_on:
+        while self.env_steps < c.steps and carry_on and not self._out_of_time():
             self.raw = self._step(self.raw)
             self.env_steps += c.envs
             self.stats = self.learner.learn(self.env_steps) or self.stats
@@ -409,6 +409,10 @@ class Trainer:
         self.episode_reward[done] = 0.0
         self.episode_secrecy[done] = 0.0
         return next_raw
+
+    def _out_of_time(self):
+        """Whether the run's wall-clock has reached `TrainConfig.time_limit_min`."""
+        return self.config.time_limit_min is not None and self.clock() >= 60.0 * self.config.time_limit_min
 
     def clock(self):
         """Seconds of this run so far: from the trainer's construction (a fresh run's predictor

@@ -54,6 +54,11 @@ class TrainConfig:
     """The learner: sac-cvae (the paper's method), sac, ddpg, td3 or ppo."""
     steps: int = train_setting(50_000, grid="budgets", metavar="N", ge=1)
     """Budget in env steps, summed over all copies."""
+    time_limit_min: float | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="MIN", gt=0)
+    """Stop training once the run's wall-clock (the predictor's fitting and earlier sittings
+    included) reaches this many minutes, with its closing evaluation and checkpoint as at the
+    budget's end; default: none, the whole budget.  Where such a run stops depends on the
+    machine, so it is not reproducible to the env step."""
     envs: int | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="B", ge=1, le=65_536)
     """Episodes simulated at once (default 32; 8 where the scenario's power budget binds, as in the
     paper preset: data is nearly free, so many copies and few updates per env step reach quality

@@ -158,3 +158,18 @@ def test_train_paces_a_binding_budget_as_the_paper_unless_told_otherwise(tmp_pat
         train = json.loads((tmp_path / name / "config.json").read_text())["train"]
         paces[name] = (train["envs"], train["updates_per_step"])
     assert paces == {"budget": (8, 1.0), "approach": (32, 0.125), "budget-mine": (2, 1.0)}
+
+def test_a_time_limit_ends_training_once_the_wall_clock_reaches_it_with_the_closing_evaluations(tmp_path):
+    trainer = Trainer(SHORT, TrainConfig(**RUN, time_limit_min=1.0), out=tmp_path, progress=False)
+    trainer.clock = lambda: 60.0 if trainer.env_steps >= 50 else 0.0  # a minute passes at env step 50
+    final = trainer.train()
+    assert trainer.env_steps == 50 and [line["env_steps"] for line in _lines(tmp_path)] == [24, 48, 50]
+    assert load_checkpoint(tmp_path / CHECKPOINT_NAME)["env_steps"] == 50
+    assert final["seed"] == 1000 and final["policy_env_steps"] in (24, 48, 50)
+
+
+def test_the_time_limit_is_a_setting_like_any_other(tmp_path, capsys):
+    experiment = experiment_from_dict({"name": "x", "train": {"time_limit_min": 15}})
+    assert experiment.train == {"time_limit_min": 15.0}
+    assert main(["train", "approach", "--time-limit-min", "0", "--out", str(tmp_path / "run")]) == 2
+    assert "--time-limit-min: must be more than 0" in capsys.readouterr().err
