@@ -129,7 +129,7 @@ class TensorBoardMissing(Notice):
     """The optional `tensorboard` package is not installed, so a run writes no TensorBoard log."""
 
 
-_STAT_UNITS = {"entropy": "nats", "cvae_kl": "nats", "approx_kl": "nats"}
+_STAT_UNITS = {"entropy": "nats", "target_entropy": "nats", "cvae_kl": "nats", "approx_kl": "nats"}
 """The units of the learners' statistics that have one (the losses have none)."""
 
 _EPISODE_TOTALS = ("total_reward", "total_secrecy_rate", "total_energy_j")
@@ -196,6 +196,7 @@ class TensorBoardLog(Callback):
         self.writer = SummaryWriter(self.folder, purge_step=purge_step)
         self.seen = step  # the env step whose points are written
         self.stats_step = step if restored is not None else -1  # the same, for the learner's statistics
+        self.stats_logged = set()  # the statistics written at stats_step
         self.next_point = _next_multiple(step, self.every)
         self.clock = (step, time.perf_counter(), run.eval_s)
         if restored is None:  # the evaluations so far filled in, with the statistics their lines hold
@@ -244,14 +245,19 @@ class TensorBoardLog(Callback):
         self._restored = state.get("totals")
 
     def _log_statistics(self, step, stats, eval_s=None):
-        """The learner's statistics at `step` (once) and, with `eval_s` (the run's evaluation
-        seconds so far), the training speed since the previous point."""
-        if step <= self.stats_step:
+        """The learner's statistics at `step` (each once: an evaluation's diagnostics join the
+        step's statistics) and, with `eval_s` (the run's evaluation seconds so far), at a new step
+        the training speed since the previous point."""
+        new_step = step > self.stats_step
+        if not new_step and (step < self.stats_step or not stats.keys() - self.stats_logged):
             return
-        self.stats_step, self.next_point = step, _next_multiple(step, self.every)
+        if new_step:
+            self.stats_step, self.next_point, self.stats_logged = step, _next_multiple(step, self.every), set()
         for key, value in stats.items():
-            self.writer.add_scalar(f"train/{_named(key, _STAT_UNITS.get(key, ''))}", value, step)
-        if eval_s is not None:
+            if key not in self.stats_logged:
+                self.writer.add_scalar(f"train/{_named(key, _STAT_UNITS.get(key, ''))}", value, step)
+        self.stats_logged |= stats.keys()
+        if eval_s is not None and new_step:
             steps_then, then, eval_s_then = self.clock
             now = time.perf_counter()
             seconds = (now - then) - (eval_s - eval_s_then)

@@ -50,9 +50,20 @@ class OffPolicyLearner:
             return {}
         stats = {}
         for _ in range(self._updates_due(env_steps) - self.updates_done):
-            stats = self.agent.update(self.sample())
+            self.last_batch = self.sample()
+            stats = self.agent.update(self.last_batch)
             self.updates_done += 1
         return stats
+
+    last_batch = None
+    """The minibatch of the latest update (None before the first since this learner was built)."""
+
+    def diagnostics(self):
+        """The agent's diagnostics (`SAC.diagnostics`) on the latest update's minibatch: {} for an
+        agent that has none, or before any update."""
+        if self.last_batch is None or not hasattr(self.agent, "diagnostics"):
+            return {}
+        return self.agent.diagnostics(self.last_batch)
 
     def state_dict(self):
         """What continues this learner exactly, but its buffer (saved apart: `buffer.state_dict`)."""
@@ -98,6 +109,9 @@ class OnPolicyLearner:
 
     buffer = None
     """On-policy: no replay buffer; the rollout in progress is part of `state_dict`."""
+
+    def diagnostics(self):
+        return {}
 
     def state_dict(self):
         return {"steps": [list(step) for step in self.steps], "next_state": self._next_state}

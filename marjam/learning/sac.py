@@ -146,7 +146,7 @@ class SAC(ActorCritic):
             # Q_hat = r + gamma V_target(s') (Eq. 23)
             q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * \
                 self.value_target(batch["next_state"]).squeeze(-1)
-        losses, q_new, log_prob, stats = self._policy_losses(batch, x, value, q_buffer, alpha)
+        losses, q_new, log_prob, stats, _ = self._policy_losses(batch, x, value, q_buffer, alpha)
 
         # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
         value_loss = 0.5 * ((value - (q_new - alpha * log_prob).detach()) ** 2).mean()
@@ -165,14 +165,39 @@ class SAC(ActorCritic):
 
     def _policy_losses(self, batch, x, value, q_buffer, alpha):
         """The policy's losses by name ('actor_loss': J_pi), and from the same sample what J_V and
-        the temperature need: min Q(s, a ~ pi) and the summed log pi [B]; and its statistics."""
+        the temperature need: min Q(s, a ~ pi) and the summed log pi [B]; its statistics; and
+        what `diagnostics` reads: the actor loss's terms per sample, and zeta where there is one."""
         with frozen(self.q):  # the actor's loss moves the actor only
             # a ~ pi(.|s)
             actions, log_prob = self._actors(x)
             q_new = self.q(batch["state"], self.joint_action(actions)).min(0).values
         log_prob = log_prob.sum(0)
         # J_pi (Eq. 24): alpha log pi(f(eps; s) | s) - Q(s, f(eps; s))
-        return {"actor_loss": (alpha * log_prob - q_new).mean()}, q_new, log_prob, {}
+        terms = {"entropy": alpha * log_prob, "q": -q_new}
+        return {"actor_loss": (terms["entropy"] + terms["q"]).mean()}, q_new, log_prob, {}, {"terms": terms}
+
+    def diagnostics(self, batch):
+        """What a periodic evaluation records of the policy's learning, on a replay `batch`, beside
+        the entropy and temperature `update` reports: the entropy's target, and the norm of the
+        gradient each term of the actor's loss puts on the actors' weights (``actor_grad_<term>``:
+        whether the Q term, the behaviour regulariser or the entropy steers them), with zeta's
+        10th, 50th and 90th percentiles where there is a zeta.  It draws from a forked random
+        stream and moves nothing, so a run with it trains as one without."""
+        devices = [self.device] if self.device.type == "cuda" else []
+        with torch.random.fork_rng(devices=devices):
+            x = self.stack_inputs(batch)
+            value = self.value(batch["state"]).squeeze(-1)
+            q_buffer = self.q(batch["state"], batch["action"])
+            _, _, _, _, extras = self._policy_losses(batch, x, value, q_buffer, self.alpha.detach())
+            weights = [p for p in self.actor.parameters() if p.requires_grad]
+            out = {"target_entropy": float(self.target_entropy)}  # beside the entropy and alpha of `update`
+            for name, term in extras["terms"].items():
+                grads = torch.autograd.grad(term.mean(), weights, retain_graph=True, allow_unused=True)
+                out[f"actor_grad_{name}"] = float(torch.sqrt(sum((g ** 2).sum() for g in grads if g is not None)))
+            if extras.get("zeta") is not None:
+                quantiles = torch.quantile(extras["zeta"].flatten(), torch.tensor([0.1, 0.5, 0.9], device=self.device))
+                out.update({f"zeta_p{p}": q.item() for p, q in zip((10, 50, 90), quantiles)})
+        return out
 
 
 class SACCVAE(SAC):
@@ -224,7 +249,8 @@ class SACCVAE(SAC):
         # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
         scale = cfg.q_scale / q_new.abs().mean().detach().clamp_min(1e-6)
         regulariser = ((action - conditioned_action) ** 2).sum(-1)
-        losses = {"actor_loss": (-scale * q_new + regulariser + alpha * log_prob).mean()}
+        terms = {"q": -scale * q_new, "regulariser": regulariser, "entropy": alpha * log_prob}
+        losses = {"actor_loss": (terms["q"] + terms["regulariser"] + terms["entropy"]).mean()}
         stats = {}
         if self.updates < cfg.cvae_updates:
             # J_C (Eq. 27): summed over the actors' CVAEs, each on c = its own input || zeta
@@ -232,7 +258,7 @@ class SACCVAE(SAC):
             losses["cvae_loss"] = reconstruction + cfg.kl_weight * kl
             stats.update(cvae_loss=losses["cvae_loss"].item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
         stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item())
-        return losses, q_new, log_prob, stats
+        return losses, q_new, log_prob, stats, {"terms": terms, "zeta": zeta}
 
 
 __all__ = ["SAC", "SACCVAE", "SACCVAEConfig", "SACConfig"]

@@ -33,6 +33,7 @@ are built by one constructor, `Trained.build` (`marjam.learning.trained`).
 import copy
 import dataclasses
 import time
+import uuid
 from collections import deque
 from dataclasses import asdict
 from pathlib import Path
@@ -40,15 +41,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..errors import InvalidInput
+from ..errors import BadFile, InvalidInput
 from ..evaluation import evaluate
-from ..files import read_tensors, write_tensors
+from ..files import read_json, read_tensors, write_tensors
 from ..policies import make_policy
 from ..runs.folder import (
     BEST_NAME,
     CHECKPOINT_NAME,
+    CONFIG_NAME,
     REPLAY_NAME,
     TENSORBOARD_FOLDER,
+    TORCHRL_POLICY_NAME,
     final_evaluation,
     metrics_line,
     read_metrics,
@@ -56,6 +59,7 @@ from ..runs.folder import (
     write_eval,
     write_metrics,
 )
+from ..runs.lock import folder_lock
 from ..runs.settings import TrainConfig, flag, resolve_train_config
 from ..scenario import Scenario, load_scenario
 from ..sim.layout import uav_names
@@ -115,6 +119,10 @@ class Trainer:
         self.recent = resumed.get("recent") or {"reward": [], "secrecy": []}
         self.metrics = resumed.get("metrics", [])
         self._saved_progress = resumed.get("progress")
+        self._saved_run_id = resumed.get("run_id")
+        self.run_id = self._saved_run_id or uuid.uuid4().hex
+        """The run's identity, drawn at its start (not from any seeded generator) and saved in its
+        checkpoints and its replay buffer: a buffer is taken only for its own run's checkpoint."""
         weights = sum(p.numel() * p.element_size() for p in self.agent.parameters())
         check_memory(self._buffer_bytes() + 4 * weights, self.config, self.device)  # weights, grads, Adam's two
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
@@ -147,7 +155,7 @@ class Trainer:
     def _model_checkpoint(self):
         """The model's part of a checkpoint, with the step it is at: ``best.pt``'s content."""
         return {**self.model.checkpoint(), "format": FORMAT, "env_steps": self.env_steps,
-                "episodes": self.episodes, "recent": self.recent}
+                "episodes": self.episodes, "recent": self.recent, "run_id": self.run_id}
 
     @classmethod
     def resume(cls, run_dir, steps=None, progress=True, expect=None, device=None, tensorboard=True):
@@ -158,8 +166,10 @@ class Trainer:
         ``scenario`` a `Scenario`) must agree with the run: a contradiction raises
         `InvalidInput` naming each flag, before anything is allocated or written.
         `resume_note` says when the resume cannot be exact (no saved replay buffer)."""
+        _check_resumable(run_dir)
         saved = load_training_checkpoint(run_dir)
         config, algo_config, scenario = Trained.configs(saved, Path(run_dir) / CHECKPOINT_NAME)
+        _check_folder_algo(run_dir, config.algo)
         has = {**asdict(config), "gamma": algo_config.gamma, "scenario": scenario}
         contradictions = [f"{_option(key)} {_shown(value)} (the run has {_shown(has[key])})"
                           for key, value in (expect or {}).items() if value != has[key]]
@@ -181,7 +191,7 @@ class Trainer:
         trainer = cls(scenario, out=run_dir, progress=progress, model=model, tensorboard=tensorboard, resumed={
             "env_steps": saved["env_steps"], "episodes": saved["episodes"], "recent": saved.get("recent"),
             "metrics": [line for line in metrics if line["env_steps"] <= saved["env_steps"]],
-            "progress": saved.get("progress")})
+            "progress": saved.get("progress"), "run_id": saved.get("run_id")})
         trainer.resume_note = trainer._restore_buffer()
         return trainer
 
@@ -198,7 +208,10 @@ class Trainer:
                       f"{self.config.replay_save_mib:g} MiB, or the file is gone)")
         else:
             replay = read_tensors(path, "replay buffer", self.agent.device)
-            if replay["env_steps"] != self.env_steps:
+            if replay.get("run_id") != self._saved_run_id:
+                reason = (f"{path} belongs to another run (run id {replay.get('run_id')}, the checkpoint's "
+                          f"{self._saved_run_id}: copied from another run folder?)")
+            elif replay["env_steps"] != self.env_steps:
                 reason = (f"{path} is from env step {replay['env_steps']:,}, the checkpoint from "
                           f"{self.env_steps:,} (a crash between the two writes)")
             else:
@@ -222,7 +235,7 @@ class Trainer:
         if buffer.nbytes > self.config.replay_save_mib * 2 ** 20:
             path.unlink(missing_ok=True)  # a stale buffer must not be taken for this checkpoint's
             return
-        write_tensors(path, {"env_steps": self.env_steps, "buffer": buffer.state_dict()})
+        write_tensors(path, {"env_steps": self.env_steps, "run_id": self.run_id, "buffer": buffer.state_dict()})
 
     # --- the loop -----------------------------------------------------------------
     def policy(self, deterministic=True):
@@ -294,7 +307,14 @@ class Trainer:
         `callbacks` (`marjam.learning.callbacks.Callback`s) observe after the trainer's own
         (`_observers`); one whose ``on_step`` or ``on_evaluation`` returns False ends the run after
         this step (as an SB3 callback's), with its closing evaluation and checkpoint.  The run ends
-        with the policy `TrainConfig.final_policy` names (`_final_policy`)."""
+        with the policy `TrainConfig.final_policy` names (`_final_policy`).
+
+        The run folder is locked while it runs (`marjam.runs.lock.folder_lock`): a second writer
+        into it is refused."""
+        with folder_lock(self.out, "the run folder"):
+            return self._train(callbacks)
+
+    def _train(self, callbacks):
         c = self.config
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -368,7 +388,8 @@ class Trainer:
                 self.keep_best()
         line = metrics_line(self.env_steps, self.agent.updates, self.episodes, self.wall_s, self.eval_s,
                             {"episode_reward": _mean(self.recent["reward"]),
-                             "episode_secrecy_rate": _mean(self.recent["secrecy"]), **self.stats},
+                             "episode_secrecy_rate": _mean(self.recent["secrecy"]), **self.stats,
+                             **self.learner.diagnostics()},
                             result["metrics"])
         self.metrics.append(line)
         carry_on = self._tell("on_evaluation", copy.deepcopy(line))  # before the checkpoint: theirs is in it
@@ -429,6 +450,31 @@ class Trainer:
         """Put the best model kept (`keep_best`; after a resume, the run folder's ``best.pt``) in place."""
         saved = self.best_model if self.best_model is not None else load_training_checkpoint(self.out / BEST_NAME)
         self.model.restore(saved)
+
+def _check_resumable(run_dir):
+    """Refuse (`InvalidInput`) a folder that holds a run `resume` cannot continue: a TorchRL learner's."""
+    run_dir = Path(run_dir)
+    if not (run_dir / CHECKPOINT_NAME).is_file() and (run_dir / TORCHRL_POLICY_NAME).is_file():
+        raise InvalidInput(f"{run_dir}: a TorchRL learner's run ({TORCHRL_POLICY_NAME}, no {CHECKPOINT_NAME}): "
+                           f"--resume continues the runs of marjam's own learners ({', '.join(ALGORITHMS)}) only; "
+                           "train it again into another folder")
+
+
+def _check_folder_algo(run_dir, algo):
+    """Refuse (`InvalidInput`) a checkpoint of another algorithm than the run its folder records
+    (``config.json``): a checkpoint copied from another run."""
+    path = Path(run_dir) / CONFIG_NAME
+    if not path.is_file():
+        return
+    try:
+        recorded = read_json(path, "run config")["train"]["algo"]
+    except (BadFile, KeyError, TypeError):
+        return  # the checkpoint is the authority; config.json is rewritten when the run continues
+    if recorded != algo:
+        raise InvalidInput(f"{Path(run_dir) / CHECKPOINT_NAME}: a checkpoint of {algo}, but {path} records a run "
+                           f"of {recorded}: the checkpoint is another run's (copied in?); --resume refuses it. "
+                           "Put the run's own checkpoint back, or train a new run into another --out")
+
 
 def _option(key):
     """How the command line spells what `Trainer.resume`'s `expect` names."""

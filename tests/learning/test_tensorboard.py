@@ -76,6 +76,13 @@ def test_the_logged_evaluations_and_statistics_are_metrics_jsonls_at_the_same_en
     assert all(energy > 0 for _, energy in log["train_episode/total_energy_j"])
 
 
+def test_the_evaluations_diagnostics_join_the_statistics_at_their_env_step(run):
+    log, lines = _log(run), _lines(run)
+    for key in ("target_entropy_nats", "actor_grad_q", "actor_grad_regulariser", "actor_grad_entropy", "zeta_p50"):
+        name = key.removesuffix("_nats")
+        assert dict(log[f"train/{key}"])[lines[-1]["env_steps"]] == np.float32(lines[-1]["train"][name]), key
+
+
 class Killed(Exception):
     pass
 
