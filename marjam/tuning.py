@@ -4,7 +4,11 @@ study database, ending with the best settings as a training config file.
 **What is searched.**  `SEARCH_SPACES` holds, per algorithm, the ranges of its config fields
 (``algo_config``) and of the `TrainConfig` fields that pace its training (``train``);
 docs/tuning.md lists them.  Every trial trains one run of `budget` env steps, seed `seed`, into its own folder
-``trial-NNNN`` under the tuning folder.  Each process draws its settings from its own stream
+``trial-NNNN-STUDY`` under the tuning folder (the trial's number and the study's name, made
+path-safe), which records whose it is (``trial.json``: the study, its token, the trial, the
+algorithm): a trial continues only a folder its own study's trial started, and refuses any other.
+The tuning folder is locked while ``marjam tune`` runs (`marjam.runs.lock`): one process at a
+time writes it (machines sharing a study each give their own ``--out``).  Each process draws its settings from its own stream
 (`sampler_seed`), so processes sharing a study do not repeat each other's points; a trial is
 reproduced from its recorded settings, not from the sampler.
 
@@ -37,8 +41,9 @@ experiment file takes them as ``config: best.yaml``.
 """
 
 import os
-import shutil
+import re
 import socket
+import uuid
 import warnings
 import zlib
 from dataclasses import dataclass
@@ -48,12 +53,14 @@ import numpy as np
 import psutil
 from tqdm import tqdm
 
-from .errors import InvalidInput
+from .errors import BadFile, InvalidInput
 from .experiments import settings_text, write_training_config
+from .files import path_safe, read_json, write_json
 from .learning.algorithms import algo_config_for
 from .learning.callbacks import Callback
 from .learning.checkpoint import CHECKPOINT_NAME
 from .learning.trainer import Trainer
+from .runs.lock import LOCK_NAME, clear_folder, folder_lock
 from .runs.settings import TrainConfig
 
 HEARTBEAT_S = 30
@@ -62,6 +69,57 @@ GRACE_S = 120
 """A running trial without a heartbeat for this long is failed (and retried) by the next trial to start."""
 BEST_NAME = "best.yaml"
 STUDY_DB = "study.db"
+TRIAL_RECORD = "trial.json"
+"""In a trial's folder: whose it is (`Tuning._trial_owner`), checked before the folder is continued."""
+
+
+def masked(url):
+    """A database URL with its password hidden (``postgresql://user:***@host/db``): what marjam shows."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # noqa: BLE001 - not a URL SQLAlchemy parses: hide what would be a password
+        return re.sub(r"(://[^:/@]*:)[^@/]*@", r"\1***@", str(url))
+
+
+def _password(url):
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).password
+    except Exception:  # noqa: BLE001
+        found = re.search(r"://[^:/@]*:([^@/]*)@", str(url))
+        return found.group(1) if found else None
+
+
+def storage_error(storage, exc):
+    """The `InvalidInput` for a study database (`storage`, a URL) that Optuna or SQLAlchemy cannot
+    open or read (`exc`): one paragraph, its password masked."""
+    text = str(exc).split("[SQL:")[0].split("(Background on this error")[0]
+    text = " ".join(text.split()) or type(exc).__name__
+    password = _password(storage)
+    if password:
+        text = text.replace(str(password), "***")
+    name = type(exc).__name__
+    if name == "ArgumentError":
+        why = "not a database URL SQLAlchemy reads (e.g. sqlite:///path/study.db, postgresql://user:password@host/db)"
+    elif isinstance(exc, ImportError):
+        why = "the database's driver is not installed (PostgreSQL: pip install psycopg2-binary)"
+    elif "not a database" in text or "malformed" in text:
+        why = "the file is corrupt or not a study database: move it away, or give another --storage"
+    else:
+        why = "check the URL, that the database is reachable, and its credentials"
+    return InvalidInput(f"--storage {masked(storage)}: the study database cannot be opened or read ({name}: "
+                        f"{text}): {why}")
+
+
+def _storage_errors():
+    """The exception classes that mean the study database is bad (not marjam's bug)."""
+    import sqlalchemy.exc
+
+    optuna = _optuna()
+    return (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, ImportError)
 
 
 @dataclass(frozen=True)
@@ -176,12 +234,19 @@ class Tuning:
         self.study = self.study or f"{self.scenario.name}-{self.algo}"
 
     def run(self):
-        """Run the study to `trials` finished trials; returns the Optuna study."""
+        """Run the study to `trials` finished trials, the tuning folder locked meanwhile; returns the
+        Optuna study.  A study database that cannot be opened or read is refused (`InvalidInput`)."""
         optuna = _optuna()
-        from optuna.trial import TrialState
-
         self.out.mkdir(parents=True, exist_ok=True)
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        with folder_lock(self.out, "the tuning folder"):
+            optuna.logging.set_verbosity(optuna.logging.WARNING)
+            try:
+                study, retry = self._open_study(optuna)
+            except _storage_errors() as exc:
+                raise storage_error(self.storage, exc) from None
+            return self._run(study, retry)
+
+    def _open_study(self, optuna):
         with warnings.catch_warnings():  # the heartbeat is 'experimental' in Optuna 5
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=3)
@@ -193,6 +258,12 @@ class Tuning:
         study.sampler = optuna.samplers.TPESampler(seed=sampler_seed(self.seed, len(study.trials)))
         self._check_same_task(study)
         self._retry_orphans(study, retry)
+        return study, retry
+
+    def _run(self, study, retry):
+        optuna = _optuna()
+        from optuna.trial import TrialState
+
         finished = (TrialState.COMPLETE, TrialState.PRUNED)
         done = len(study.get_trials(deepcopy=False, states=finished))
         bar = tqdm(total=self.trials, initial=min(done, self.trials), unit="trial", disable=not self.progress,
@@ -213,10 +284,13 @@ class Tuning:
         task = {"scenario": self.scenario.name, "algo": self.algo, "budget": self.budget, "seed": self.seed}
         known = {k: study.user_attrs[k] for k in task if k in study.user_attrs}
         if known and known != task:
-            raise InvalidInput(f"study {self.study!r} in {self.storage} tunes {known}, not {task}: give another "
-                               "--study (or --out)")
+            raise InvalidInput(f"study {self.study!r} in {masked(self.storage)} tunes {known}, not {task}: give "
+                               "another --study (or --out)")
         for key, value in task.items():
             study.set_user_attr(key, value)
+        if "token" not in study.user_attrs:  # this study's, not an earlier one's of the same name
+            study.set_user_attr("token", uuid.uuid4().hex)
+        self.token = study.user_attrs["token"]
 
     def _retry_orphans(self, study, retry):
         """Fail the trials a killed process of this machine left running, and queue them again
@@ -235,10 +309,13 @@ class Tuning:
         optuna = _optuna()
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("pid", os.getpid())
-        folder = trial.user_attrs.get("folder") or f"trial-{trial.number:04d}"  # a retry keeps its folder
+        # a retry keeps its folder; the study's name in it: studies sharing a tuning folder never share one
+        folder = trial.user_attrs.get("folder") or f"trial-{trial.number:04d}-{path_safe(self.study)}"
         trial.set_user_attr("folder", folder)
+        started_by = trial.user_attrs.get("started_by", trial.number)  # the trial that started the folder
+        trial.set_user_attr("started_by", started_by)
         train, fields = suggested(trial, self.algo)
-        trainer = self._trainer(self.out / folder, train, fields)
+        trainer = self._trainer(self.out / folder, train, fields, started_by)
         report = _ReportEvaluations(trial)
         trainer.train(callbacks=[report])
         best = max(line["eval"]["total_reward"]["mean"] for line in trainer.metrics)
@@ -249,11 +326,35 @@ class Tuning:
             raise optuna.TrialPruned(f"pruned at {report.pruned_at:,} env steps (validation reward {best:.1f})")
         return best
 
-    def _trainer(self, folder, train, fields):
-        """The trial's trainer: a fresh run, or the run a killed trial left, from its checkpoint."""
-        if (folder / CHECKPOINT_NAME).is_file():
-            return Trainer.resume(folder, progress=False)
-        shutil.rmtree(folder, ignore_errors=True)
+    def _trial_owner(self, started_by):
+        """What a trial's folder records (``trial.json``): the study (its name and token), the trial
+        that started the folder, the algorithm, scenario, budget and seed."""
+        return {"study": self.study, "token": self.token, "trial": int(started_by), "algo": self.algo,
+                "scenario": self.scenario.name, "budget": self.budget, "seed": self.seed}
+
+    def _trainer(self, folder, train, fields, started_by):
+        """The trial's trainer: a fresh run, or the run a killed trial of this study left (its folder
+        records it: `TRIAL_RECORD`), from its checkpoint.  A folder another study, trial or
+        algorithm wrote is refused (`InvalidInput`), never continued nor cleared."""
+        owner = self._trial_owner(started_by)
+        contents = [p for p in folder.iterdir() if p.name != LOCK_NAME] if folder.is_dir() else []
+        if contents:
+            record = folder / TRIAL_RECORD
+            try:
+                found = read_json(record, "trial record") if record.is_file() else None
+            except BadFile:
+                found = None
+            if found != owner:
+                whose = "no trial record" if found is None else (
+                    f"trial {found.get('trial')} of study {found.get('study')!r} ({found.get('algo')})")
+                raise InvalidInput(f"{folder}: the folder of trial {started_by} of study {self.study!r} "
+                                   f"({self.algo}) holds another's files ({whose}): it is not continued; move it "
+                                   "away, or give another --out")
+            if (folder / CHECKPOINT_NAME).is_file():
+                return Trainer.resume(folder, progress=False)
+            clear_folder(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_json(folder / TRIAL_RECORD, owner)
         config = TrainConfig(algo=self.algo, steps=self.budget, seed=self.seed, eval_every=self.eval_every,
                              test_seed=TrainConfig.eval_seed, **train)
         return Trainer(self.scenario, config, out=folder, progress=False,
@@ -295,4 +396,4 @@ def search_space_table():
     return "\n".join(rows)
 
 
-__all__ = ["SEARCH_SPACES", "Range", "Tuning", "search_space_table", "suggested"]
+__all__ = ["SEARCH_SPACES", "Range", "Tuning", "masked", "search_space_table", "suggested"]

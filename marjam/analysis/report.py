@@ -39,6 +39,7 @@ import numpy as np
 
 from ..evaluation import METRICS
 from ..files import atomic_write, write_json
+from ..runs.lock import folder_lock
 from ..tables import table
 from ..runs.methods import FLOORS
 from .results import (
@@ -258,42 +259,43 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     results_dir = [Path(d) for d in (results_dir if isinstance(results_dir, (list, tuple)) else [results_dir])]
     out = results_dir[0] / REPORT_DIR
     out.mkdir(exist_ok=True)
-    written, sections = {}, {}
-    rows = summary_rows(results)
-    sections["Summary"] = summary_markdown(rows)
-    _write_table(out, "summary", rows, sections["Summary"], written)
-    claims = check_claims(results)
-    if claims:
-        sections["The paper's claims"] = claims_markdown(claims)
-        _write_table(out, "claims", claims, sections["The paper's claims"], written)
-    convergence = convergence_rows(results)
-    if convergence:
-        sections["Have the curves flattened?"] = convergence_markdown(convergence)
-        _write_table(out, "convergence", convergence, sections["Have the curves flattened?"], written)
-    pareto = pareto_rows(results)
-    if pareto:
-        flat = [{k: v for k, v in row.items() if k != "front"} | {"front_points": len(row["front"])} for row in pareto]
-        sections["Pareto fronts"] = pareto_markdown(pareto)
-        _write_table(out, "pareto", flat, sections["Pareto fronts"], written)
-    bounds = upper_bound_rows(results)
-    if bounds:
-        sections["Gap to the offline upper bound"] = upper_bound_markdown(bounds)
-        _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
-    figures, skipped, captions = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
-    written.update(figures)
-    notes = Path(notes).read_text() if notes is not None else ""
-    written["RESULTS.md"] = out / "RESULTS.md"
-    atomic_write(written["RESULTS.md"], results_page(results, sections, figures, "", notes, captions, skipped, claims))
-    if page is not None:
-        page = Path(page)
-        figure_dir = page.parent / page.stem.lower()
-        figure_dir.mkdir(parents=True, exist_ok=True)
-        for name, path in figures.items():
-            atomic_write(figure_dir / name, Path(path).read_bytes())
-        atomic_write(page, results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
-                                        claims))
-        written[str(page)] = page
-    return Report(results_dir, out, results, rows, claims, written, skipped, captions, page, copies)
+    with folder_lock(out, "the report folder"):  # one `marjam report` at a time writes it
+        written, sections = {}, {}
+        rows = summary_rows(results)
+        sections["Summary"] = summary_markdown(rows)
+        _write_table(out, "summary", rows, sections["Summary"], written)
+        claims = check_claims(results)
+        if claims:
+            sections["The paper's claims"] = claims_markdown(claims)
+            _write_table(out, "claims", claims, sections["The paper's claims"], written)
+        convergence = convergence_rows(results)
+        if convergence:
+            sections["Have the curves flattened?"] = convergence_markdown(convergence)
+            _write_table(out, "convergence", convergence, sections["Have the curves flattened?"], written)
+        pareto = pareto_rows(results)
+        if pareto:
+            flat = [{k: v for k, v in row.items() if k != "front"} | {"front_points": len(row["front"])} for row in pareto]
+            sections["Pareto fronts"] = pareto_markdown(pareto)
+            _write_table(out, "pareto", flat, sections["Pareto fronts"], written)
+        bounds = upper_bound_rows(results)
+        if bounds:
+            sections["Gap to the offline upper bound"] = upper_bound_markdown(bounds)
+            _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
+        figures, skipped, captions = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
+        written.update(figures)
+        notes = Path(notes).read_text() if notes is not None else ""
+        written["RESULTS.md"] = out / "RESULTS.md"
+        atomic_write(written["RESULTS.md"], results_page(results, sections, figures, "", notes, captions, skipped, claims))
+        if page is not None:
+            page = Path(page)
+            figure_dir = page.parent / page.stem.lower()
+            figure_dir.mkdir(parents=True, exist_ok=True)
+            for name, path in figures.items():
+                atomic_write(figure_dir / name, Path(path).read_bytes())
+            atomic_write(page, results_page(results, sections, figures, f"{figure_dir.name}/", notes, captions, skipped,
+                                            claims))
+            written[str(page)] = page
+        return Report(results_dir, out, results, rows, claims, written, skipped, captions, page, copies)
 
 
 def _seed_list(seeds):

@@ -62,7 +62,59 @@ def _starting_settings(args, given):
     return Preset(f"the config file {args.config}", train, algo_config)
 
 
+RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl", "eval.json", "best.pt", "torchrl_policy.pt",
+             "run.json")
+"""What makes a folder hold a run (`marjam.runs.folder`'s names): a folder with one is refused
+as a new run's --out without --resume or --overwrite."""
+
+
+def holds_run(folder):
+    """Whether `folder` holds (part of) a run: one of `RUN_FILES`."""
+    from pathlib import Path
+
+    return any((Path(folder) / name).is_file() for name in RUN_FILES)
+
+
+def _fresh_default(out, stack):
+    """The default run folder `out`, or where it holds a run (or another process writes it) the
+    first of OUT-2, OUT-3, ... that holds none, locked on `stack` (a `contextlib.ExitStack`)."""
+    from ..errors import InvalidInput
+    from ..runs.lock import folder_lock
+
+    candidate, n = out, 1
+    while True:
+        if not os.path.exists(candidate):
+            return candidate  # made and locked by the trainer when it starts (not before a refusal)
+        if not holds_run(candidate):
+            try:
+                stack.enter_context(folder_lock(candidate, "the run folder"))
+            except InvalidInput:
+                pass  # another `marjam train` has just taken it
+            else:
+                if not holds_run(candidate):
+                    return candidate
+                stack.close()
+        n += 1
+        candidate = f"{out}-{n}"
+
+
 def _train(args):
+    from ..runs.lock import folder_lock
+
+    if args.resume and args.overwrite:
+        raise InvalidFlags("--resume continues the run in --out, --overwrite clears it for a new one: drop one")
+    if args.overwrite and args.out is None:
+        raise InvalidFlags("--overwrite clears the run folder --out DIR: give it (the default folder is never "
+                           "cleared; a new run there gets a fresh name)")
+    from contextlib import ExitStack
+
+    with ExitStack() as stack:  # the run folder's lock, held through the training (the trainer's is this one)
+        if args.out is not None and os.path.isdir(args.out):  # a new folder: made and locked when training starts
+            stack.enter_context(folder_lock(args.out, "the run folder"))
+        return _train_locked(args, stack)
+
+
+def _train_locked(args, stack):
     from ..learning.algorithms import algo_config_for
     from ..learning.trainer import Trainer, evaluate_beside_baselines
     from ..runs.settings import TrainConfig, train_fields
@@ -95,7 +147,20 @@ def _train(args):
         chosen = _starting_settings(args, given)
         config = TrainConfig(steps=args.steps or TrainConfig.steps, **{**chosen.train, **given})
         condition = "" if scenario.jamming else "-nojam"
-        out = args.out or os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
+        default = os.path.join("runs", f"{path_safe(scenario.name)}-{config.algo}{condition}-seed{config.seed}")
+        out, taken = args.out, ""
+        if out is None:
+            check_output_dir(default, "run folder")
+            out = _fresh_default(default, stack)
+            if out != default:
+                taken = f" ({default} holds an earlier run)"
+        elif holds_run(out):
+            if not args.overwrite:
+                raise InvalidFlags(f"{out}: the run folder holds a run already: --resume continues it, --overwrite "
+                                   "clears it for this new one, or give another --out")
+            from ..runs.lock import clear_folder
+
+            clear_folder(out)
         check_output_dir(out, "run folder")
         trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, chosen.algorithm.get(config.algo),
                                                                             gamma=args.gamma))
@@ -103,7 +168,7 @@ def _train(args):
         print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
               f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
               f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}); "
-              f"run folder {out}", file=sys.stderr)
+              f"run folder {out}{taken}", file=sys.stderr)
     result = trainer.train()
     ends = result["policy_env_steps"]
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'} (latest)" + (
@@ -137,6 +202,9 @@ def add_train(subparsers):
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its latest checkpoint, exactly as if it had not stopped "
                         "(--steps may extend it; any other flag must agree with the run's settings)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="clear --out first where it holds a run, for a new one (without it, a folder holding a run "
+                        "is refused: --resume continues it)")
     p.add_argument("--preset", choices=sorted(PRESETS), default=None,
                    help="start from a named set of settings, under the other flags: paper = "
                         f"{PRESETS['paper'].description} (default: the fast defaults, docs/training.md)")

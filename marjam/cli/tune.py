@@ -11,14 +11,14 @@ from .common import EXIT_OK, int_at_least
 
 def _tune(args):
     from ..runs.settings import TrainConfig
-    from ..tuning import Tuning
+    from ..tuning import Tuning, masked
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out or os.path.join("runs", f"tune-{path_safe(scenario.name)}-{args.algo}"))
     check_output_dir(out, "tuning folder")
     tuning = Tuning(scenario, args.algo, trials=args.trials, budget=args.budget, out=out, storage=args.storage,
                     study=args.study, seed=args.seed, eval_every=args.eval_every or min(TrainConfig.eval_every, args.budget))
-    print(f"tuning {args.algo} on {scenario.name}: study {tuning.study!r} in {tuning.storage}, {args.trials} trials "
+    print(f"tuning {args.algo} on {scenario.name}: study {tuning.study!r} in {masked(tuning.storage)}, {args.trials} trials "
           f"of {args.budget:,} env steps, judged on the validation seeds (2000 on)", file=sys.stderr)
     study = tuning.run()
     best = study.best_trial

@@ -2,7 +2,6 @@
 evaluated, the finished ones skipped, several at once on a process pool or Ray."""
 
 import os
-import shutil
 import sys
 import tempfile
 import time
@@ -14,6 +13,7 @@ from tqdm import tqdm
 
 from ..files import check_output_dir
 from ..runs.folder import EVAL_NAME, RUN_RECORD_NAME, write_eval
+from ..runs.lock import clear_folder, folder_lock
 from ..runs.methods import EXTERNAL
 from ..validation import shown
 from .pools import RayPool, process_pool, stop
@@ -78,7 +78,14 @@ def run_scenario(run):
 def train_run(plan, folder, train):
     """Train (a learner) or take (a planner) one planned run's policy into `folder` (cleared first
     if a killed run left it half-written), evaluate it with its episodes kept; returns its
-    final evaluation."""
+    final evaluation.  The folder is locked meanwhile (`marjam.runs.lock`)."""
+    folder = Path(folder)
+    with folder_lock(folder, "the run folder"):  # made, and cleared under the lock: nobody else writes it now
+        clear_folder(folder)
+        return _train_run(plan, folder, train)
+
+
+def _train_run(plan, folder, train):
     import torch
 
     from ..episodes import EpisodeRecorder, save_episode
@@ -89,10 +96,6 @@ def train_run(plan, folder, train):
     from ..runs.settings import TrainConfig
 
     run, scenario = plan.run, plan.scenario
-    folder = Path(folder)
-    if folder.exists():
-        shutil.rmtree(folder)
-    folder.mkdir(parents=True)
     config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
                             "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
     torch.set_num_threads(config.threads)
@@ -136,8 +139,16 @@ def run_experiment(experiment, out, workers=None, progress=True, ray_address=Non
     before the first run starts.  A failed run cancels the queued runs, lets the running ones
     end, and raises; Ctrl-C (KeyboardInterrupt) cancels the queued runs and stops the running
     ones at once, then is raised again (their folders, without ``run.json``, are redone next time).
+
+    `out` is locked while the experiment runs (`marjam.runs.lock.folder_lock`): a second experiment
+    on it is refused (`InvalidInput`) before it touches any run folder.
     """
     out = prepare_output(out)
+    with folder_lock(out, "the results folder (--out)"):
+        return _run_experiment(experiment, out, workers, progress, ray_address, use_ray)
+
+
+def _run_experiment(experiment, out, workers, progress, ray_address, use_ray):
     status = {}
     for plan in experiment.plans:
         if is_finished(out / plan.folder):

@@ -202,7 +202,7 @@ def _start(tmp_path):
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:  # both workers inside a run: their folders exist
-        if (tmp_path / "out").is_dir() and len(list((tmp_path / "out").iterdir())) >= 2:
+        if (tmp_path / "out").is_dir() and len([f for f in (tmp_path / "out").iterdir() if f.is_dir()]) >= 2:
             break
         if process.poll() is not None:
             pytest.fail(f"the experiment ended early: {process.communicate()}")
@@ -275,5 +275,5 @@ def test_ctrl_c_cancels_the_queue_and_stops_the_running_runs(tmp_path):
             process.kill()
         for p in _alive(workers):
             p.kill()
-    folders = list((tmp_path / "out").iterdir())
+    folders = [f for f in (tmp_path / "out").iterdir() if f.is_dir()]  # not the results folder's lock file
     assert len(folders) == 2 and not any((f / RUN_MARKER).exists() for f in folders)  # the queued two never began

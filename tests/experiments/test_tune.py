@@ -112,7 +112,7 @@ def test_a_killed_tuning_run_resumes_its_study_and_its_killed_trial(tmp_path):
                              env={**os.environ, "PYTHONHASHSEED": "0"})
     try:
         deadline = time.monotonic() + 300
-        while not (_running_after_a_complete(out / "study.db") and (out / "trial-0001" / "checkpoint.pt").exists()):
+        while not (_running_after_a_complete(out / "study.db") and (out / "trial-0001-approach-sac" / "checkpoint.pt").exists()):
             assert child.poll() is None, "tune ended before it could be killed"
             assert time.monotonic() < deadline
             time.sleep(0.2)
@@ -128,10 +128,11 @@ def test_a_killed_tuning_run_resumes_its_study_and_its_killed_trial(tmp_path):
     assert [t.state.name for t in trials] == ["COMPLETE", "FAIL", "COMPLETE"]
     retry = trials[2]
     assert retry.params == killed.params and retry.system_attrs["failed_trial"] == 1
-    assert retry.user_attrs["folder"] == "trial-0001"  # continued in the killed trial's folder
-    steps = [json.loads(line)["env_steps"] for line in (out / "trial-0001" / "metrics.jsonl").read_text().splitlines()]
+    assert retry.user_attrs["folder"] == "trial-0001-approach-sac"  # continued in the killed trial's folder
+    steps = [json.loads(line)["env_steps"] for line in
+             (out / "trial-0001-approach-sac" / "metrics.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps)) and steps[-1] >= 4000
-    assert not (out / "trial-0002").exists()
+    assert not (out / "trial-0002-approach-sac").exists()
 
 
 def test_the_tuning_page_lists_the_search_spaces_as_they_are():
