@@ -92,6 +92,7 @@ _META_KEYS = {"format": int, "seed": int, "agents": list, "eves": list, "scenari
 DEFAULT_SLOTS = 100  # a meta scenario without time.slots has the scenario default
 _MAX_SLOTS, _MAX_NAMES = 10_000, 65  # the scenario bounds: N, and U (64 jammers + alice), M (64 Eves)
 _MAX_META_CHARS = 1 << 24
+_MAX_LABEL = 200  # characters of the policy's and the scenario's names, which figures show
 # What reading a damaged archive or entry raises, from zipfile, zlib, numpy's header parser or a short read.
 _UNREADABLE = (ValueError, OSError, EOFError, KeyError, TypeError, SyntaxError, zipfile.BadZipFile, zlib.error,
                struct.error, UnicodeDecodeError, NotImplementedError)
@@ -275,6 +276,8 @@ def _meta(text, path):
     except json.JSONDecodeError as exc:
         raise BadFile(f"{path}: meta: not valid JSON at line {exc.lineno}, column {exc.colno} "
                       "(not an episode `save_episode` wrote, or damaged)") from None
+    except RecursionError:  # nested deeper than Python's stack: no scenario is
+        raise BadFile(f"{path}: meta: JSON nested too deeply to read (not an episode `save_episode` wrote)") from None
     if not isinstance(meta, dict):
         raise BadFile(f"{path}: meta: expected a JSON mapping, got {type(meta).__name__}")
     version = meta.get("format")
@@ -295,7 +298,53 @@ def _meta(text, path):
     if not isinstance(slots, int) or isinstance(slots, bool) or not 1 <= slots <= _MAX_SLOTS:
         raise BadFile(f"{path}: meta: scenario time.slots is {repr(slots)[:20]}, expected an integer "
                       f"from 1 to {_MAX_SLOTS}")
+    u, m = len(meta["agents"]), len(meta["eves"])
+    if meta["agents"] != ["alice"] + [f"bob_{j}" for j in range(u - 1)]:
+        raise BadFile(f"{path}: meta: 'agents' is {_shown(meta['agents'])}, expected alice, bob_0, ... "
+                      "(the simulator's UAV names, in order)")
+    if meta["eves"] != [f"eve_{k}" for k in range(m)]:
+        raise BadFile(f"{path}: meta: 'eves' is {_shown(meta['eves'])}, expected eve_0, eve_1, ... "
+                      "(the simulator's Eve names, in order)")
+    for key, value in (("policy", meta["policy"]), ("scenario.name", meta["scenario"].get("name", "scenario"))):
+        if not isinstance(value, str) or not _label_ok(value):
+            raise BadFile(f"{path}: meta: {key!r} is {_shown(value)}, expected a name of 1 to {_MAX_LABEL} "
+                          "printable characters without '$' (figures and videos show it as a label)")
+    slot_s = time.get("slot_s", 1.0)
+    if isinstance(slot_s, bool) or not isinstance(slot_s, (int, float)) or not 0 < slot_s < math.inf:
+        raise BadFile(f"{path}: meta: scenario time.slot_s is {_shown(slot_s)}, expected a finite number > 0")
     return meta, slots, len(meta["agents"]), len(meta["eves"])
+
+
+def _shown(value):
+    return repr(value)[:60]
+
+
+def _label_ok(text):
+    """Whether `text` can be a figure's label as it is: bounded, printable, and free of '$', which
+    matplotlib reads as the start of mathematical text (an unbalanced one fails to draw)."""
+    return 1 <= len(text) <= _MAX_LABEL and text.isprintable() and "$" not in text
+
+
+def _check_values(arrays, path):
+    """Refuse (`BadFile`) arrays no simulation writes: a NaN or infinite entry anywhere (an Eve's
+    estimate is NaN where there is none, `NO_ESTIMATE`, and finite elsewhere), an estimate kind
+    that is not one of `ESTIMATE_KINDS`."""
+    kinds = arrays["eve_estimate_kind"]
+    if kinds.dtype.kind not in "biu" or not np.isin(kinds, list(ESTIMATE_KINDS)).all():
+        bad = kinds[~np.isin(kinds, list(ESTIMATE_KINDS))]
+        raise BadFile(f"{path}: eve_estimate_kind: holds {bad.flat[0] if bad.size else kinds.dtype!r}, expected "
+                      f"the codes {', '.join(f'{k} ({v})' for k, v in ESTIMATE_KINDS.items())}")
+    for name in _ARRAYS:
+        values = arrays[name]
+        if values.dtype.kind != "f":
+            continue
+        finite = np.isfinite(values)
+        if name == "eve_estimate":  # NaN where there is no estimate, and only there
+            finite |= np.isnan(values) & (kinds == NO_ESTIMATE)[..., None]
+        if not finite.all():
+            where = tuple(int(i) for i in np.argwhere(~finite)[0])
+            raise BadFile(f"{path}: {name}: holds {values[where]} at {where} (expected finite values: "
+                          "not an episode a simulation wrote)")
 
 
 def load_episode(path):
@@ -339,6 +388,7 @@ def load_episode(path):
         warn_unchecked(path)
     elif stored != array_digest(text, arrays):
         raise checksum_mismatch(path)
+    _check_values(arrays, path)
     return Episode(meta["scenario"], meta["policy"], meta["seed"], meta["agents"], meta["eves"], arrays)
 
 

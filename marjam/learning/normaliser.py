@@ -33,6 +33,33 @@ class RunningNormaliser:
     def state_dict(self):
         return {"mean": self.mean, "var": self.var, "count": self.count, "clip": self.clip}
 
+    def state_problem(self, state):
+        """What is wrong with `state` (a `state_dict` read back from a file) for this normaliser,
+        or None: ``mean`` and ``var`` float64 vectors of its dimension, finite, the variance
+        positive (the running variance starts at 1 with weight epsilon, so it never reaches 0: a
+        zero or negative one was not computed here, and its square root would give NaNs), the
+        count and clip finite and positive."""
+        import math
+
+        if not isinstance(state, dict) or any(k not in state for k in ("mean", "var", "count", "clip")):
+            return "expected a mapping with mean, var, count and clip"
+        for key in ("mean", "var"):
+            value = state[key]
+            if not isinstance(value, torch.Tensor):
+                return f"{key}: expected a tensor, got {type(value).__name__}"
+            if tuple(value.shape) != tuple(self.mean.shape) or value.dtype != self.mean.dtype:
+                return (f"{key}: shape {tuple(value.shape)}, dtype {value.dtype}; the network expects shape "
+                        f"{tuple(self.mean.shape)}, dtype {self.mean.dtype}")
+            if not bool(torch.isfinite(value).all()):
+                return f"{key}: holds NaN or infinite values"
+        if not bool((state["var"] > 0).all()):
+            return f"var: holds a variance <= 0 ({float(state['var'].min()):g}): a variance is positive"
+        for key in ("count", "clip"):
+            value = state[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                return f"{key}: {value!r}: expected a finite number > 0"
+        return None
+
     def load_state_dict(self, state):
         self.mean, self.var = state["mean"].clone(), state["var"].clone()
         self.count, self.clip = state["count"], state["clip"]

@@ -6,10 +6,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
+from ..errors import BadFile
 from ..policies import Policy
 from ..runs.settings import TrainConfig
 from ..scenario import scenario_from_dict
-from ..validation import parse_config
+from ..validation import parse_config, shown
 from .actors import actor_specs
 from .actor_critic import ActorCritic
 from .algorithms import algorithm, config_from_dict
@@ -66,18 +67,42 @@ class Trained:
 
             predictor = EvePredictor.from_config(saved["predictor"]["config"])  # its weights: `restore`
         model = cls.build(scenario, config, algo_config, predictor, device)
-        model.restore(saved)
+        model.restore(saved, source)
         return model
 
-    def restore(self, saved):
+    def restore(self, saved, source="checkpoint"):
         """Load a checkpoint's networks, optimiser, normaliser statistics and predictor weights
-        into this model (built for the same configs)."""
+        into this model (built for the same configs), each checked first (`check_loaded`): a
+        forged or damaged one is refused (`BadFile` naming `source` and the tensor) before anything
+        is loaded."""
+        self.check_loaded(saved, source)
         self.agent.load_checkpoint_state(saved["agent"])
         for key, normaliser in self.normalisers.items():
             normaliser.load_state_dict(saved["normalisers"][key])
         if self.predictor is not None:
             self.predictor.load_state_dict(saved["predictor"]["state_dict"])
         self.saved = saved
+
+    def check_loaded(self, saved, source="checkpoint"):
+        """Refuse (`BadFile`) a checkpoint's states that do not fit the networks they fill: every
+        tensor of the networks, the optimiser and the predictor of the shape and dtype of the one
+        it replaces and finite; every normaliser's statistics as `RunningNormaliser.state_problem`
+        asks.  A file whose checksum was recomputed after a change passes `marjam.files`' check,
+        and would otherwise fail mid-evaluation (a shape) or quietly give NaN actions."""
+        agent = saved.get("agent") if isinstance(saved.get("agent"), dict) else {}
+        check_state_dict(agent.get("networks"), self.agent.state_dict(), source, "agent.networks")
+        check_optimizer_state(agent.get("optimizer"), self.agent.optimizer, source, "agent.optimizer")
+        normalisers = saved.get("normalisers")
+        if not isinstance(normalisers, dict) or set(normalisers) != set(self.normalisers):
+            raise BadFile(f"{source}: normalisers: expected the inputs {', '.join(sorted(self.normalisers))}, got "
+                          f"{', '.join(sorted(map(str, normalisers))) if isinstance(normalisers, dict) else normalisers!r}")
+        for key, normaliser in self.normalisers.items():
+            problem = normaliser.state_problem(normalisers[key])
+            if problem:
+                raise BadFile(f"{source}: normalisers.{key}: {problem}")
+        if self.predictor is not None:
+            check_state_dict((saved["predictor"] or {}).get("state_dict"), self.predictor.state_dict(), source,
+                             "predictor.state_dict")
 
     def checkpoint(self):
         """The model's part of a checkpoint (the trainer adds its step count and progress)."""
@@ -102,6 +127,60 @@ class Trained:
             raise ValueError(f"{scenario.name}: its agents, Eves or history length differ "
                              f"from those the checkpoint was trained on ({self.scenario.name})")
         return inputs
+
+
+def check_state_dict(saved, expected, source, where):
+    """Refuse (`BadFile`, naming `source` and ``where.<tensor>``) a state dict read from a file
+    unless it holds exactly `expected`'s tensors (a module's ``state_dict()``), each of the same
+    shape and dtype, and finite: what ``load_state_dict`` would take, checked before it does."""
+    if not isinstance(saved, dict):
+        raise BadFile(f"{source}: {where}: expected a mapping of tensors, got {type(saved).__name__}")
+    missing, unknown = [k for k in expected if k not in saved], [k for k in saved if k not in expected]
+    if missing or unknown:
+        raise BadFile(f"{source}: {where}: " + "; ".join(filter(None, (
+            missing and f"missing {', '.join(missing[:5])}", unknown and f"unexpected {', '.join(map(str, unknown[:5]))}")))
+            + " (not the networks this checkpoint's configs build)")
+    for name, want in expected.items():
+        if isinstance(want, torch.Tensor):
+            check_tensor(saved[name], tuple(want.shape), want.dtype, source, f"{where}.{name}")
+        elif not _same_plain(saved[name], want):  # a TensorDict's batch size and device, say
+            raise BadFile(f"{source}: {where}.{name}: {shown(saved[name])}, the network has {shown(want)}")
+
+
+def _same_plain(saved, want):
+    """Whether a plain entry of a state dict read back (a list where a tuple was written) is `want`."""
+    if isinstance(want, (tuple, list)):
+        return isinstance(saved, (tuple, list)) and list(saved) == list(want)
+    return saved == want and type(saved) is type(want)
+
+
+def check_tensor(value, shape, dtype, source, where):
+    """Refuse (`BadFile`) `value` unless it is a finite tensor of `shape` (None: any) and `dtype`."""
+    if not isinstance(value, torch.Tensor):
+        raise BadFile(f"{source}: {where}: expected a tensor, got {type(value).__name__}")
+    if (shape is not None and tuple(value.shape) != shape) or value.dtype != dtype:
+        raise BadFile(f"{source}: {where}: shape {tuple(value.shape)}, dtype {value.dtype}; the network expects "
+                      f"shape {shape}, dtype {dtype} (a forged or mismatched file)")
+    if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+        raise BadFile(f"{source}: {where}: holds NaN or infinite values (a forged or damaged file)")
+
+
+def check_optimizer_state(saved, optimizer, source, where):
+    """Refuse (`BadFile`) an optimiser state whose per-parameter tensors (Adam's moments) do not
+    fit the parameters they belong to, or are not finite; its layout (the groups) is what the
+    optimiser's own ``load_state_dict`` checks."""
+    if not isinstance(saved, dict) or not isinstance(saved.get("state"), dict):
+        raise BadFile(f"{source}: {where}: expected an optimiser state (a mapping with 'state')")
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    for index, entry in saved["state"].items():
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(params) \
+                or not isinstance(entry, dict):
+            raise BadFile(f"{source}: {where}.state.{index}: not one of the optimiser's {len(params)} parameters")
+        for key, value in entry.items():
+            if isinstance(value, torch.Tensor):
+                shape = () if key == "step" else tuple(params[index].shape)
+                check_tensor(value, shape, value.dtype if key == "step" else params[index].dtype, source,
+                             f"{where}.state.{index}.{key}")
 
 
 def load_trained(path, device="cpu"):

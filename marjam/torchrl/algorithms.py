@@ -11,15 +11,19 @@ torchrl-masac   `train_masac` (`MASACConfig`)     TorchRL's multi-agent SAC: `SA
 and `marjam report` reads their folders like any other.
 """
 
+import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from ..errors import BadFile, InvalidConfig
+from ..files import UncheckedFile, is_tensor_file, read_tensors
+from ..learning.trained import check_state_dict
 from ..runs.folder import TORCHRL_POLICY_NAME
 from ..scenario import scenario_from_dict
-from ..validation import parse_config
+from ..validation import parse_config, shown
 from .mappo import MAPPOConfig, train_mappo
 from .masac import MASACConfig, train_masac
 from .networks import untrained_actor
@@ -57,17 +61,54 @@ def train_external(name, scenario, train, algo_config, out=None, progress=False)
 def load_torchrl_run(folder, device="cpu"):
     """(policy, scenario) of a TorchRL learner's run folder: the policy it ended with (its
     ``torchrl_policy.pt``), as a `TorchRLPolicy` for `marjam.evaluation.evaluate`, and the
-    scenario it was trained on."""
+    scenario it was trained on.
+
+    The file is a safetensors file (`marjam.files.write_tensors`: tensors and JSON only, its
+    checksum verified), whatever its name says; one written before (a ``torch.save`` archive) is
+    still read, with ``weights_only=True`` (no code runs) and a warning that it cannot be
+    verified.  Either way its configs are validated and the actor's weights checked against the
+    actor they fill (names, shapes, dtypes, finite values) before they are loaded: a bad file is
+    refused (`BadFile`) naming it and the key or tensor."""
     path = Path(folder) / TORCHRL_POLICY_NAME
     if not path.is_file():
         raise BadFile(f"{path}: no such file: not the folder of a finished TorchRL run")
-    saved = torch.load(path, map_location=device, weights_only=True)
-    algorithm = EXTERNAL_ALGORITHMS[saved["algorithm"]["name"]]
+    saved = _read_policy_file(path, device)
+    if not isinstance(saved, dict) or not all(isinstance(saved.get(k), dict) for k in ("algorithm", "scenario", "actor")):
+        raise BadFile(f"{path}: expected a mapping with algorithm, scenario and actor (not a complete TorchRL policy file)")
+    name = saved["algorithm"].get("name")
+    if name not in EXTERNAL_ALGORITHMS:
+        raise BadFile(f"{path}: algorithm.name: {shown(name)}: not one of {', '.join(EXTERNAL_ALGORITHMS)}")
+    algorithm = EXTERNAL_ALGORITHMS[name]
     config = algorithm.config(str(path), **{k: v for k, v in saved["algorithm"].items() if k != "name"})
     scenario = scenario_from_dict(saved["scenario"], str(path))
     actor = algorithm.actor(scenario, config, device)
-    actor.load_state_dict(saved["actor"])
+    own = actor.state_dict()
+    check_state_dict(saved["actor"], own, path, "actor")
+    # the plain entries (a TensorDict's batch size, a list once read back) checked equal: the actor's own
+    actor.load_state_dict({k: v if isinstance(own[k], torch.Tensor) else own[k] for k, v in saved["actor"].items()})
     return TorchRLPolicy(actor, name=algorithm.name), scenario
+
+
+def _read_policy_file(path, device):
+    """What `torchrl_policy.pt` holds: a safetensors tree, or an older torch archive read safely."""
+    if path.stat().st_size and is_tensor_file(path):
+        return read_tensors(path, "TorchRL policy file", device)
+    if not zipfile.is_zipfile(path):
+        raise BadFile(f"{path}: not a TorchRL policy file (neither a safetensors file nor a torch archive; "
+                      "empty, truncated or another kind of file)")
+    import pickle
+
+    try:
+        saved = torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise BadFile(f"{path}: refused: it holds objects other than tensors and plain data, which could run "
+                      f"code ({' '.join(str(exc).split()[:12])} ...)") from None
+    except (RuntimeError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as exc:
+        raise BadFile(f"{path}: not a readable TorchRL policy file ({type(exc).__name__}: "
+                      f"{' '.join(str(exc).split()[:20])}; truncated or corrupt)") from None
+    warnings.warn(f"{path}: a TorchRL policy file written before marjam kept checksums (a torch archive): read "
+                  "without verifying it", UncheckedFile, stacklevel=3)
+    return saved
 
 
 def load_torchrl_policy(folder, device="cpu"):

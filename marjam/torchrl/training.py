@@ -24,6 +24,7 @@ import torch
 from tqdm import tqdm
 
 from ..errors import InvalidInput
+from ..files import write_tensors
 from ..evaluation import evaluate
 from ..learning.device import resolve_device
 from ..runs.folder import (
@@ -131,8 +132,10 @@ class RunLog:
         result = self.evaluate(self.train.test_seed)
         if self.out is None:
             return final_evaluation(result, self.ends_with)
-        torch.save({**self.config_record, "policy_env_steps": self.ends_with, "actor": self.actor.state_dict()},
-                   self.out / TORCHRL_POLICY_NAME)
+        # tensors and JSON only, checksummed, written atomically (`marjam.files.write_tensors`), as every
+        # file marjam writes; `marjam.torchrl.algorithms.load_torchrl_run` reads it back, checked
+        write_tensors(self.out / TORCHRL_POLICY_NAME,
+                      {**self.config_record, "policy_env_steps": self.ends_with, "actor": self.actor.state_dict()})
         return write_eval(self.out, result, self.ends_with)
 
 
