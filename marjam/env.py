@@ -5,7 +5,8 @@ import functools
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from .scenario import load_scenario
 from .sim.simulator import BatchedSimulator
@@ -51,6 +52,7 @@ class MarjamParallelEnv(ParallelEnv):
         self._action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self.state_space = spaces.Box(self.state_layout.low, self.state_layout.high, dtype=np.float32)
         self._actions = np.zeros((1, len(self.possible_agents), 4))
+        self._reset_once = False
         self._last_info = {}
         self._recording = self._recorder = None
         self.estimator = None
@@ -76,21 +78,37 @@ class MarjamParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self._stream_episode()
         self.agents = list(self.possible_agents)
+        self._reset_once = True
         info = {"positions": self._sim.positions(0)}
         self._last_info = info
         return self._observations(), {a: dict(info) for a in self.agents}
 
+    def checked_action(self, agent, action):
+        """`action` of `agent` as a float64 [dx, dy, dz, p], or a `ValueError` saying what is wrong
+        with it (its shape, a NaN or an infinity), the state untouched."""
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (4,):
+            raise ValueError(f"action of agent {agent!r} must have shape (4,) ([dx, dy, dz, p]), "
+                             f"got {action.shape}")
+        if not np.isfinite(action).all():
+            raise ValueError(f"action of agent {agent!r} is not finite: {action.tolist()}; the state is unchanged")
+        return action
+
     def step(self, actions):
+        if not self._reset_once:
+            raise RuntimeError("step() before reset(): call reset() first")
         if not self.agents:
             raise RuntimeError("the episode has ended: call reset()")
-        for u, agent in enumerate(self.possible_agents):
+        extra = [agent for agent in actions if agent not in self.possible_agents]
+        if extra:
+            raise ValueError(f"action for {extra[0]!r}, not an agent of this environment; its agents are "
+                             f"{self.possible_agents}")
+        checked = []
+        for agent in self.possible_agents:
             if agent not in actions:
                 raise ValueError(f"no action for agent {agent!r}; actions are needed for {self.agents}")
-            action = np.asarray(actions[agent], dtype=np.float64)
-            if action.shape != (4,):
-                raise ValueError(f"action of agent {agent!r} must have shape (4,) ([dx, dy, dz, p]), "
-                                 f"got {action.shape}")
-            self._actions[0, u] = action
+            checked.append(self.checked_action(agent, actions[agent]))
+        self._actions[0] = checked  # all checked first: a bad action leaves the state as it was
         result = self._sim.step(self._actions)
         if self._recorder is not None:
             self._recorder.record(self._sim)
@@ -150,6 +168,18 @@ def parallel_env(scenario="approach", seed=None, render_mode=None):
     return MarjamParallelEnv(scenario, seed=seed, render_mode=render_mode)
 
 
+class _AECWrapper(parallel_to_aec_wrapper):
+    """PettingZoo's AEC form of a parallel env, refusing a bad action when it is given: PettingZoo
+    keeps each agent's action until the last one's and steps then, so a NaN given by the first agent
+    would fail every later step until reset().  Refused at once, the agent can act again."""
+
+    def step(self, action):
+        agent = self.agent_selection
+        if not (self.terminations.get(agent) or self.truncations.get(agent)):
+            action = self.env.checked_action(agent, action)
+        super().step(action)
+
+
 def env(scenario="approach", seed=None, render_mode=None):
-    """The AEC form of `parallel_env`."""
-    return parallel_to_aec(parallel_env(scenario, seed=seed, render_mode=render_mode))
+    """The AEC form of `parallel_env` (PettingZoo's `parallel_to_aec`, a bad action refused at once)."""
+    return OrderEnforcingWrapper(_AECWrapper(parallel_env(scenario, seed=seed, render_mode=render_mode)))

@@ -18,6 +18,7 @@ import dataclasses
 import importlib.resources
 import math
 import os
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from ruamel.yaml import YAML
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from .errors import InvalidConfig
+from .files import MAX_CONFIG_BYTES, read_text
 from .physics.vessel import HULL, VESSEL_COLUMNS, _substeps, natural_periods_s
 from .validation import CROSS_CHECKS, Problems, parse_config, plain, setting
 
@@ -516,11 +518,23 @@ def _hull_problems(vessel: VesselConfig) -> Problems:
             f"{MIN_NATURAL_PERIOD_S:g} s (ten of the integrator's sub-steps): raise inertia_h_kgm2 or lower mass_kg")
 
 
+_CONTROL_CATEGORIES = {"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"}
+"""Unicode categories a scenario name may not hold: controls (escape, newline, tab), format
+characters (bidirectional overrides), surrogates, private and unassigned code points, line and
+paragraph separators."""
+
+
 def _scenario_problems(s: Scenario) -> Problems:
     """Counts and products that would make a valid-looking scenario exhaust memory or time."""
 
     if len(s.name) > MAX_NAME_CHARS:
         yield "name", s.name, f"longer than {MAX_NAME_CHARS} characters ({len(s.name)})"
+    control = next((c for c in s.name if unicodedata.category(c) in _CONTROL_CATEGORIES), None)
+    if control is not None:
+        # a name reaches the terminal, the report's Markdown and its CSV: an escape sequence, a
+        # newline or a bidirectional override there would rewrite what they show
+        yield "name", s.name, (f"holds the control character U+{ord(control):04X}: a name is printed, so it "
+                               "may hold letters, digits, spaces and punctuation only")
     for key, items, what in (("bobs", s.bobs, "jammers"), ("eves", s.eves, "Eves")):
         if len(items) > MAX_AGENTS:
             yield key, len(items), f"lists more than {MAX_AGENTS} {what}"
@@ -569,14 +583,15 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 
 
 def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
-    """Read and validate one YAML scenario file (an empty file is all defaults)."""
+    """Read and validate one YAML scenario file (an empty file is all defaults): a regular file of
+    at most `marjam.files.MAX_CONFIG_BYTES` (a FIFO, a device or a folder is refused unopened)."""
     source = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{source}: cannot read the file: {getattr(exc, 'strerror', None) or exc}") from None
+    text = read_text(path, "scenario file", MAX_CONFIG_BYTES, error=ScenarioError)
     try:
         data = YAML(typ="safe").load(text)
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply to be read (lists or mappings inside one another "
+                            "thousands of times): not a scenario file") from None
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
@@ -584,6 +599,11 @@ def load_scenario_file(path: str | os.PathLike[str]) -> Scenario:
         raise ScenarioError(f"{source}: {where}: not valid YAML: {problem}") from None
     except YAMLError as exc:
         raise ScenarioError(f"{source}: not valid YAML: {exc}") from None
+    except ValueError as exc:  # Python's limit on an integer's digits, met while the YAML is read
+        problem = ("an integer of more than 4,300 digits" if "digits" in str(exc) else
+                   " ".join(str(exc).split())[:120])
+        raise ScenarioError(f"{source}: not a scenario file marjam reads: {problem} (no key takes a number "
+                            "that large)") from None
     return scenario_from_dict({} if data is None else data, source)
 
 
@@ -593,19 +613,27 @@ def shipped_scenarios() -> list[str]:
 
 
 def load_scenario(spec: str | os.PathLike[str] | Scenario | Mapping[str, Any]) -> Scenario:
-    """A `Scenario` from itself, a mapping, a YAML file path, or a shipped name (`approach`, `approach.yaml`)."""
+    """A `Scenario` from itself, a mapping, a YAML file path, or a shipped name (`approach`, `approach.yaml`).
+
+    A path that exists and is not a folder is read as the file (a FIFO or a device is refused);
+    a folder is never a scenario file: one named like a shipped scenario (an ``approach/`` in the
+    working directory) leaves the shipped scenario meant, any other is refused as a folder."""
     if isinstance(spec, Scenario):
         return spec
     if isinstance(spec, Mapping):
         return scenario_from_dict(spec)
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load_scenario expects a name, path, mapping or Scenario, not {type(spec).__name__}")
-    if Path(spec).exists():
-        return load_scenario_file(spec)
     name = os.fspath(spec).removesuffix(".yaml")
     names = shipped_scenarios()
+    folder = Path(spec).is_dir()
+    if Path(spec).exists() and not folder:
+        return load_scenario_file(spec)
     if name in names:
         return load_scenario_file(SHIPPED_DIR / f"{name}.yaml")
+    if folder:
+        raise ScenarioError(f"{os.fspath(spec)}: a folder, not a scenario file (a YAML file, or the name of a "
+                            f"shipped scenario: {', '.join(names)})")
     raise ScenarioError(
         f"{os.fspath(spec)}: no such file, and not a shipped scenario; shipped scenarios: {', '.join(names)}"
     )

@@ -6,6 +6,10 @@ hints and, through `setting`, their bounds.  `parse_config` walks the fields and
 fills missing keys from the defaults, refuses unknown keys, wrong types (no silent coercion:
 1.5 is not an integer, "8" is not a number), non-finite numbers and values outside each
 field's bounds, then runs the cross-field checks registered for the class (`CROSS_CHECKS`).
+An integer too large for its field (beyond a float's range, past a 64-bit integer where the
+field has no upper bound of its own, or with more digits than Python will print) is refused
+with the field's "must be <=" bound, or as "too large", never an `OverflowError`; data nested
+too deeply is refused, never a `RecursionError`.
 Every refusal is an `InvalidConfig` (or the caller's subclass of it) of the form
 ``<source>: <key.path>: <value>: <reason>``, the value shown capped, so that a YAML alias bomb
 is never expanded into a message.
@@ -52,6 +56,9 @@ def parse_config(cls: type, data: Any, source: str, default: Any = None, error: 
     a refusal raises `error` (a subclass of `InvalidConfig`) naming the key under `path`."""
     try:
         return _parse(cls, data, default, path, source)
+    except RecursionError:
+        raise error(f"{source}: {path or '(top level)'}: nested too deeply to be read (lists or mappings "
+                    "inside one another thousands of times)") from None
     except InvalidConfig as exc:
         if error is InvalidConfig or isinstance(exc, error):
             raise
@@ -64,18 +71,36 @@ def integer(value: Any, name: str, minimum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InvalidInput(f"{name} must be an integer, got {_shown.repr(value)} ({type(value).__name__})")
     if minimum is not None and value < minimum:
-        raise InvalidInput(f"{name} must be at least {minimum}, got {value}")
+        raise InvalidInput(f"{name} must be at least {minimum}, got {shown(value)}")
+    if abs(value) > INT64_MAX:
+        raise InvalidInput(f"{name} is too large: must be at most {INT64_MAX:,} (a 64-bit integer), "
+                           f"got {shown(value)}")
     return int(value)
 
 
-_shown = reprlib.Repr()
+INT64_MAX = 2 ** 63 - 1
+"""The largest integer a field without an upper bound of its own takes (a NumPy int64)."""
+
+
+class _Shown(reprlib.Repr):
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() <= 200:
+            return super().repr_int(x, level)
+        # never str(x): Python refuses to print an integer of over 4,300 digits, and it takes time
+        return f"{'-' if x < 0 else ''}<an integer of about {int(x.bit_length() * math.log10(2)) + 1:,} digits>"
+
+
+_shown = _Shown()
 _shown.maxlevel, _shown.maxstring, _shown.maxother = 3, 60, 60
 _shown.maxlist = _shown.maxtuple = _shown.maxdict = 6
 
 
 def shown(value: Any) -> str:
     """`value` as a message shows it: bounded work and length, whatever it holds (a YAML alias bomb)."""
-    text = _shown.repr(value)
+    try:
+        text = _shown.repr(value)
+    except (ValueError, RecursionError):  # an object whose repr refuses: its type says enough
+        text = f"<{type(value).__name__}>"
     return text if len(text) <= 80 else text[:77] + "..."
 
 
@@ -158,12 +183,28 @@ def _matches_kind(tp: Any, value: Any) -> bool:
     return _is_list(value)
 
 
-def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
+def _too_large(checks: Mapping[str, Any], value: int, limit: float | None = None) -> str:
+    """The reason an integer beyond what its field can hold is refused: the field's own bound on
+    that side where it has one, else "too large" (or "too small") with `limit`."""
+    names = (("le", "<="), ("lt", "<")) if value > 0 else (("ge", ">="), ("gt", ">"))
+    for name, sign in names:
+        if name in checks:
+            return f"must be {sign} {_number(checks[name])}"
+    side = "large" if value > 0 else "small"
+    if limit is None:
+        return f"too {side} for a number (beyond {'-' if value < 0 else ''}1.8e308)"
+    return f"too {side}: must be {'<=' if value > 0 else '>='} {'-' if value < 0 else ''}{limit:,}"
+
+
+def _parse(tp: Any, value: Any, default: Any, path: str, source: str,
+           checks: Mapping[str, Any] | None = None) -> Any:
     """Convert plain data `value` at `path` to type `tp`.
 
     `default` fills the missing keys of a dataclass; for a list of
-    dataclasses it is the item default.
+    dataclasses it is the item default.  `checks` are the field's bounds (`setting`), which name
+    the limit an integer too large for its type is refused by.
     """
+    checks = checks or {}
     if is_dataclass(tp):
         return _parse_dataclass(tp, value, default, path, source)
     origin, args = get_origin(tp), get_args(tp)
@@ -172,7 +213,7 @@ def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
             if _matches_kind(arm, value):
                 if get_origin(arm) is Literal and value not in get_args(arm):
                     break  # a string that is none of the allowed words
-                return _parse(arm, value, default, path, source)
+                return _parse(arm, value, default, path, source, checks)
         got = "" if isinstance(value, str) else f", got {_kind(value)}"
         _fail(source, path, value, f"expected {_noun(tp)}{got}")
     if origin is Literal:
@@ -189,7 +230,8 @@ def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
             _fail(source, path, value, f"expected {_noun(tp)}, got {items}")
         else:
             arms = list(args)
-        return tuple(_parse(a, v, default, f"{path}[{i}]", source) for i, (a, v) in enumerate(zip(arms, value)))
+        return tuple(_parse(a, v, default, f"{path}[{i}]", source, checks)
+                     for i, (a, v) in enumerate(zip(arms, value)))
     if tp is NoneType:
         if value is not None:
             _fail(source, path, value, f"expected null, got {_kind(value)}")
@@ -201,14 +243,32 @@ def _parse(tp: Any, value: Any, default: Any, path: str, source: str) -> Any:
     if tp in (bool, str):
         return value
     if isinstance(value, numbers.Integral):
-        return int(value) if tp is int else float(value)
+        value = int(value)
+        if tp is int:
+            if abs(value) > INT64_MAX and _unbounded_side(checks, value):
+                _fail(source, path, value, _too_large(checks, value, INT64_MAX))
+            return value
+        try:
+            return float(value)
+        except OverflowError:
+            _fail(source, path, value, _too_large(checks, value))
     if not math.isfinite(value):
         _fail(source, path, value, "must be a finite number")
     if tp is float:
         return float(value)
     if not float(value).is_integer():
         _fail(source, path, value, "expected an integer, got a non-integral number")
-    return int(value)
+    value = int(value)
+    if abs(value) > INT64_MAX and _unbounded_side(checks, value):
+        _fail(source, path, value, _too_large(checks, value, INT64_MAX))
+    return value
+
+
+def _unbounded_side(checks: Mapping[str, Any], value: int) -> bool:
+    """Whether the field has no bound of its own on `value`'s side (then `_too_large` refuses it;
+    else the bounds' check does, naming the bound)."""
+    names = ("le", "lt") if value > 0 else ("ge", "gt")
+    return not any(name in checks for name in names)
 
 
 def _parse_dataclass(cls: type, data: Any, default: Any, path: str, source: str) -> Any:
@@ -232,7 +292,7 @@ def _parse_dataclass(cls: type, data: Any, default: Any, path: str, source: str)
         inner_default = f.metadata.get("item_default") if _is_variadic(_hints(cls)[f.name]) else current
         if inner_default is dataclasses.MISSING:
             inner_default = None
-        parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source)
+        parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source, f.metadata)
         _check_bounds(f.metadata, parsed, raw, key_path, source)
         values[f.name] = parsed
     obj = cls(**values)

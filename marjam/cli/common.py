@@ -2,15 +2,18 @@
 the episode outputs (--rerun, --save-episodes) and the exit codes."""
 
 import argparse
+import errno
 import json
 import math
 import operator
+import socket
 import sys
 
 from ..errors import InvalidInput
 from ..evaluation import evaluate
 from ..files import check_output_dir, check_output_file
 from ..scenario import load_scenario
+from ..validation import shown
 
 EXIT_OK, EXIT_FAILURE, EXIT_INVALID = 0, 1, 2
 
@@ -31,14 +34,15 @@ def bounded(kind, **bounds):
     def parse(text):
         try:
             value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+        except ValueError:  # not a number, or an integer of over 4,300 digits
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {shown(text)}") from None
         if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {shown(text)}")
         for name, bound in bounds.items():
             holds, words = _BOUNDS[name]
             if not holds(value, bound):
-                raise argparse.ArgumentTypeError(f"must be {words} {bound:g}, got {value:g}")
+                got = f"{value:g}" if isinstance(value, float) or abs(value) < 10 ** 15 else shown(text)
+                raise argparse.ArgumentTypeError(f"must be {words} {bound:g}, got {got}")
         return value
 
     parse.__name__ = noun.split()[-1]
@@ -117,12 +121,34 @@ def rerun_sink(args):
     if sink == "spawn" and rest:
         raise InvalidFlags(f"--rerun spawn takes no argument, got {rest[0]!r}")
     if sink == "serve":
-        if not all(port.isdigit() and 0 < int(port) < 65536 for port in rest):
+        if not all(port.isascii() and port.isdigit() and len(port) <= 5 and 0 < int(port) < 65536 for port in rest):
             raise InvalidFlags(f"--rerun serve takes up to two TCP ports (1-65535), gRPC then web viewer, "
-                                f"got {' '.join(rest)}")
+                                f"got {shown(' '.join(rest))}")
+        for port, role in zip(rest, ("gRPC", "web viewer")):
+            _port_free(int(port), role)
         ports = [int(port) for port in rest] + [None] * (2 - len(rest))
         return sink, (tuple(ports) if rest else None)
+    if sink == "connect" and rest and not rest[0].startswith(RERUN_URL_SCHEMES):
+        raise InvalidFlags(f"--rerun connect: {shown(rest[0])} is not a rerun viewer's URL: it starts with "
+                           f"{', '.join(RERUN_URL_SCHEMES)} (rerun's default is rerun+http://127.0.0.1:9876/proxy)")
     return sink, (rest[0] if rest else None)
+
+
+RERUN_URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
+"""The schemes a rerun gRPC URL starts with (what rerun's connect_grpc accepts)."""
+
+
+def _port_free(port, role):
+    """Refuse (`InvalidFlags`), before any work, a --rerun serve port something already listens on."""
+    with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as a server binds: TIME_WAIT is no owner
+        try:
+            probe.bind(("", port))
+        except OSError as exc:
+            why = ("in use (another program, or another marjam, serves on it)" if exc.errno == errno.EADDRINUSE
+                   else f"not available here ({exc.strerror or exc})")
+            raise InvalidFlags(f"--rerun serve: the {role} port {port} is {why}: give another port, or none "
+                               "(then a free one is chosen)") from None
 
 
 class EpisodeOutput:
@@ -159,9 +185,9 @@ class EpisodeOutput:
             print(f"marjam: saved {len(episodes)} episode(s) to {self.directory}/episode_<seed>.npz "
                   f"(`marjam replay {self.directory}` replays them)", file=sys.stderr)
         if self.recording is not None:
-            from ..viz.rerun import wait_while_served
+            from ..viz.rerun import flush, wait_while_served
 
-            self.recording.flush()
+            flush(self.recording, self.sink, self.target)
             seeds = ", ".join(str(episode.seed) for episode in episodes)
             what = (f"{len(episodes)} episodes (seeds {seeds}), a tab each" if len(episodes) > 1 else
                     f"1 episode (seed {seeds})")

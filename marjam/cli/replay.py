@@ -4,7 +4,10 @@ import sys
 from pathlib import Path
 
 from ..files import check_output_file
-from .common import EXIT_OK, EpisodeOutput, InvalidFlags, add_rerun, int_at_least, rerun_sink
+from .common import EXIT_OK, EpisodeOutput, InvalidFlags, add_rerun, bounded, int_at_least, rerun_sink
+
+MAX_FPS = 120
+"""--fps's upper bound: more frames a second than a screen shows would only make the file larger."""
 
 
 def _replay_input(path):
@@ -81,8 +84,9 @@ def add_replay(subparsers):
     p.add_argument("--video", metavar="FILE",
                    help="animate the (first) episode to FILE.mp4 (needs pip install 'marjam[video]') or FILE.gif: "
                         "the --png figure after each slot, one frame per slot (1200 x 500 pixels)")
-    p.add_argument("--fps", type=int_at_least(1), default=10, metavar="F",  # episode_video.FPS (not imported here)
-                   help="--video: frames, that is slots, a second (default 10: a 100-slot episode lasts 10 s)")
+    p.add_argument("--fps", type=bounded(int, ge=1, le=MAX_FPS), default=10, metavar="F",  # episode_video.FPS
+                   help=f"--video: frames, that is slots, a second, 1 to {MAX_FPS} (default 10: a 100-slot "
+                        "episode lasts 10 s)")
     add_rerun(p)
     p.set_defaults(func=_replay)
 

@@ -44,6 +44,7 @@ import rerun.blueprint as rrb
 
 from . import palette
 from ..episodes import ESTIMATE_KINDS, NO_ESTIMATE
+from ..errors import InvalidInput
 from ..scenario import scenario_from_dict
 from ..sim.layout import world_bounds
 
@@ -292,6 +293,33 @@ def open_recording(sink, target=None, application_id="marjam", announce=print):
     default rerun's own).  Returns (recording, what was done: 'spawn', 'save', 'serve' or 'connect')."""
     if sink not in SINKS:
         raise ValueError(f"rerun sink must be one of {', '.join(SINKS)}, got {sink!r}")
+    try:
+        return _open_recording(sink, target, application_id, announce)
+    except RuntimeError as exc:  # rerun's errors (a port in use, a bad URL, a file it cannot make)
+        raise InvalidInput(f"rerun {sink}{'' if target is None else ' ' + _target(target)}: rerun refused it: "
+                           f"{_words(exc)}") from None
+
+
+def _target(target):
+    return " ".join(str(t) for t in target if t is not None) if isinstance(target, tuple) else str(target)
+
+
+def _words(exc):
+    """A library error's message as one line (rerun's are Rust errors, sometimes multi-line)."""
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
+def flush(recording, sink, target=None):
+    """Send what `recording` holds; a viewer that cannot be reached (rerun's `RuntimeError`) is
+    refused as `InvalidInput`, in one paragraph."""
+    try:
+        recording.flush()
+    except RuntimeError as exc:
+        raise InvalidInput(f"rerun {sink}{'' if target is None else ' ' + _target(target)}: could not send the "
+                           f"recording: {_words(exc)}") from None
+
+
+def _open_recording(sink, target, application_id, announce):
     recording = rr.RecordingStream(application_id)
     if sink == "spawn" and not viewer_can_open():
         announce("marjam: no display (or no rerun viewer) here, so no viewer can be spawned: serving instead")
