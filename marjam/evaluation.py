@@ -33,10 +33,20 @@ from tqdm import tqdm
 
 from .scenario import load_scenario
 from .sim.simulator import BatchedSimulator
+from .errors import InvalidInput
 from .tables import table
 from .validation import integer
 
-__all__ = ["METRICS", "evaluate", "format_comparison", "format_results", "is_above"]
+__all__ = ["MAX_EPISODES", "METRICS", "check_evaluation_memory", "evaluate", "evaluation_bytes", "format_comparison",
+           "format_results", "is_above"]
+
+MAX_EPISODES = 100_000
+"""The most episodes one evaluation plays (``--episodes``, ``eval_episodes``): its episodes are
+simulated at once, as that many copies; far more than any result needs (the protocol's 10)."""
+WORKING_FACTOR = 4
+"""Bytes an evaluation holds per copy, over the simulator's own arrays: the observations and
+state a policy is handed and the batch it builds from them (a learned policy's normalised inputs
+and its networks' activations), each a few times the copy's vectors."""
 
 METRICS = {
     # name: (label, unit)
@@ -73,6 +83,9 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
     episodes, seed = integer(episodes, "episodes", minimum=1), integer(seed, "seed", minimum=0)
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if episodes > MAX_EPISODES:
+        raise InvalidInput(f"episodes: {episodes:,}: at most {MAX_EPISODES:,} episodes are evaluated at once")
+    check_evaluation_memory(scenario, episodes, getattr(policy, "scratch_copies", 0), recorder is not None)
     sim = BatchedSimulator(scenario, num_envs=episodes, seed=seed, autoreset=False)
     policy.bind(sim)
     B, M = episodes, sim.n_eves
@@ -116,6 +129,40 @@ def evaluate(scenario, policy, episodes=10, seed=1000, progress=True, recorder=N
         "metrics": {name: _summary(sums[name]) for name in METRICS},
         "per_episode": per_episode,
     }
+
+
+def _array_bytes(sim):
+    return sum(a.nbytes for a in vars(sim).values() if isinstance(a, np.ndarray))
+
+
+def evaluation_bytes(scenario, episodes, scratch_copies=0, recording=False):
+    """About the bytes evaluating `episodes` episodes of `scenario` allocates: per copy, the
+    simulator's arrays (measured: a simulator of two copies less one of one, so that what the
+    copies share, the vessel's bank, is not counted per copy) times `WORKING_FACTOR`; the
+    `scratch_copies` a policy clones each slot (greedy's candidates); with `recording`, every
+    episode's arrays (`marjam.episodes.EpisodeRecorder`)."""
+    scenario = load_scenario(scenario)
+    one, two = (BatchedSimulator(scenario, num_envs=n, seed=0, autoreset=False) for n in (1, 2))
+    per_copy = _array_bytes(two) - _array_bytes(one)
+    n, u, m = scenario.time.slots, len(one.agents), one.n_eves
+    recorded = 8 * ((n + 1) * (3 * u + 7 * m + 6 + u) + n * (2 * u + 2 * m + 5)) if recording else 0
+    scratch = int(scratch_copies)  # the clones, and each episode's row of their rewards
+    return episodes * (WORKING_FACTOR * per_copy + recorded + 8 * scratch) + scratch * WORKING_FACTOR * per_copy
+
+
+def check_evaluation_memory(scenario, episodes, scratch_copies=0, recording=False):
+    """Refuse (`InvalidInput`) an evaluation whose copies the machine's available memory cannot
+    hold (`evaluation_bytes`, at most 90% of it), before anything is allocated."""
+    import psutil
+
+    needed = evaluation_bytes(scenario, episodes, scratch_copies, recording)
+    free = psutil.virtual_memory().available
+    if needed <= 0.9 * free:
+        return
+    fits = max(int(episodes * 0.9 * free / needed), 0)
+    raise InvalidInput(f"episodes: {episodes:,}: evaluating them needs about {needed / 2 ** 30:.1f} GiB (the "
+                       f"{episodes:,} episodes are simulated at once{', and recorded' if recording else ''}), but "
+                       f"{free / 2 ** 30:.1f} GiB is available: evaluate fewer (about {fits:,} fit), or free memory")
 
 
 def _summary(values):

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .errors import InvalidInput
 from .physics.uav import power_action
 from .scenario import Scenario, load_scenario
 from .sim.layout import observation_layout, uav_names
@@ -145,6 +146,11 @@ def register_policy(name):
     return decorate
 
 
+MAX_CANDIDATES = 10_000
+"""The most joint actions greedy tries a slot (``--candidates``): each is a clone of the copy,
+stepped; the paper's greedy and the default take 64."""
+
+
 class GreedyPolicy(Policy):
     """Each slot, the best immediate reward among `candidates` joint actions (the paper's greedy).
 
@@ -159,12 +165,21 @@ class GreedyPolicy(Policy):
     def __init__(self, scenario, candidates=64, seed=None):
         if int(candidates) < 1:
             raise ValueError(f"greedy needs at least one candidate, got {candidates}")
+        if int(candidates) > MAX_CANDIDATES:
+            raise InvalidInput(f"candidates: {int(candidates):,}: greedy steps at most {MAX_CANDIDATES:,} candidates "
+                               "a slot (each a clone of the copy; the default is 64)")
         self.n_uavs = len(uav_names(scenario))
         self.candidates = int(candidates)
         self.hover = HoverPolicy(scenario)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         self.simulator = None
         self.last_candidate_rewards = None  # [B, K] of the last decision, for inspection
+
+    @property
+    def scratch_copies(self):
+        """The simulator copies it clones each slot (its candidates), beside the evaluation's own:
+        `marjam.evaluation.evaluation_bytes` counts them."""
+        return self.candidates
 
     def bind(self, simulator):
         self.simulator = simulator

@@ -4,11 +4,13 @@ from pathlib import Path
 
 from ..policies import POLICIES, make_policy
 from ..runs.folder import TORCHRL_POLICY_NAME
+from ..evaluation import MAX_EPISODES
 from .common import (
     InvalidFlags,
     add_candidates,
     add_episode_output,
     add_scenario_changes,
+    bounded,
     changed_scenario,
     evaluate_and_print,
     int_at_least,
@@ -56,7 +58,8 @@ def add_eval(subparsers):
     add_candidates(p)
     p.add_argument("--scenario", metavar="SCENARIO",
                    help="scenario to evaluate on (default: the checkpoint's; required with --policy)")
-    p.add_argument("--episodes", type=int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
+    p.add_argument("--episodes", type=bounded(int, ge=1, le=MAX_EPISODES), default=10, metavar="K",
+                   help=f"episodes, at most {MAX_EPISODES:,} (default 10)")
     p.add_argument("--seed", type=int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
     add_scenario_changes(p)

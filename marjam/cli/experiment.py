@@ -4,10 +4,11 @@ import os
 import sys
 from pathlib import Path
 
-from .common import EXIT_OK, int_at_least
+from .common import EXIT_OK, InvalidFlags, int_at_least
 
 
 def _experiment(args):
+    from ..experiments.estimate import CONFIRM_CPU_HOURS, estimated_cpu_seconds
     from ..experiments import (
         check_output,
         estimate_line,
@@ -23,8 +24,13 @@ def _experiment(args):
     where = "on a process pool" if args.ray is None else f"on Ray ({args.ray or 'a local Ray'})"
     print(f"experiment {experiment.name}: {len(experiment.plans)} runs {where} into {out}", file=sys.stderr)
     left = [plan for plan in experiment.plans if not is_finished(Path(out) / plan.folder)]
-    print(estimate_line(experiment, left, args.workers or min(os.cpu_count() or 1, max(len(left), 1))),
+    cpu_s = estimated_cpu_seconds(experiment, left)
+    print(estimate_line(experiment, left, args.workers or min(os.cpu_count() or 1, max(len(left), 1)), cpu_s),
           file=sys.stderr)
+    if cpu_s / 3600 > CONFIRM_CPU_HOURS and not args.yes:
+        raise InvalidFlags(f"{args.file}: the runs left are estimated at {cpu_s / 3600:,.0f} CPU-hours, more than "
+                           f"{CONFIRM_CPU_HOURS:,.0f} (a year of one CPU): check the budgets and the grid, and add "
+                           "--yes to start it anyway")
     status = run_experiment(experiment, out, workers=args.workers, use_ray=args.ray is not None,
                             ray_address=args.ray or None)
     width = max(len(name) for name in status)
@@ -49,6 +55,9 @@ def add_experiment(subparsers):
     p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
                    help="run the grid as Ray tasks: on the cluster at ADDRESS ('auto', 'ray://head:10001'), or "
                         "on a local Ray started here when no ADDRESS is given (needs pip install 'marjam[ray]')")
+    p.add_argument("--yes", action="store_true",
+                   help="start even when the estimate is over a year of CPU (without it, such an experiment is "
+                        "refused after the estimate is printed)")
     p.set_defaults(func=_experiment)
 
 

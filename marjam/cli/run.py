@@ -2,10 +2,12 @@
 
 
 from ..policies import POLICIES, make_policy
+from ..evaluation import MAX_EPISODES
 from .common import (
     add_candidates,
     add_episode_output,
     add_scenario_changes,
+    bounded,
     changed_scenario,
     evaluate_and_print,
     int_at_least,
@@ -31,7 +33,8 @@ def add_run(subparsers):
                         "--candidates joint actions each slot; heuristic: Alice flies to the vessel, each "
                         "jammer to its last-seen Eve at 0.2 mW")
     add_candidates(p)
-    p.add_argument("--episodes", type=int_at_least(1), default=10, metavar="K", help="episodes (default 10)")
+    p.add_argument("--episodes", type=bounded(int, ge=1, le=MAX_EPISODES), default=10, metavar="K",
+                   help=f"episodes, at most {MAX_EPISODES:,} (default 10)")
     p.add_argument("--seed", type=int_at_least(0), default=1000, metavar="S",
                    help="seed of the first episode (default 1000)")
     add_scenario_changes(p)

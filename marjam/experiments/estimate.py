@@ -32,10 +32,20 @@ def estimated_seconds(plan, train):
     return RATE_SHORTFALL * run.steps / rate + 0.02 * episodes * evaluations
 
 
-def estimate_line(experiment, plans, workers):
-    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
+CONFIRM_CPU_HOURS = 24 * 365.25
+"""An experiment estimated to take more CPU-hours than this (a year of one CPU) starts only when
+asked to (``marjam experiment --yes``): a budget or grid that large is more likely a typo."""
+
+
+def estimated_cpu_seconds(experiment, plans):
+    """The CPU-seconds of `plans` (the runs left), the predictor's fittings included: an estimate."""
     fits = {(p.run.scenario, p.run.weights, p.run.jamming): p.scenario.n_eves for p in plans if p.run.predictor}
-    cpu_s = sum(estimated_seconds(p, experiment.train) for p in plans) + FIT_S_PER_EVE * sum(fits.values())
+    return sum(estimated_seconds(p, experiment.train) for p in plans) + FIT_S_PER_EVE * sum(fits.values())
+
+
+def estimate_line(experiment, plans, workers, cpu_s=None):
+    """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
+    cpu_s = estimated_cpu_seconds(experiment, plans) if cpu_s is None else cpu_s
     return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} runs left, so about "
             f"{cpu_s / 3600 / workers:,.1f} hours on {workers} workers (from what runs took on a 2-core "
             "machine at the defaults; a faster machine takes less)")

@@ -5,6 +5,7 @@ The file format and the rules it is checked by are in `marjam.experiments`' docs
 import re
 from dataclasses import dataclass
 from itertools import product
+from math import prod
 from typing import Any
 
 from ..errors import InvalidConfig, InvalidInput
@@ -85,6 +86,28 @@ def _check_repeats(grid, origin, source):
                 raise ExperimentError(f"{source}: {origin[key]}[{i}]: {shown(value)}: listed twice (also "
                                       f"{origin[key]}[{seen[value]}]): each value of a grid key gives its own runs")
             seen[value] = i
+
+MAX_RUNS = 10_000
+"""The most runs one experiment file may list (the grids' products, summed): far above the largest
+shipped experiment's, below what would take minutes only to plan."""
+
+
+def _check_size(parsed, source):
+    """Refuse an experiment whose grids list more than `MAX_RUNS` runs, counted (the product of each
+    grid's list lengths) before any is planned, or a budget over `TrainConfig.steps`' bound."""
+    from ..runs.settings import TRAIN_FIELDS
+
+    most = TRAIN_FIELDS["steps"].metadata["le"]
+    for grid, origin in parsed:
+        for i, budget in enumerate(grid.budgets):
+            if budget > most:
+                raise ExperimentError(f"{source}: {origin['budgets']}[{i}]: {shown(budget)}: a budget is at most "
+                                      f"{most:,} env steps (train's --steps bound)")
+    counts = [prod(len(getattr(grid, key)) for key in GRID_KEYS) for grid, _ in parsed]
+    if sum(counts) > MAX_RUNS:
+        each = "" if len(counts) == 1 else f" (grids of {', '.join(f'{c:,}' for c in counts)})"
+        raise ExperimentError(f"{source}: the grids list {sum(counts):,} runs{each}, more than the {MAX_RUNS:,} an "
+                              "experiment may hold: split it into several files, or list fewer values")
 
 # --- planning: scenarios, configs, identities ------------------------------------
 
@@ -215,6 +238,7 @@ def experiment_from_dict(data, source="<experiment>"):
                                       f"({', '.join(GRID_KEYS)})")
             parsed.append((_parse_grid(grid_cls, grid, source, default=top, path=path),
                            {key: f"{path}.{key}" if key in grid else key for key in GRID_KEYS}))
+    _check_size(parsed, source)
     planner = _Planner(source, train, algo_config)
     plans, seen = [], {}
     for grid, origin in parsed:

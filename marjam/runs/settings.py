@@ -52,8 +52,11 @@ class TrainConfig:
 
     algo: AlgoName = train_setting("sac-cvae", grid="algorithms")
     """The learner: sac-cvae (the paper's method), sac, ddpg, td3 or ppo."""
-    steps: int = train_setting(50_000, grid="budgets", metavar="N", ge=1)
-    """Budget in env steps, summed over all copies."""
+    steps: int = train_setting(50_000, grid="budgets", metavar="N", ge=1, le=1_000_000_000)
+    """Budget in env steps, summed over all copies.
+
+    At most 1e9: about 800 CPU-hours of SAC at its measured rate, over a thousand times the
+    largest budget the experiments train, so that a typo (1e18) is refused, not started."""
     time_limit_min: float | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="MIN", gt=0)
     """Stop training once the run's wall-clock (the predictor's fitting and earlier sittings
     included) reaches this many minutes, with its closing evaluation and checkpoint as at the
@@ -79,7 +82,10 @@ class TrainConfig:
     enough that the best policy kept (--final-policy) is near the best met."""
     eval_episodes: int = train_setting(10, grid=NOT_A_GRID_KEY, metavar="K", evaluation_only=True, ge=1,
                                        le=100_000)
-    """Episodes per evaluation, seeds eval_seed ... eval_seed + K - 1."""
+    """Episodes per evaluation, seeds eval_seed ... eval_seed + K - 1.
+
+    At most 100,000 (`marjam.evaluation.MAX_EPISODES`): the K copies are simulated at once, and an
+    evaluation the machine's memory cannot hold is refused before it allocates them."""
     eval_seed: int = train_setting(2000, grid=NOT_A_GRID_KEY, metavar="S", evaluation_only=True, ge=0)
     """First seed of the periodic evaluations: validation seeds, never the test seeds."""
     test_seed: int = train_setting(1000, grid=NOT_A_GRID_KEY, metavar="S", evaluation_only=True, ge=0)
