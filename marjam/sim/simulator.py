@@ -38,6 +38,7 @@ import numba
 import numpy as np
 from numba import typed
 
+from ..errors import InvalidInput
 from ..physics.channels import w_to_dbm
 from ..physics.vessel import simulate_vessel, vessel_bank
 from ..scenario import load_scenario
@@ -131,10 +132,16 @@ class BatchedSimulator:
         from torch.
     """
 
+    MAX_NUM_ENVS = 1_000_000
+    """The most copies one simulator holds: above any evaluation's (`marjam.evaluation.MAX_EPISODES`)
+    and trainer's (``--envs``) bound; a count beyond it is refused before anything is allocated."""
+
     def __init__(self, scenario, num_envs=1, seed=None, autoreset=True, parallel=None):
         self.scenario = load_scenario(scenario)
         s = self.scenario
         self.num_envs = integer(num_envs, "num_envs", minimum=1)
+        if self.num_envs > self.MAX_NUM_ENVS:
+            raise InvalidInput(f"num_envs must be at most {self.MAX_NUM_ENVS:,}, got {self.num_envs:,}")
         self.autoreset = autoreset
         self._parallel = parallel
         self.agents = uav_names(s)
