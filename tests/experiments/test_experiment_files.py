@@ -117,7 +117,7 @@ def test_the_top_level_and_train_errors_name_what_is_allowed():
         experiment_from_dict({"name": "x", "seed": [0]}, "exp.yaml")
     with pytest.raises(ExperimentError, match=r"`budgets` list"):
         experiment_from_dict({"name": "x", "train": {"steps": 10}}, "exp.yaml")
-    with pytest.raises(ExperimentError, match="train takes envs, device"):
+    with pytest.raises(ExperimentError, match=r"train takes (\w+, )*envs, device"):
         experiment_from_dict({"name": "x", "train": {"stepz": 10}}, "exp.yaml")
 
 
