@@ -31,9 +31,9 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
+from .errors import InvalidInput
 from .scenario import load_scenario
 from .sim.simulator import BatchedSimulator
-from .errors import InvalidInput
 from .tables import table
 from .validation import integer
 
@@ -159,7 +159,7 @@ def check_evaluation_memory(scenario, episodes, scratch_copies=0, recording=Fals
     free = psutil.virtual_memory().available
     if needed <= 0.9 * free:
         return
-    fits = max(int(episodes * 0.9 * free / needed), 0)
+    fits = max(episodes * 9 * free // (10 * needed), 0)
     raise InvalidInput(f"episodes: {episodes:,}: evaluating them needs about {needed / 2 ** 30:.1f} GiB (the "
                        f"{episodes:,} episodes are simulated at once{', and recorded' if recording else ''}), but "
                        f"{free / 2 ** 30:.1f} GiB is available: evaluate fewer (about {fits:,} fit), or free memory")

@@ -2,9 +2,9 @@
 
 from pathlib import Path
 
+from ..evaluation import MAX_EPISODES
 from ..policies import POLICIES, make_policy
 from ..runs.folder import TORCHRL_POLICY_NAME
-from ..evaluation import MAX_EPISODES
 from .common import (
     InvalidFlags,
     add_candidates,

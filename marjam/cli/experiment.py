@@ -8,7 +8,6 @@ from .common import EXIT_OK, InvalidFlags, int_at_least
 
 
 def _experiment(args):
-    from ..experiments.estimate import CONFIRM_CPU_HOURS, estimated_cpu_seconds
     from ..experiments import (
         check_output,
         estimate_line,
@@ -17,6 +16,7 @@ def _experiment(args):
         read_run_record,
         run_experiment,
     )
+    from ..experiments.estimate import CONFIRM_CPU_HOURS, estimated_cpu_seconds
 
     experiment = load_experiment(args.file)  # checked whole: a bad file is refused before anything runs
     out = args.out or os.path.join("results", experiment.name)

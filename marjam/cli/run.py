@@ -1,8 +1,8 @@
 """`marjam run SCENARIO --policy NAME`: evaluate an untrained policy (a table, or --json)."""
 
 
-from ..policies import POLICIES, make_policy
 from ..evaluation import MAX_EPISODES
+from ..policies import POLICIES, make_policy
 from .common import (
     add_candidates,
     add_episode_output,

@@ -11,8 +11,8 @@ from ..policies import Policy
 from ..runs.settings import TrainConfig
 from ..scenario import scenario_from_dict
 from ..validation import parse_config, shown
-from .actors import actor_specs
 from .actor_critic import ActorCritic
+from .actors import actor_specs
 from .algorithms import algorithm, config_from_dict
 from .checkpoint import checkpoint_path, load_training_checkpoint
 from .inputs import build_inputs

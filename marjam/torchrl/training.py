@@ -24,8 +24,8 @@ import torch
 from tqdm import tqdm
 
 from ..errors import InvalidInput
-from ..files import write_tensors
 from ..evaluation import evaluate
+from ..files import write_tensors
 from ..learning.device import resolve_device
 from ..runs.folder import (
     TORCHRL_POLICY_NAME,

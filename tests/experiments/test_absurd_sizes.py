@@ -7,7 +7,7 @@ import time
 import pytest
 import yaml
 
-import marjam.evaluation as evaluation
+from marjam import evaluation
 from marjam.cli import main
 from marjam.errors import InvalidInput
 from marjam.evaluation import evaluate, evaluation_bytes
@@ -89,7 +89,7 @@ def test_an_estimate_over_a_year_of_cpu_needs_yes(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert "estimate: about" in err and "CPU-hours" in err and "--yes" in err
     assert not any((tmp_path / "out").glob("*/run.json"))
-    import marjam.experiments as experiments
+    from marjam import experiments
 
     def started(*args, **kwargs):
         raise SystemExit(7)  # with --yes it starts: stubbed here, its own exit status

@@ -11,14 +11,13 @@ import zipfile
 import numpy as np
 import pytest
 import torch
+from conftest import short_episode
 
 from marjam.cli import main
 from marjam.episodes import load_episode, save_episode
 from marjam.errors import BadFile
 from marjam.files import CHECKSUM_KEY, array_digest, read_tensors, write_tensors
 from marjam.runs.folder import TORCHRL_POLICY_NAME
-
-from conftest import short_episode
 
 
 @pytest.fixture(scope="module")
