@@ -21,12 +21,15 @@ scalars and arrays only: numba's threaded loop takes a tuple's fields as its
 arguments, and a tuple inside a tuple is not one it can take.
 """
 
+import hashlib
 import types
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
+from .. import physics
 from ..physics.channels import (
     dbm_to_w,
     free_space_gain,
@@ -52,6 +55,13 @@ from ..physics.uav import (
     transmit_power_w,
     vertical_displacement_m,
 )
+from ..physics.vessel import (
+    ROW_ATTITUDE,
+    ROW_BODY_VELOCITY,
+    ROW_POSITION,
+    ROW_WORLD_VELOCITY,
+)
+from . import layout
 from .layout import (
     EVE_HISTORY_ENTRY,
     INTERFERENCE_EXCESS_OBS_DB,
@@ -79,6 +89,24 @@ WAYPOINT_REACHED_M = 2.0
 CALLS_PER_BATCH = 64
 """A batch's copies are stepped (and reset) in at most this many calls, each of a run of copies: a
 call hands over every named tuple's fields, which one copy's step is too short to pay for."""
+
+# Numba freezes the globals a kernel reads into its machine code (the vessel row's `ROW_*`, the
+# layout's offsets, the physics' codes), links the compiled functions it calls into it, and caches
+# the result on disk checked against this file's timestamp and size only: changed in their own
+# modules, they would leave the cached kernels stale.  So the kernels that read them are cached under
+# names that carry a digest of those modules' sources (`_named_for_cache`): a change there, a fresh
+# compile.  The modules are every one the kernels import from, and theirs in turn (slot: channels,
+# reward); a new import belongs here too.
+_COMPILED_IN = (physics.channels, physics.energy, physics.eves, physics.reward, physics.slot, physics.uav,
+                physics.vessel, layout)
+_COMPILED_IN_DIGEST = hashlib.blake2b(b"".join(Path(m.__file__).read_bytes() for m in _COMPILED_IN),
+                                      digest_size=6).hexdigest()
+
+
+def _named_for_cache(fn):
+    """`fn`, its qualified name (which names its file in numba's cache) followed by `_COMPILED_IN_DIGEST`."""
+    fn.__qualname__ = f"{fn.__qualname__}_{_COMPILED_IN_DIGEST}"
+    return fn
 
 
 class NormalOffsets(NamedTuple):
@@ -489,8 +517,9 @@ def _write_vectors(b, params, vessel_bank, state, vectors):
         obs[b, u, OBS_SELF_BUDGET_FRAC] = _fraction(state.uav_budget[b, u], params.p_total_w)
         obs[b, u, OBS_SELF_POWER_FRAC] = _fraction(state.uav_power[b, u], params.p_max_w)
         for k in range(3):
-            obs[b, u, OBS_MU_POSITION + k] = _world_clip(vessel_bank[v, n, k], params, k)
-            obs[b, u, OBS_MU_VELOCITY + k] = min(max(vessel_bank[v, n, 12 + k], -MAX_SPEED_OBS), MAX_SPEED_OBS)
+            obs[b, u, OBS_MU_POSITION + k] = _world_clip(vessel_bank[v, n, ROW_POSITION + k], params, k)
+            obs[b, u, OBS_MU_VELOCITY + k] = min(max(vessel_bank[v, n, ROW_WORLD_VELOCITY + k], -MAX_SPEED_OBS),
+                                                 MAX_SPEED_OBS)
         i = OBS_OTHER_UAVS
         for other in range(n_uavs):
             if other != u:
@@ -511,9 +540,13 @@ def _write_vectors(b, params, vessel_bank, state, vectors):
                     obs[b, u, i] = state.eve_hist[b, m, k, c]
                     i += 1
     vec[b, STATE_SLOT_FRAC] = slot_frac
+    # the pose (x, y, z clipped to the world box, then roll, pitch, yaw) and the body velocities (u ... r) in one
+    # loop: a loop per block measured ~2 % slower at B = 1024
     for k in range(6):
-        vec[b, STATE_MU_POSE + k] = _world_clip(vessel_bank[v, n, k], params, k) if k < 3 else vessel_bank[v, n, k]
-        vec[b, STATE_MU_BODY_VELOCITY + k] = min(max(vessel_bank[v, n, 6 + k], -MAX_SPEED_OBS), MAX_SPEED_OBS)
+        vec[b, STATE_MU_POSE + k] = (_world_clip(vessel_bank[v, n, ROW_POSITION + k], params, k) if k < 3
+                                     else vessel_bank[v, n, ROW_ATTITUDE + k - 3])
+        vec[b, STATE_MU_BODY_VELOCITY + k] = min(max(vessel_bank[v, n, ROW_BODY_VELOCITY + k], -MAX_SPEED_OBS),
+                                                 MAX_SPEED_OBS)
     for u in range(n_uavs):
         i = STATE_UAVS + STATE_PER_UAV * u
         for k in range(3):
@@ -535,7 +568,8 @@ def _step_one(b, actions, params, vessel_bank, draws, state, vectors, links):
     # 1. actions clipped to [-1, 1] where they are read (validated before any copy is touched)
     # 2. the vessel advances to slot n (pre-integrated trajectory)
     v = state.vessel_index[b]
-    mu_x, mu_y, mu_z = vessel_bank[v, n, 0], vessel_bank[v, n, 1], vessel_bank[v, n, 2]
+    mu_x, mu_y, mu_z = (vessel_bank[v, n, ROW_POSITION], vessel_bank[v, n, ROW_POSITION + 1],
+                        vessel_bank[v, n, ROW_POSITION + 2])
     # 3. UAVs move inside their boxes; energy of the displacement actually flown
     total_energy = _move_uavs(b, actions, params, state)
     # 4. Eves move (their rule reads the MU and Alice at slot n)
@@ -559,12 +593,14 @@ def _step_one(b, actions, params, vessel_bank, draws, state, vectors, links):
 # decrement of its reference count, measured several times slower (benchmarks/README.md,
 # "Design choices, measured").
 @njit(cache=True, _nrt=False)
+@_named_for_cache
 def _step_copies(first, last, actions, params, vessel_bank, draws, state, vectors, links):
     """Steps 2-8 for copies first ... last - 1."""
     for b in range(first, last):
         _step_one(b, actions, params, vessel_bank, draws, state, vectors, links)
 
 
+@_named_for_cache
 def _step_batch(actions, params, vessel_bank, draws, state, vectors, links):
     """Advance every episode by one slot (docs/MODEL.md, "One step, in order", steps 1-8).
 
@@ -613,7 +649,8 @@ def _reset_one(b, params, vessel_bank, draws, state, vectors):
         else:
             state.eve_fixed_heading[b, m] = params.eve_heading_rad[m]
         pattern = params.eve_pattern[m]
-        tx, ty = _eve_target(b, m, params, state, vessel_bank[v, 0, 0], vessel_bank[v, 0, 1])
+        tx, ty = _eve_target(b, m, params, state, vessel_bank[v, 0, ROW_POSITION],
+                             vessel_bank[v, 0, ROW_POSITION + 1])
         state.eve_heading[b, m] = mean_heading_rad(pattern, state.eve_pos[b, m, 0], state.eve_pos[b, m, 1], tx, ty,
                                                    state.eve_fixed_heading[b, m])
         state.eve_speed[b, m] = 0.0 if pattern == STATIC else params.eve_speed_mps[m]
@@ -630,6 +667,7 @@ def _reset_one(b, params, vessel_bank, draws, state, vectors):
 
 
 @njit(cache=True, _nrt=False)
+@_named_for_cache
 def _reset_copies(first, last, mask, params, vessel_bank, draws, state, vectors):
     """The reset of every copy b in first ... last - 1 with mask[b]."""
     for b in range(first, last):
@@ -637,6 +675,7 @@ def _reset_copies(first, last, mask, params, vessel_bank, draws, state, vectors)
             _reset_one(b, params, vessel_bank, draws, state, vectors)
 
 
+@_named_for_cache
 def _reset_batch(mask, params, vessel_bank, draws, state, vectors):
     """Place every episode b with mask[b] at its start (slot 0: the reset of docs/MODEL.md,
     "One step, in order")."""

@@ -40,7 +40,13 @@ from numba import typed
 
 from ..errors import InvalidInput
 from ..physics.channels import w_to_dbm
-from ..physics.vessel import simulate_vessel, vessel_bank
+from ..physics.vessel import (
+    ROW_ATTITUDE,
+    ROW_POSITION,
+    ROW_SIZE,
+    simulate_vessel,
+    vessel_bank,
+)
 from ..scenario import load_scenario
 from ..validation import integer
 from . import kernel
@@ -154,7 +160,7 @@ class BatchedSimulator:
         if bank_size > 0:
             self._vessel_bank = _shared_vessel_bank(s.vessel, s.time.slots, s.time.slot_s, bank_size, s.seed)
         else:
-            self._vessel_bank = np.zeros((self.num_envs, s.time.slots + 1, 15))
+            self._vessel_bank = np.zeros((self.num_envs, s.time.slots + 1, ROW_SIZE))
         self._d_alice, self._d_bob, d_state = vector_sizes(self.n_uavs, self.n_eves, s.observation.history)
         assert (self._d_alice, d_state) == (len(self.observation_layouts["alice"]), len(self.state_layout))
         self._bind(*kernel.allocate(self.num_envs, self._params))
@@ -310,10 +316,11 @@ class BatchedSimulator:
 
     def mu_position(self):
         """[B, 3] the vessel's position at each copy's current slot."""
-        return self._vessel_bank[self.vessel_index, self.slot, 0:3]
+        return self._vessel_bank[self.vessel_index, self.slot, ROW_POSITION:ROW_POSITION + 3]
 
     def vessel_row(self):
-        """[B, 15] the vessel's full row (`marjam.physics.vessel.VESSEL_COLUMNS`) at each copy's current slot."""
+        """[B, ROW_SIZE] the vessel's full row (`marjam.physics.vessel.VESSEL_COLUMNS`) at each copy's
+        current slot."""
         return self._vessel_bank[self.vessel_index, self.slot]
 
     # --- cloning ------------------------------------------------------------
@@ -344,6 +351,7 @@ class BatchedSimulator:
         agents = self.agents
         eves = [f"eve_{m}" for m in range(self.n_eves)]
         secrecy_eve = self.secrecy_eve[b]
+        row = self._vessel_bank[self.vessel_index[b], self.slot[b]]
         estimate = self.eve_estimate[b].tolist()
         valid = self.eve_estimate_valid[b].tolist()
         terms = self.reward_terms[b].tolist()
@@ -364,7 +372,7 @@ class BatchedSimulator:
             "reward": float(self.reward[b]),
             "reward_terms": dict(zip(("secrecy", "energy", "rate_penalty", "interference_penalty"), terms)),
             "eve_estimates": {e: (estimate[m] if valid[m] else None) for m, e in enumerate(eves)},
-            "vessel_attitude": self._vessel_bank[self.vessel_index[b], self.slot[b], 3:6].tolist(),
+            "vessel_attitude": row[ROW_ATTITUDE:ROW_ATTITUDE + 3].tolist(),
             "positions": self.positions(b),
         }
 
@@ -372,5 +380,5 @@ class BatchedSimulator:
         """True positions of every agent, Eve and the MU in copy b, metres."""
         out = dict(zip(self.agents, self.uav_pos[b].tolist()))
         out.update((f"eve_{m}", p) for m, p in enumerate(self.eve_pos[b].tolist()))
-        out["mu"] = self._vessel_bank[self.vessel_index[b], self.slot[b], 0:3].tolist()
+        out["mu"] = self._vessel_bank[self.vessel_index[b], self.slot[b], ROW_POSITION:ROW_POSITION + 3].tolist()
         return out
