@@ -21,6 +21,9 @@ from .common import (
 def _eval(args):
     if (args.checkpoint is None) == (args.policy is None):
         raise InvalidFlags("give either a CHECKPOINT (file or run folder) or --policy NAME")
+    if args.decoder_only and (args.checkpoint is None or (Path(args.checkpoint) / TORCHRL_POLICY_NAME).is_file()):
+        raise InvalidFlags("--decoder-only evaluates a SAC-CVAE run's decoder with its actor switched off: give "
+                           "the run's CHECKPOINT (file or folder)")
     if args.checkpoint is not None and (Path(args.checkpoint) / TORCHRL_POLICY_NAME).is_file():
         from ..torchrl import load_torchrl_run  # a run of TorchRL's learners
 
@@ -37,8 +40,12 @@ def _eval(args):
             inputs = trained.inputs(scenario)
         except (FileNotFoundError, ValueError) as exc:
             raise InvalidFlags(str(exc)) from None
+        if args.decoder_only and trained.config.algo != "sac-cvae":
+            raise InvalidFlags(f"--decoder-only evaluates a SAC-CVAE run's decoder with its actor switched off; "
+                               f"{args.checkpoint} is a {trained.config.algo} run, which has no decoder")
         policy = LearnedPolicy(trained.agent, inputs, trained.normalisers, deterministic=not args.stochastic,
-                               name=trained.config.algo)
+                               name=trained.config.algo + (" (decoder only)" if args.decoder_only else ""),
+                               decoder_only=args.decoder_only)
     else:
         if args.scenario is None:
             raise InvalidFlags("--policy needs --scenario SCENARIO")
@@ -64,6 +71,10 @@ def add_eval(subparsers):
                    help="seed of the first episode (default 1000)")
     add_scenario_changes(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mean")
+    p.add_argument("--decoder-only", action="store_true",
+                   help="SAC-CVAE: evaluate the CVAE's decoder alone, at z = 0 under the optimal condition "
+                        "(the actor switched off), on the same episodes: beside the plain evaluation, what the "
+                        "actor adds")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object on stdout")
     add_episode_output(p)
     p.set_defaults(func=_eval)

@@ -78,9 +78,9 @@ class ActorCritic(nn.Module):
         return self.joint_action(actions), (None if log_prob is None else log_prob.sum(0))
 
     @torch.no_grad()
-    def act(self, inputs, deterministic=False):
-        """The joint action in [-1, 1]: the policy's mode, or an exploring action."""
-        return self.policy(inputs, deterministic)[0]
+    def act(self, inputs, deterministic=False, **options):
+        """The joint action in [-1, 1]: the policy's mode, or an exploring action (`options` as `policy`'s)."""
+        return self.policy(inputs, deterministic, **options)[0]
 
     @torch.no_grad()
     def single_actor_action(self, spec, x, deterministic=True):

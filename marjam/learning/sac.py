@@ -221,11 +221,16 @@ class SACCVAE(SAC):
         """c = x || zeta (Eq. 25) for every actor: x [n, B, W], zeta [B, 1] -> [n, B, W + 1]."""
         return torch.cat([x, zeta.unsqueeze(0).expand(x.shape[0], -1, -1)], dim=-1)
 
-    def _actors(self, x, deterministic=False, zeta=None):
-        """z ~ pi(. | c) with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's."""
+    def _actors(self, x, deterministic=False, zeta=None, decoder_only=False):
+        """z ~ pi(. | c) with c = x || zeta (zeta* = 1 unless given), a = decoder(z, c), the density the latent's.
+        `decoder_only`: the actor switched off, z = 0 (the prior's mean), no density: what the CVAE
+        alone proposes, so that evaluating both says what the actor adds."""
         if zeta is None:
             zeta = torch.full((x.shape[1], 1), self.config.zeta_star, device=x.device)
         c = self._condition(x, zeta)
+        if decoder_only:
+            latent = c.new_zeros(*c.shape[:2], self.config.latent_per_action * self.member_action_dim)
+            return self.cvae.decode(latent, c), None
         latent, log_prob = self.actor(c, deterministic)
         return self.cvae.decode(latent, c), log_prob
 

@@ -195,14 +195,18 @@ def load_trained(path, device="cpu"):
 class LearnedPolicy(Policy):
     """A trained agent as a batch policy for `marjam.evaluation.evaluate` (centralised inputs)."""
 
-    def __init__(self, agent, inputs, normalisers, deterministic=True, name="learned"):
+    def __init__(self, agent, inputs, normalisers, deterministic=True, name="learned", decoder_only=False):
+        if decoder_only and not hasattr(agent, "cvae"):
+            raise ValueError(f"decoder_only needs a SAC-CVAE agent, whose CVAE decodes; got {type(agent).__name__}")
         self.agent, self.inputs, self.normalisers = agent, inputs, normalisers
-        self.deterministic = deterministic
+        self.deterministic, self.decoder_only = deterministic, decoder_only
+        """`decoder_only`: SAC-CVAE with its actor switched off (`SACCVAE._actors`)."""
         self.name = name
 
     def act(self, obs_alice, obs_bobs, state):
         raw = self.inputs.batch(obs_alice, obs_bobs, state)
-        action = self.agent.act(normalise(self.normalisers, raw, self.agent.device), self.deterministic)
+        options = {"decoder_only": True} if self.decoder_only else {}
+        action = self.agent.act(normalise(self.normalisers, raw, self.agent.device), self.deterministic, **options)
         return action.cpu().numpy().astype(np.float64).reshape(len(obs_alice), -1, 4)
 
     @property

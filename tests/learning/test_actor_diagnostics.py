@@ -50,3 +50,40 @@ def test_recording_them_changes_nothing_the_run_trains(tmp_path, monkeypatch, al
     without = _train(tmp_path / "without", algo)
     recorded = {*GRADS, *ZETAS, "target_entropy"}
     assert [{k: v for k, v in line.items() if k not in recorded} for line in with_them] == without
+
+
+def test_the_decoder_only_policy_is_the_decoder_at_z_zero_under_the_optimal_condition(tmp_path):
+    import torch
+
+    from marjam.learning.trained import LearnedPolicy, load_trained
+
+    _train(tmp_path, "sac-cvae")
+    trained = load_trained(tmp_path)
+    agent = trained.agent
+    inputs = {k: torch.randn(5, d) for k, d in trained.inputs(trained.scenario).dims.items()}
+    x = agent.stack_inputs(inputs)
+    c = agent._condition(x, torch.ones(5, 1))
+    by_hand = agent.joint_action(agent.cvae.decode(torch.zeros(*c.shape[:2], 2 * 4), c))
+    assert torch.equal(agent.act(inputs, True, decoder_only=True), by_hand)
+    assert not torch.equal(agent.act(inputs, True), by_hand)  # the actor's mean latent is not 0
+    with pytest.raises(ValueError, match="SAC-CVAE"):
+        LearnedPolicy(load_trained(_sac_run(tmp_path / "sac")).agent, None, None, decoder_only=True)
+
+
+def _sac_run(folder):
+    _train(folder, "sac")
+    return folder
+
+
+def test_eval_decoder_only_evaluates_the_same_episodes_and_other_runs_refuse_it(tmp_path, capsys):
+    import json as json_
+
+    from marjam.cli import main
+
+    _train(tmp_path / "cvae", "sac-cvae")
+    assert main(["eval", str(tmp_path / "cvae"), "--decoder-only", "--episodes", "2", "--json"]) == 0
+    decoder = json_.loads(capsys.readouterr().out)
+    assert decoder["policy"] == "sac-cvae (decoder only)" and [e["seed"] for e in decoder["per_episode"]] == [1000, 1001]
+    assert main(["eval", str(_sac_run(tmp_path / "sac")), "--decoder-only"]) == 2
+    assert "is a sac run, which has no decoder" in capsys.readouterr().err
+    assert main(["eval", "--policy", "hover", "--scenario", "approach", "--decoder-only"]) == 2
