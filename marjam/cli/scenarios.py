@@ -38,7 +38,9 @@ def _check(args):
 def add_check(subparsers):
     p = subparsers.add_parser("check", help="validate a scenario file and summarise it",
                               description="Validate a scenario file (or shipped name) and print its summary.")
-    p.add_argument("file", metavar="FILE", help="a scenario YAML file, or the name of a shipped scenario")
+    p.add_argument("file", metavar="FILE", help="a scenario YAML file, or the name of a shipped scenario (a folder "
+                                                "is never a scenario file: an approach/ here leaves the shipped "
+                                                "approach meant)")
     p.set_defaults(func=_check)
 
 

@@ -295,7 +295,7 @@ def test_an_unknown_shipped_name_lists_the_shipped_ones():
 
 
 def test_an_unreadable_path_is_refused(tmp_path):
-    with pytest.raises(ScenarioError, match="cannot read"):
+    with pytest.raises(ScenarioError, match="no such scenario file"):
         load_scenario_file(tmp_path / "missing.yaml")
 
 
