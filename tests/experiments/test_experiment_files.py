@@ -18,6 +18,7 @@ from marjam.experiments import (
     write_training_config,
 )
 from marjam.files import path_safe
+from marjam.runs.lock import LOCK_NAME
 
 TINY = ("train: {envs: 2, eval_every: 100, eval_episodes: 1, learning_starts: 50, predictor_episodes: 2, "
         "predictor_epochs: 1}\n")
@@ -262,7 +263,9 @@ def test_a_corrupt_finished_run_is_refused_not_redone(tmp_path, capsys):
     assert main(["experiment", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert f"{folder / 'run.json'}: corrupt: checksum mismatch" in err
-    assert _files(tmp_path) == before
+    after = _files(tmp_path)
+    assert after.pop(f"out/{LOCK_NAME}") == b""  # the results folder's lock, released empty: no run's file
+    assert after == before
 
 
 def test_the_estimate_scales_with_budget_replay_samples_and_scenario_size():
