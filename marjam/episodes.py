@@ -71,6 +71,7 @@ from .files import (
     read_bytes,
     warn_unchecked,
 )
+from .physics.vessel import ROW_ATTITUDE, ROW_POSITION
 from .sim.layout import eve_names
 
 FORMAT = 1
@@ -185,8 +186,8 @@ class EpisodeRecorder:
         buf["uav_pos"][:, t] = sim.uav_pos
         buf["eve_pos"][:, t] = sim.eve_pos
         row = sim.vessel_row()
-        buf["mu_pos"][:, t] = row[:, 0:3]
-        buf["vessel_attitude"][:, t] = row[:, 3:6]
+        buf["mu_pos"][:, t] = row[:, ROW_POSITION:ROW_POSITION + 3]
+        buf["vessel_attitude"][:, t] = row[:, ROW_ATTITUDE:ROW_ATTITUDE + 3]
         buf["uav_budget_w"][:, t] = sim.uav_budget
         observed = sim.eve_hist[:, :, -1, 3] > 0.5  # the newest history entry's mask bit
         if self._estimator is None:  # no predictor: the last observation, held
