@@ -129,9 +129,9 @@ def path_safe(name):
 
 
 def _creatable(path, what):
-    """Make the folder `path` (and its parents) and write and remove a probe file in it: proved
-    writable, not merely allowed by `os.access` (root is allowed /proc, where nothing can be made);
-    refuses (`InvalidInput`) with the reason otherwise."""
+    """Make the folder `path` (and its missing parents), write and remove a probe file in it, and
+    remove the folders made: proved writable, not merely allowed by `os.access` (root is allowed
+    /proc, where nothing can be made); refuses (`InvalidInput`) with the reason otherwise."""
     path = Path(path).absolute()
     existing = path
     while not existing.exists():
@@ -141,23 +141,33 @@ def _creatable(path, what):
         raise InvalidInput(f"{what} {path}: {found}, not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise InvalidInput(f"{what} {path}: {'it' if existing == path else existing} is not writable")
+    made = [p for p in (path, *path.parents) if p != existing and existing in p.parents][::-1]
     try:
-        path.mkdir(parents=True, exist_ok=True)
+        for folder in made:
+            folder.mkdir()
         fd, probe = _temporary(path / "probe")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
         raise InvalidInput(f"{what} {path}: cannot be written to ({exc.strerror or exc})") from None
+    finally:  # a refusal after this check leaves nothing behind: the writers make their folders
+        for folder in reversed(made):
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
 
 
 def check_output_dir(path, what="output folder"):
-    """Before any work: `path` is a folder, or is made one, and a file can be written in it."""
+    """Before any work: `path` is a folder, or can be made one (proved, then undone), and a file
+    can be written in it."""
     _creatable(path, what)
 
 
 def check_output_file(path, what="output file"):
     """Before any work: `path` is not a folder nor any other non-regular file, and its folder
-    exists or is made, with a file written in it (`atomic_write` writes beside `path`)."""
+    exists or can be made, with a file written in it (`atomic_write` writes beside `path`); what
+    writes `path` makes its folder."""
     path = Path(path)
     if path.is_dir():
         raise InvalidInput(f"{what} {path}: a folder, not a file")

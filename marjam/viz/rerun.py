@@ -36,6 +36,7 @@ import socket
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
@@ -329,6 +330,7 @@ def _open_recording(sink, target, application_id, announce):
     elif sink == "save":
         if not target:
             raise ValueError("--rerun save needs a FILE.rrd")
+        Path(target).absolute().parent.mkdir(parents=True, exist_ok=True)  # rerun makes no folder
         rr.save(target, recording=recording)
     elif sink == "connect":
         rr.connect_grpc(target, recording=recording)

@@ -211,11 +211,16 @@ def test_an_output_folder_that_cannot_be_made_is_refused_up_front():
         check_output_file("/proc/marjam-test-never-made/x.rrd", "--rerun save")
 
 
-def test_check_output_makes_the_folder_and_leaves_no_probe(tmp_path):
+def test_check_output_proves_the_folder_and_leaves_nothing(tmp_path):
     check_output_file(tmp_path / "new" / "deeper" / "x.rrd", "--rerun save")
-    assert os.listdir(tmp_path / "new" / "deeper") == []
     check_output_dir(tmp_path / "episodes", "--save-episodes")
-    assert os.listdir(tmp_path / "episodes") == []
+    (tmp_path / "kept").mkdir()
+    check_output_dir(tmp_path / "kept", "--out")
+    assert sorted(os.listdir(tmp_path)) == ["kept"] and os.listdir(tmp_path / "kept") == []
+    with open(tmp_path / "file", "w"):
+        pass
+    with pytest.raises(InvalidInput, match="is a file"):
+        check_output_dir(tmp_path / "file" / "below", "--out")
 
 
 def test_rerun_save_into_a_folder_that_does_not_exist_is_written(tmp_path, capsys):
