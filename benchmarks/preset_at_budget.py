@@ -1,6 +1,6 @@
 """The paper preset against the defaults at the paper's budget (issue 14): SAC-CVAE trained to
-4 x 10^5 env steps with each, on the same seeds, and the policies they end with compared on SPEC
-12's test episodes by SPEC 12's rule.
+4 x 10^5 env steps with each, on the same seeds, and the policies they end with compared on
+the test episodes by the evaluation protocol's rule.
 
     python benchmarks/preset_at_budget.py run [--scenario approach] [--steps 400000]
                                               [--subjects defaults,paper] [--seeds 0,1,2] [--workers 1]
@@ -15,7 +15,7 @@ test seeds 1000-1009.
 
 **The verdict**: the preset is **above** the defaults when, over the seeds, the mean of its
 seeds' test means exceeds the defaults' by more than 10% of |theirs| and by more than two
-standard errors of the difference (SPEC 12's rule, over seeds as ``docs/RESULTS.md``'s claims
+standard errors of the difference (the evaluation protocol's rule, over seeds as ``docs/RESULTS.md``'s claims
 read it).  The target: not above.  The report reads the rule the other way too (the defaults above
 the preset), since "not above" alone leaves open whether the two are level.
 
@@ -133,7 +133,7 @@ def report(args):
         if set(SUBJECTS) <= set(subjects):
             seeds, out = verdicts(subjects)
             short = f"; the target reads {TARGET_SEEDS}" if len(seeds) < TARGET_SEEDS else ""
-            print(f"\nOver seeds {', '.join(map(str, seeds))} (SPEC 12's rule, over seeds{short}):")
+            print(f"\nOver seeds {', '.join(map(str, seeds))} (the evaluation protocol's rule, over seeds{short}):")
             for metric, (above, below, paper, defaults) in out.items():
                 print(f"- {metric}: the preset's {paper:.1f} against the defaults' {defaults:.1f}: the preset "
                       f"**{'above' if above else 'not above'}** the defaults; the defaults "

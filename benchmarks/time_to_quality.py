@@ -15,7 +15,7 @@ seconds, so the report gives the time without them too.
 2000, the trainer's ``eval_seed``), every ``eval_every`` env steps of the subject; a threshold is
 **reached** at the first evaluation whose mean total reward is at least the threshold's.  The
 thresholds: hover's and greedy's mean total reward on those same validation episodes, and (on
-approach) 80% and 90% of the mean, over SPEC 12's 10 test episodes (seeds 1000-1009), of each
+approach) 80% and 90% of the mean, over the evaluation protocol's 10 test episodes (seeds 1000-1009), of each
 episode's offline upper bound (`marjam.analysis.upper_bound`, warm-started from the heuristic
 planner's episode, the best planner's).  A run stops at its cap, or once it has reached its
 scenario's highest threshold.  The policy it ends with (marjam: its best validation evaluation,

@@ -1,4 +1,4 @@
-# The paper's results section at the paper's budget: 4e5 env steps per run (SPEC 11 reads the
+# The paper's results section at the paper's budget: 4e5 env steps per run (docs/MODEL.md, "Algorithms", reads the
 # paper's "4 x 10^5 training iterations" as env steps), 5 seeds, the weight study w1 = 0.4 ... 0.8
 # with w1 + w2 = 1, the appendix's ablation, and the actor-layout comparison.
 #

@@ -41,11 +41,11 @@ def short_episode(policy_name, slots, seed=7):
 
 
 def spec3_geometry(jamming=True):
-    """SPEC 3's hand-checkable geometry: LOS, no fading or shadowing, everything still.
+    """The hand-checkable geometry of docs/MODEL.md, "Channels and rates": LOS, no fading or shadowing, everything still.
 
     Alice (150, 200, 60), Bob (250, 450, 60), a static Eve at (240, 440, 60), the
     MU held at (150, 300, 0) by a calm sea and zero surge speed.  P_max is 20 mW (the `budget`
-    scenario's), so that the power action 0 is SPEC 3's 10 dBm.
+    scenario's), so that the power action 0 is the 10 dBm of docs/MODEL.md, "Channels and rates".
     """
     s = load_scenario("approach")
     s = replace_in(s, **{"channel.u2v.shadowing_std_db": 0.0, "channel.u2v.small_scale_fading": False,

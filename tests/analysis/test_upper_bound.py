@@ -41,7 +41,7 @@ PROPULSION = (79.86, 88.63, 120.0, 4.03, 0.6, 1.225, 0.05, 0.503)
 
 
 def deterministic_scenario(jamming=True):
-    """SPEC 3's still geometry for 30 slots, with the vessel under way (so the MU moves) and a
+    """The still geometry of docs/MODEL.md, "Channels and rates", for 30 slots, with the vessel under way (so the MU moves) and a
     static Eve 15 m north of Alice's box, inside the jammer's.  Alice, drawn north towards the
     MU, would keep about 110 m from the Eve; a 127 m security distance binds.  She starts in
     her box's far corner, 135 m from the Eve, so a hovering episode never pushes it out."""
@@ -129,7 +129,7 @@ def test_gradients_flow_through_the_rebound_physics():
     v, h = speed.detach().numpy(), 1e-5
     numeric = (propulsion_power_w(v + h, *PROPULSION) - propulsion_power_w(v - h, *PROPULSION)) / (2 * h)
     np.testing.assert_allclose(speed.grad.numpy(), numeric, rtol=1e-6)
-    assert abs(speed.grad[1]) < 0.1  # the minimum-power speed, about 10.2 m/s (SPEC 4)
+    assert abs(speed.grad[1]) < 0.1  # the minimum-power speed, about 10.2 m/s (docs/MODEL.md, "UAV energy")
     # the rate: d/dS log2(1 + S / (I + N)) = 1 / ((I + N + S) ln 2)
     signal = torch.tensor(3.0, dtype=torch.float64, requires_grad=True)
     autograd.on_namespace(rate_bps_hz)(signal, 1.0, 1.0).backward()

@@ -1,4 +1,4 @@
-"""The preset-at-budget benchmark's verdict: SPEC 12's rule over the seeds both subjects ran, and
+"""The preset-at-budget benchmark's verdict: the evaluation protocol's rule over the seeds both subjects ran, and
 its report from the records."""
 
 import importlib.util
@@ -50,7 +50,7 @@ def test_the_report_tables_every_record_and_states_the_verdict(tmp_path, monkeyp
     pab.report(None)
     out = capsys.readouterr().out
     assert out.count("| marjam SAC-CVAE (defaults) |") == 3 and out.count("| marjam SAC-CVAE (paper preset) |") == 2
-    assert "Over seeds 0, 1 (SPEC 12's rule, over seeds; the target reads 3)" in out
+    assert "Over seeds 0, 1 (the evaluation protocol's rule, over seeds; the target reads 3)" in out
     # 100.5 against 90.5 is 11% ahead with a standard error of 0.7: the defaults above, by the same rule
     assert ("the preset's 90.5 against the defaults' 100.5: the preset **not above** the defaults; "
             "the defaults **above** the preset") in out

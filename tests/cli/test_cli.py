@@ -1,4 +1,4 @@
-"""The `marjam` command line (SPEC 12): subcommands, output and exit statuses."""
+"""The `marjam` command line (docs/MODEL.md, "Evaluation protocol"): subcommands, output and exit statuses."""
 
 import json
 import subprocess
@@ -10,7 +10,7 @@ import pytest
 from marjam.cli import common as cli_common
 from marjam.cli import main
 
-SPEC12_METRICS = {"total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
+PROTOCOL_METRICS = {"total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
                   "min_total_secrecy_rate_unclipped", "total_energy_j", "rate_violations", "interference_violations"}
 
 
@@ -23,11 +23,11 @@ def write(tmp_path: Path, text: str, name: str = "scenario.yaml") -> Path:
 def assert_spec12_shape(results, policy, episodes, seed):
     assert (results["scenario"], results["policy"], results["episodes"], results["seed"]) == (
         "approach", policy, episodes, seed)
-    assert set(results["metrics"]) == SPEC12_METRICS
+    assert set(results["metrics"]) == PROTOCOL_METRICS
     for summary in results["metrics"].values():
         assert set(summary) == {"mean", "std", "min", "max"}
     assert [row["seed"] for row in results["per_episode"]] == list(range(seed, seed + episodes))
-    assert all(SPEC12_METRICS <= set(row) for row in results["per_episode"])
+    assert all(PROTOCOL_METRICS <= set(row) for row in results["per_episode"])
 
 
 def test_scenarios_lists_the_shipped_scenarios_with_a_summary(capsys):

@@ -1,4 +1,4 @@
-"""Evaluation (SPEC 12) and the untrained policies: hover, random, nojam."""
+"""Evaluation (docs/MODEL.md, "Evaluation protocol") and the untrained policies: hover, random, nojam."""
 
 import dataclasses
 import json
@@ -12,8 +12,8 @@ from marjam.policies import POLICIES, HoverPolicy, Policy, RandomPolicy, make_po
 from marjam.scenario import load_scenario
 from marjam.sim.simulator import BatchedSimulator
 
-HOVER_W = 79.86 + 88.63  # P(0) = P0 + Pi = 168.49 W (SPEC 4)
-SPEC12_METRICS = ["total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
+HOVER_W = 79.86 + 88.63  # P(0) = P0 + Pi = 168.49 W (docs/MODEL.md, "UAV energy")
+PROTOCOL_METRICS = ["total_reward", "total_secrecy_rate", "min_total_secrecy_rate", "total_secrecy_rate_unclipped",
                   "min_total_secrecy_rate_unclipped", "total_energy_j", "rate_violations", "interference_violations"]
 
 
@@ -99,7 +99,7 @@ def test_evaluation_has_the_spec12_shape_seeds_and_sample_std():
     assert list(results) == ["scenario", "policy", "episodes", "seed", "metrics", "per_episode"]
     assert (results["scenario"], results["policy"], results["episodes"], results["seed"]) == (
         "approach", "random", 3, 1000)
-    assert list(results["metrics"]) == SPEC12_METRICS == list(METRICS)
+    assert list(results["metrics"]) == PROTOCOL_METRICS == list(METRICS)
     assert [row["seed"] for row in results["per_episode"]] == [1000, 1001, 1002]
     for name, summary in results["metrics"].items():
         values = np.array([row[name] for row in results["per_episode"]], dtype=float)
@@ -157,7 +157,7 @@ def test_nojam_counts_no_jammer_and_its_unclipped_secrecy_goes_negative():
     for row in results["per_episode"]:
         assert row["total_energy_j"] == pytest.approx(100 * 168.49, rel=1e-6)  # Alice alone
         assert row["interference_violations"] == 0
-        # Without a jammer the Eve hears Alice better than the vessel does (SPEC 3: C_s = 0, unclipped < 0).
+        # Without a jammer the Eve hears Alice better than the vessel does (docs/MODEL.md, "Channels and rates": C_s = 0, unclipped < 0).
         assert row["total_secrecy_rate"] == 0.0  # clipped at 0 in every slot
         assert row["total_secrecy_rate_unclipped"] < 0.0
         assert row["min_total_secrecy_rate_unclipped"] < 0.0

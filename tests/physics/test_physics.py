@@ -1,4 +1,4 @@
-"""The paper's equations, checked by hand (SPEC 2-4, 7)."""
+"""The paper's equations, checked by hand (docs/MODEL.md, "Actions and hard constraints" to "Reward and penalties")."""
 
 import numpy as np
 import pytest

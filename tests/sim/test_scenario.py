@@ -1,4 +1,4 @@
-"""Scenario files (SPEC 10): defaults, shipped files, validation messages."""
+"""Scenario files (docs/MODEL.md, "Scenario files"): defaults, shipped files, validation messages."""
 
 import dataclasses
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""The batched simulator and the slot step of SPEC 8, seen through the environment."""
+"""The batched simulator and the slot step of docs/MODEL.md, "One step, in order", seen through the environment."""
 
 import dataclasses as dc
 
