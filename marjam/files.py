@@ -229,7 +229,7 @@ def read_bytes(path, what, limit=MAX_EPISODE_BYTES, *, empty=False, error=BadFil
     if stat.S_ISDIR(mode):
         raise error(f"{path}: no such {what} (a folder)")
     if not stat.S_ISREG(mode):
-        raise error(f"{path}: {_kind_of(mode)}, not a regular file: a {what} is read from a file")
+        raise error(f"{path}: {_kind_of(mode)}, not a regular file: the {what} must be one")
     too_large = f"{path}: larger than the {_size(limit)} a {what} may take: not a {what}, or damaged"
     if size > limit:
         raise error(f"{too_large} ({_size(size)})")
@@ -238,7 +238,7 @@ def read_bytes(path, what, limit=MAX_EPISODE_BYTES, *, empty=False, error=BadFil
         with os.fdopen(fd, "rb", buffering=0) as f:
             mode = os.fstat(fd).st_mode
             if not stat.S_ISREG(mode):  # swapped between the stat and the open
-                raise error(f"{path}: {_kind_of(mode)}, not a regular file: a {what} is read from a file")
+                raise error(f"{path}: {_kind_of(mode)}, not a regular file: the {what} must be one")
             data = f.read(size + 1) or b""
             while len(data) <= limit:  # the file grew after the stat
                 more = f.read(min(16 * _MiB, limit + 1 - len(data)))

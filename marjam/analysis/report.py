@@ -37,11 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidInput
 from ..evaluation import METRICS
-from ..files import atomic_write, write_json
+from ..files import MAX_NOTES_BYTES, atomic_write, read_text, write_json
 from ..runs.lock import folder_lock
-from ..tables import table
 from ..runs.methods import FLOORS
+from ..tables import table
 from .results import (
     TABLE_METRICS,
     UPPER_BOUND_FILE,
@@ -283,7 +284,7 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
             _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
         figures, skipped, captions = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
         written.update(figures)
-        notes = Path(notes).read_text() if notes is not None else ""
+        notes = read_text(notes, "notes file", MAX_NOTES_BYTES, error=InvalidInput) if notes is not None else ""
         written["RESULTS.md"] = out / "RESULTS.md"
         atomic_write(written["RESULTS.md"], results_page(results, sections, figures, "", notes, captions, skipped, claims))
         if page is not None:

@@ -8,7 +8,7 @@ from pathlib import Path
 from ruamel.yaml import YAML
 
 from ..errors import InvalidInput
-from ..files import atomic_write
+from ..files import MAX_CONFIG_BYTES, atomic_write, read_text
 from ..runs.methods import EXTERNAL, PLANNERS
 from ..runs.settings import TrainConfig, preset
 from ..validation import parse_config, shown
@@ -93,13 +93,9 @@ def read_yaml(path, what):
     from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
     path = Path(path)
-    if not path.is_file():
-        raise ExperimentError(f"{path}: no such {what}" + (" (a folder)" if path.is_dir() else ""))
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ExperimentError(f"{path}: cannot read the {what}: {getattr(exc, 'strerror', None) or exc}") \
-            from None
+    if not path.exists():
+        raise ExperimentError(f"{path}: no such {what}")
+    text = read_text(path, what, MAX_CONFIG_BYTES, error=ExperimentError)  # a regular file, of a sane size
     try:
         return YAML(typ="safe").load(text)
     except MarkedYAMLError as exc:

@@ -345,3 +345,16 @@ def test_the_aec_env_refuses_a_nan_action_at_once_and_goes_on():
 def test_replay_bounds_fps(tmp_path, capsys):
     assert main(["replay", str(tmp_path), "--video", str(tmp_path / "a.gif"), "--fps", "1000"]) == 2
     assert "--fps: must be at most 120" in capsys.readouterr().err
+
+
+def test_an_experiment_file_or_notes_that_are_a_fifo_are_refused_not_waited_on(tmp_path, capsys):
+    import os
+
+    from marjam.cli import main
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    assert main(["experiment", str(fifo)]) == 2
+    assert "a FIFO (named pipe), not a regular file: the experiment file must be one" in capsys.readouterr().err
+    assert main(["train", "approach", "--config", str(fifo)]) == 2
+    assert "not a regular file: the training config file must be one" in capsys.readouterr().err
