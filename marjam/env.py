@@ -99,16 +99,19 @@ class MarjamParallelEnv(ParallelEnv):
             raise RuntimeError("step() before reset(): call reset() first")
         if not self.agents:
             raise RuntimeError("the episode has ended: call reset()")
-        extra = [agent for agent in actions if agent not in self.possible_agents]
-        if extra:
-            raise ValueError(f"action for {extra[0]!r}, not an agent of this environment; its agents are "
-                             f"{self.possible_agents}")
-        checked = []
-        for agent in self.possible_agents:
+        for u, agent in enumerate(self.possible_agents):
             if agent not in actions:
                 raise ValueError(f"no action for agent {agent!r}; actions are needed for {self.agents}")
-            checked.append(self.checked_action(agent, actions[agent]))
-        self._actions[0] = checked  # all checked first: a bad action leaves the state as it was
+            action = np.asarray(actions[agent], dtype=np.float64)
+            if action.shape != (4,):
+                raise ValueError(f"action of agent {agent!r} must have shape (4,) ([dx, dy, dz, p]), "
+                                 f"got {action.shape}")
+            self._actions[0, u] = action  # a scratch buffer: the state moves only in the step below
+        if len(actions) > len(self.possible_agents):
+            extra = next(agent for agent in actions if agent not in self.possible_agents)
+            raise ValueError(f"action for {extra!r}, not an agent of this environment; its agents are "
+                             f"{self.possible_agents}")
+        # the simulator refuses a NaN or an infinity, naming the agent, before anything moves
         result = self._sim.step(self._actions)
         if self._recorder is not None:
             self._recorder.record(self._sim)
