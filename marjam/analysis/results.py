@@ -243,6 +243,15 @@ def _read_run(folder, scenarios):
     return result, same
 
 
+def unfinished_runs(results_dirs):
+    """The run folders under `results_dirs` that a run has written into but not finished (no
+    ``run.json``: killed, failed or still running): the report reads none of them, and says so."""
+    started = ("config.json", "metrics.jsonl", "checkpoint.pt", "eval.json")
+    return [folder for results_dir in results_dirs for folder in sorted(Path(results_dir).iterdir())
+            if folder.is_dir() and not (folder / RUN_MARKER).is_file()
+            and any((folder / name).is_file() for name in started)]
+
+
 def load_results(results_dir, copies=None):
     """Every finished run under `results_dir` (folders holding ``run.json``), sorted; several
     results folders (a list) are read as one, in the order given.

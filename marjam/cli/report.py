@@ -7,12 +7,18 @@ from .common import EXIT_OK, int_at_least
 
 def _report(args):
     from ..analysis.report import build_report, summary_lines
+    from ..analysis.results import unfinished_runs
 
     report = build_report(args.results, upper_bounds=not args.no_upper_bound, workers=args.workers,
                           page=args.page, bound_iterations=args.upper_bound_iterations, notes=args.notes)
     print("\n".join(summary_lines(report)))
     for copy, kept in report.copies.items():
         print(f"  ({copy}: a copy of {kept}, the same recorded run: counted once)", file=sys.stderr)
+    unfinished = unfinished_runs(report.results_dirs)
+    if unfinished:
+        print(f"  ({len(unfinished)} run folder(s) without run.json, killed or still running, not reported: "
+              f"{', '.join(folder.name for folder in unfinished[:3])}{' ...' if len(unfinished) > 3 else ''})",
+              file=sys.stderr)
     for name, why in report.skipped.items():
         print(f"  (no {name} figure: {why})", file=sys.stderr)
     return EXIT_OK

@@ -378,6 +378,16 @@ def test_the_report_command_prints_a_short_summary_naming_the_files(tmp_path, ca
     for name in ("summary.csv", "summary.md", "claims.csv", "claims.md", "fig04_05_objectives_approach.png"):
         assert name in printed.out and (report / name).is_file()
     assert "(no fig10 figure: needs a method run at two or more reward weightings)" in printed.err
+    assert "without run.json" not in printed.err
+
+
+def test_the_report_says_which_run_folders_it_left_out_unfinished(tmp_path, capsys):
+    _paper_grid(tmp_path)
+    (tmp_path / "approach-sac-n20000-seed9-0123abcd").mkdir()
+    (tmp_path / "approach-sac-n20000-seed9-0123abcd" / "metrics.jsonl").write_text("")  # killed, or running
+    assert main(["report", str(tmp_path), "--no-upper-bound"]) == 0
+    assert ("(1 run folder(s) without run.json, killed or still running, not reported: "
+            "approach-sac-n20000-seed9-0123abcd)") in capsys.readouterr().err
 
 
 def test_several_results_folders_read_as_one_count_a_planner_run_once(tmp_path):
