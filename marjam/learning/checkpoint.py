@@ -43,10 +43,18 @@ def load_checkpoint(path, device="cpu"):
     path = checkpoint_path(path)
     if path.stat().st_size == 0:
         raise BadFile(f"{path}: empty (a checkpoint was expected; a crash or a copy cut it short)")
+    return read_tensor_tree(path, "checkpoint", device, "a format-2 checkpoint, written before marjam kept checksums")
+
+
+def read_tensor_tree(path, what, device, legacy):
+    """The tree of the `what` at `path`: a checksummed safetensors file (`marjam.files.read_tensors`),
+    or a torch archive from before marjam kept checksums (`legacy` says which), read with
+    ``weights_only=True`` so that it can run no code, and with a warning that it is unverified."""
     if is_tensor_file(path):
-        return read_tensors(path, "checkpoint", device)
+        return read_tensors(path, what, device)
     if not zipfile.is_zipfile(path):
-        raise BadFile(f"{path}: not a marjam checkpoint (neither a safetensors file nor a torch archive)")
+        raise BadFile(f"{path}: not a marjam {what} (neither a safetensors file nor a torch archive; empty, "
+                      "truncated or another kind of file)")
     import pickle
 
     import torch
@@ -57,10 +65,9 @@ def load_checkpoint(path, device="cpu"):
         raise BadFile(f"{path}: refused: it holds objects other than tensors and plain data, which could run "
                       f"code ({' '.join(str(exc).split()[:12])} ...)") from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as exc:
-        raise BadFile(f"{path}: not a readable checkpoint ({type(exc).__name__}: "
+        raise BadFile(f"{path}: not a readable {what} ({type(exc).__name__}: "
                       f"{' '.join(str(exc).split()[:20])}; truncated or corrupt)") from None
-    warnings.warn(f"{path}: a format-2 checkpoint, written before marjam kept checksums: read without "
-                  "verifying it", UncheckedFile, stacklevel=2)
+    warnings.warn(f"{path}: {legacy}: read without verifying it", UncheckedFile, stacklevel=3)
     return saved
 
 

@@ -11,15 +11,13 @@ torchrl-masac   `train_masac` (`MASACConfig`)     TorchRL's multi-agent SAC: `SA
 and `marjam report` reads their folders like any other.
 """
 
-import warnings
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from ..errors import BadFile, InvalidConfig
-from ..files import UncheckedFile, is_tensor_file, read_tensors
+from ..learning.checkpoint import read_tensor_tree
 from ..learning.trained import check_state_dict
 from ..runs.folder import TORCHRL_POLICY_NAME
 from ..scenario import scenario_from_dict
@@ -91,24 +89,8 @@ def load_torchrl_run(folder, device="cpu"):
 
 def _read_policy_file(path, device):
     """What `torchrl_policy.pt` holds: a safetensors tree, or an older torch archive read safely."""
-    if path.stat().st_size and is_tensor_file(path):
-        return read_tensors(path, "TorchRL policy file", device)
-    if not zipfile.is_zipfile(path):
-        raise BadFile(f"{path}: not a TorchRL policy file (neither a safetensors file nor a torch archive; "
-                      "empty, truncated or another kind of file)")
-    import pickle
-
-    try:
-        saved = torch.load(path, map_location=device, weights_only=True)
-    except pickle.UnpicklingError as exc:
-        raise BadFile(f"{path}: refused: it holds objects other than tensors and plain data, which could run "
-                      f"code ({' '.join(str(exc).split()[:12])} ...)") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as exc:
-        raise BadFile(f"{path}: not a readable TorchRL policy file ({type(exc).__name__}: "
-                      f"{' '.join(str(exc).split()[:20])}; truncated or corrupt)") from None
-    warnings.warn(f"{path}: a TorchRL policy file written before marjam kept checksums (a torch archive): read "
-                  "without verifying it", UncheckedFile, stacklevel=3)
-    return saved
+    return read_tensor_tree(path, "TorchRL policy file", device,
+                            "a TorchRL policy file written before marjam kept checksums (a torch archive)")
 
 
 def load_torchrl_policy(folder, device="cpu"):
