@@ -253,6 +253,7 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     from .claims import check_claims, claims_markdown
     from .convergence import convergence_markdown, convergence_rows
 
+    notes = read_text(notes, "notes file", MAX_NOTES_BYTES, error=InvalidInput) if notes is not None else ""  # before any work
     copies = {}
     results = load_results(results_dir, copies)
     if upper_bounds:
@@ -284,7 +285,6 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
             _write_table(out, "upper_bound", bounds, sections["Gap to the offline upper bound"], written)
         figures, skipped, captions = report_figures.draw_all(results, out, pareto_rows=pareto, progress=progress)
         written.update(figures)
-        notes = read_text(notes, "notes file", MAX_NOTES_BYTES, error=InvalidInput) if notes is not None else ""
         written["RESULTS.md"] = out / "RESULTS.md"
         atomic_write(written["RESULTS.md"], results_page(results, sections, figures, "", notes, captions, skipped, claims))
         if page is not None:
