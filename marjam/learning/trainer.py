@@ -32,6 +32,7 @@ are built by one constructor, `Trained.build` (`marjam.learning.trained`).
 
 import copy
 import dataclasses
+import sys
 import time
 import uuid
 from collections import deque
@@ -107,8 +108,10 @@ class Trainer:
 
                 # fitted once per scenario content, shared by the runs beside this one (a seed grid)
                 cache = self.out.parent / PREDICTOR_CACHE if self.out is not None else None
+                announce = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
                 predictor = cached_predictor(self.scenario, episodes=config.predictor_episodes,
-                                             epochs=config.predictor_epochs, cache=cache, threads=config.threads)
+                                             epochs=config.predictor_epochs, cache=cache, threads=config.threads,
+                                             announce=announce)
             model = Trained.build(self.scenario, config, self.algo_config, predictor, resolve_device(config.device))
         self.model = model
         self.scenario, self.config, self.algo_config = model.scenario, model.config, model.algo_config

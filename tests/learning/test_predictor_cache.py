@@ -57,3 +57,15 @@ def test_a_run_that_loads_the_cached_predictor_starts_as_one_that_fitted_it(tmp_
     loaded = Trainer(SHORT, TrainConfig(**RUN), out=tmp_path / "b", progress=False)
     a, b = fitted.agent.state_dict(), loaded.agent.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)  # loading draws nothing from the run's generator
+
+
+def test_a_run_says_first_that_it_fits_the_predictor_or_loads_it_and_the_fit_has_a_bar(tmp_path, capsys):
+    Trainer(SHORT, TrainConfig(**RUN), out=tmp_path / "seed0", progress=True)
+    err = capsys.readouterr().err
+    said = err.index("marjam: fitting the LSTM Eve predictor on 2 episodes of short's Eve patterns (1 epochs); "
+                     f"cached in {tmp_path / PREDICTOR_CACHE}")
+    assert said < err.index("LSTM predictor fit")  # the line, then the bar
+    Trainer(SHORT, TrainConfig(**RUN, seed=1), out=tmp_path / "seed1", progress=True)
+    assert "marjam: the LSTM Eve predictor fitted before for short, from" in capsys.readouterr().err
+    Trainer(SHORT, TrainConfig(**RUN, seed=2), out=tmp_path / "seed2", progress=False)
+    assert capsys.readouterr().err == ""  # a quiet run (an experiment's) says nothing

@@ -139,7 +139,7 @@ def _fit_steps(predictor, windows, settings, progress):
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=steps, desc="predictor", file=sys.stderr, leave=False)
+        bar = tqdm(total=steps, desc="LSTM predictor fit", unit="step", file=sys.stderr, leave=False)
     predictor.train()
     for _ in range(steps):
         if cursor + batch_size > size:
@@ -202,15 +202,23 @@ CACHE_VERSION = 1
 """Part of a cached predictor's key: raised when the fitting changes, so old fits are not reused."""
 
 
-def cached_predictor(scenario, episodes, epochs, cache=None, threads=1):
+def cached_predictor(scenario, episodes, epochs, cache=None, threads=1, announce=None):
     """`train_predictor` for `scenario`, fitted once per scenario content and fitting settings:
     with a `cache` folder, a predictor fitted there before (by any run) is loaded instead.
     `episodes` and `epochs` are the trainer's (`TrainConfig.predictor_episodes`, `predictor_epochs`).
 
     The fit depends on the scenario's Eve patterns, never on a run's seed (it draws from seed 0),
-    so the runs of a seed grid share one.  A cached file that fails its checksum is fitted again."""
+    so the runs of a seed grid share one.  A cached file that fails its checksum is fitted again.
+    `announce` (a function of one line), where given, is told what happens first, and a progress
+    bar shows the fit: it is the longest silent phase of a run's start otherwise."""
+    def fit(s):
+        if announce is not None:
+            announce(f"marjam: fitting the LSTM Eve predictor on {episodes:,} episodes of {s.name}'s Eve patterns "
+                     f"({epochs} epochs)" + (f"; cached in {cache} for the runs beside this one" if cache else ""))
+        return train_predictor(s, episodes=episodes, epochs=epochs, threads=threads, progress=announce is not None)
+
     if cache is None:
-        return train_predictor(scenario, episodes=episodes, epochs=epochs, threads=threads)
+        return fit(load_scenario(scenario))
     from ...errors import BadFile
     from ...files import content_digest, read_tensors, write_tensors
 
@@ -221,10 +229,12 @@ def cached_predictor(scenario, episodes, epochs, cache=None, threads=1):
     if path.is_file():
         try:
             saved = read_tensors(path, "cached predictor")
+            if announce is not None:
+                announce(f"marjam: the LSTM Eve predictor fitted before for {s.name}, from {path}")
             return EvePredictor.from_config(saved["config"], saved["state_dict"])
         except BadFile as exc:
             warnings.warn(f"{exc}; fitting it again", stacklevel=2)
-    predictor = train_predictor(s, episodes=episodes, epochs=epochs, threads=threads)
+    predictor = fit(s)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_tensors(path, {"config": predictor.config(), "state_dict": predictor.state_dict()})
     return predictor
