@@ -168,7 +168,7 @@ class TensorBoardLog(Callback):
     without this log's state (a run trained without the log) starts the log again (``purge_step``
     0) with its evaluations filled in from metrics.jsonl.
 
-    Without the `tensorboard` package (the extra ``marjam[tensorboard]``) nothing is written, and a
+    Without the `tensorboard` package (a dependency of marjam, but removable) nothing is written, and a
     `TensorBoardMissing` warning says so.
     """
 
@@ -182,7 +182,7 @@ class TensorBoardLog(Callback):
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
             warnings.warn("the tensorboard package is not installed, so training writes no TensorBoard log "
-                          "(metrics.jsonl has the evaluations): pip install 'marjam[tensorboard]'",
+                          "(metrics.jsonl has the evaluations): pip install tensorboard",
                           TensorBoardMissing, stacklevel=2)
             return
         step, restored, self._restored = run.env_steps, self._restored, None

@@ -130,7 +130,7 @@ def test_without_tensorboard_a_run_trains_writes_no_log_and_warns_once(tmp_path,
     with pytest.warns(TensorBoardMissing) as caught:
         _train(tmp_path, 96)
     assert len([w for w in caught if issubclass(w.category, TensorBoardMissing)]) == 1
-    assert "marjam[tensorboard]" in str(caught[0].message)
+    assert "pip install tensorboard" in str(caught[0].message)
     assert not (tmp_path / TENSORBOARD_FOLDER).exists()
     assert [line["env_steps"] for line in _lines(tmp_path)] == [48, 96]
 
