@@ -10,9 +10,9 @@ compare with theirs.  Needs stable-baselines3 (``pip install marjam[sb3]``).
 
 What to expect: 5,000 env steps is a smoke-sized budget (about 70 s on one core, of which
 1,000 random warm-up steps).  SB3's SAC then scores about as well as the hover policy and the
-random one: total reward 37.6 ± 7.7 and total secrecy 84.7 bit/s/Hz on the test seeds (hover:
-38.1 and 86.0; random: 42.9 and 91.5), against 126.7 for marjam's SAC-CVAE after the README's
-10,000-step main job.  It needs tens of thousands of steps to learn more.
+random one on the test seeds (the script prints all three), far below marjam's SAC-CVAE after
+the README's 10,000-step main job.  It needs tens of thousands of steps to learn more
+(benchmarks/README.md, "Time to quality", times it against marjam's learners).
 """
 
 import argparse

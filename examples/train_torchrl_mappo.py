@@ -11,11 +11,11 @@ tutorials.  The trained actors are then played deterministically on the episodes
 and random floors, so the numbers compare with every other method's.  Needs TorchRL
 (``pip install 'marjam[torchrl]'``).
 
-What to expect on approach at the defaults, 20,000 env steps (one thread of the 2-core development
-machine, busy beside another job; the budget is rounded up to whole collections): MAPPO trains in
-about 20 s and scores a total reward of 79.2 ± 10.7 (total secrecy 152.5 bit/s/Hz) on the test
-seeds; multi-agent SAC (1/8 of an update of batch 256 per env step) in about 3 minutes, 90.6 ± 12.9
-(172.9 bit/s/Hz); both above hover (38.1 ± 11.2) and random (42.9 ± 9.0) by the protocol's rule.
+What to expect on approach at the defaults, 20,000 env steps (the budget is rounded up to whole
+collections): MAPPO trains in well under a minute and multi-agent SAC (1/8 of an update of batch
+256 per env step) in a few, on one thread of a 2-core machine; the script prints each beside the
+hover and random floors on the test seeds.  Their measured scores are in benchmarks/README.md,
+"Beside learners nobody in this project wrote".
 """
 
 import argparse
