@@ -30,7 +30,8 @@ from typing import Any, Literal, NoReturn, Union, get_args, get_origin, get_type
 
 from .errors import InvalidConfig, InvalidInput
 
-__all__ = ["CROSS_CHECKS", "Problems", "integer", "parse_config", "plain", "setting", "shown"]
+__all__ = ["CROSS_CHECKS", "Problems", "identity_dict", "integer", "legacy_values", "parse_config", "plain", "setting",
+           "shown"]
 
 Problems = Iterator[tuple[str, Any, str]]
 """What a cross-field check yields: (key relative to the object, value, reason)."""
@@ -44,9 +45,28 @@ def setting(default: Any, **checks: Any) -> Any:
 
     Checks: ``ge``, ``gt``, ``le``, ``lt`` (numbers, and every number of a list), ``nonempty``
     (strings and lists), ``item_default`` (the defaults an item of a list fills its missing keys
-    from), ``yaml=False`` (not a file key).
+    from), ``yaml=False`` (not a file key).  ``legacy``: the value that a saved config written
+    before the field existed meant (the behaviour it had then): `legacy_values` fills it in when
+    such a config is read back, and `identity_dict` leaves a field at it out, so that the runs of
+    before keep their identities and read as what they were.
     """
     return field(default=default, metadata=checks, compare=checks.get("yaml", True))
+
+
+def legacy_values(cls: type) -> dict[str, Any]:
+    """{field: its ``legacy`` value} of the dataclass `cls`, for the fields added after configs of
+    it were first saved: merge a saved config over it before parsing, ``{**legacy_values(cls), **saved}``."""
+    return {f.name: f.metadata["legacy"] for f in fields(cls) if "legacy" in f.metadata}
+
+
+def identity_dict(config: Any) -> dict[str, Any]:
+    """`dataclasses.asdict(config)` without the fields at their ``legacy`` value: what a run's
+    identity hashes, so that adding a field changes no identity of a run made before it."""
+    data = dataclasses.asdict(config)
+    for name, old in legacy_values(type(config)).items():
+        if data[name] == old:
+            del data[name]
+    return data
 
 
 def parse_config(cls: type, data: Any, source: str, default: Any = None, error: type = InvalidConfig,

@@ -27,7 +27,7 @@ from ..runs.methods import METHODS
 from ..runs.methods import label as method_name_label
 from ..runs.settings import evaluation_only_fields
 from ..files import read_json, read_jsonl
-from ..validation import parse_config
+from ..validation import legacy_values, parse_config
 
 TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_total_secrecy_rate",
                  "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
@@ -101,7 +101,7 @@ def changed_settings(run, saved, scenario):
     its ``algo_config`` fields that differ from the algorithm's defaults today (a grid's discount
     aside: that is `run.gamma`)."""
     from ..learning.algorithms import ALGORITHMS
-    from ..learning.algorithms import algo_config_for
+    from ..learning.algorithms import algo_config_for, algorithm
     from ..runs.settings import TrainConfig, resolve_train_config
 
     known = run.algo in ALGORITHMS  # else another library's learner (TorchRL's): every field it sets counts
@@ -110,7 +110,9 @@ def changed_settings(run, saved, scenario):
                if k not in EVALUATION_ONLY and (k not in train or _canonical(v) != _canonical(train[k]))}
     if known:
         defaults = dataclasses.asdict(algo_config_for(run.algo))
-        changed.update({k: v for k, v in (saved.get("algo_config") or {}).items()
+        # a field the run's config predates meant its legacy value, which may not be today's default
+        own = {**legacy_values(algorithm(run.algo).agent_class.config_class), **(saved.get("algo_config") or {})}
+        changed.update({k: v for k, v in own.items()
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
                         and not (k == "gamma" and run.gamma is not None)})
     return changed

@@ -29,6 +29,10 @@ class ActorCritic(nn.Module):
     on_policy = False
     """True for agents that learn from their own fresh rollouts (PPO) rather than a replay buffer."""
 
+    planned_updates = None
+    """The gradient updates the run plans in all (its learner sets it from the run's env steps and
+    pace), for what is scheduled over a run (SAC-CVAE's CVAE freeze); None outside a trainer."""
+
     def __init__(self, actor_specs, config):
         super().__init__()
         self.config = config

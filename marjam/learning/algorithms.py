@@ -14,7 +14,7 @@ ppo         `PPO` (ppo)       on-policy, clipped surrogate, GAE
 from dataclasses import dataclass
 
 from ..errors import InvalidConfig
-from ..validation import parse_config
+from ..validation import legacy_values, parse_config
 from .ddpg import DDPG, TD3
 from .ppo import PPO
 from .sac import SAC, SACCVAE
@@ -59,10 +59,14 @@ def algo_config_for(algo, changes=None, gamma=None):
     return algorithm(algo).config(**fields)
 
 
-def config_from_dict(config_class, data, source="<config>"):
+def config_from_dict(config_class, data, source="<config>", saved=False):
     """A config dataclass validated from plain data: an experiment file's fields, or its `asdict`
     form (JSON and checkpoints keep tuples as lists).  Unknown fields, wrong types and values
-    out of bounds raise `InvalidConfig` naming `source` and the field."""
+    out of bounds raise `InvalidConfig` naming `source` and the field.  `saved`: `data` is a config
+    a run wrote (a checkpoint's, a ``run.json``'s), so a field it lacks, added since, takes the
+    value it had then (`marjam.validation.legacy_values`), not today's default."""
+    if saved and isinstance(data, dict):
+        data = {**legacy_values(config_class), **data}
     return parse_config(config_class, data, source, error=InvalidConfig)
 
 

@@ -29,6 +29,7 @@ class OffPolicyLearner:
         self.buffer = ReplayBuffer(config.buffer_size, dims, agent.action_dim, agent.device, seed=config.seed)
         self.rng = np.random.default_rng(config.seed + env_steps)
         self.updates_done = self._updates_due(env_steps)
+        agent.planned_updates = self._updates_due(config.steps)
 
     def _updates_due(self, env_steps):
         return int(max(0, env_steps - self.config.learning_starts) * self.config.updates_per_step)

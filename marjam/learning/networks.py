@@ -71,9 +71,14 @@ class SquashedGaussian(nn.Module):
     """
 
     def __init__(self, in_dim, out_dim, hidden=(256, 256), scale=1.0, n=1):
+        """`scale`: one number, or one per output dimension (SAC-CVAE's latents and residual)."""
         super().__init__()
         self.net = ensemble_mlp(n, in_dim, 2 * out_dim, hidden)
-        self.scale = scale
+        if isinstance(scale, int | float):
+            self.scale, self._log_scale = float(scale), math.log(scale)
+        else:  # not in the state dict: it is the config's, and checkpoints predate it
+            self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32), persistent=False)
+            self.register_buffer("_log_scale", self.scale.log(), persistent=False)
 
     def forward(self, x, deterministic=False):
         mean, log_std = self.net(x).chunk(2, dim=-1)
@@ -84,7 +89,7 @@ class SquashedGaussian(nn.Module):
         u = mean + std * torch.randn_like(mean)
         # log N(u; mean, std) - log |d(scale tanh u)/du|, summed over dimensions
         log_prob = (-0.5 * ((u - mean) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
-        log_prob = log_prob - (math.log(self.scale) + 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))).sum(-1)
+        log_prob = log_prob - (self._log_scale + 2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))).sum(-1)
         return self.scale * torch.tanh(u), log_prob
 
 

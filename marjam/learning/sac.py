@@ -13,6 +13,7 @@ actor layout each UAV's CVAE reads its own observation too, with the condition c
 
 import copy
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
@@ -71,9 +72,33 @@ class SACConfig:
 
 @dataclass
 class SACCVAEConfig(SACConfig):
-    """Hyper-parameters of SAC-CVAE: `SACConfig`'s fields, the CVAE's among them used."""
+    """Hyper-parameters of SAC-CVAE: `SACConfig`'s fields, the CVAE's among them used, and the
+    fields below, added since runs were first saved: each has the ``legacy`` value that a config
+    saved before it meant (the update as it was at 27b71ef), so SAC's config is what it was."""
 
     use_cvae: bool = True
+    alpha_lr: float | None = setting(3e-3, gt=0, le=1, legacy=None)
+    """Adam learning rate of the temperature; None: `lr`'s.  Ours: Adam moves log alpha by about
+    its learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
+    steps) alpha could fall only from 0.1 to 0.024 and the latent entropy never left its maximum;
+    3e-3 lets it reach its target within a run (docs/MODEL.md, "Algorithms")."""
+    regulariser: Literal["sum", "mean"] = setting("mean", legacy="sum")
+    """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
+    mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
+    extended) outweighed the Q term 7 to 14 times."""
+    lambda_without_bonus: bool = setting(True, legacy=False)
+    """lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q carries taken out
+    (gamma alpha H / (1 - gamma), H the batch's latent entropy): A2PO's critic has no bonus, and
+    ours made lambda 5x smaller at the start of a run.  False: on the soft Q."""
+    cvae_fraction: float | None = setting(0.8, gt=0, le=1, legacy=None)
+    """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
+    that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
+    `cvae_updates` (50,000), which no run of the claims' budgets reached."""
+    residual: float = setting(0.0, ge=0, le=2, legacy=0.0)
+    """A bounded residual actor (BCQ's perturbation model, beyond the paper): the actor also
+    picks r in [-phi, phi]^a per UAV, added to the decoded action (clipped to [-1, 1]), so the Q
+    gradient and the entropy act on the executed action while the CVAE proposes it.  phi grows
+    from 0 to `residual` (action units) over the CVAE's K updates.  0: no residual (the paper)."""
 
 
 def _fixed_use_cvae(config):
@@ -104,7 +129,15 @@ class SAC(ActorCritic):
         sampled = self._build_policy()
         self.target_entropy = config.target_entropy_per_dim * len(self.actor_specs) * sampled
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
-        self._finish([p for m in self._learners() for p in m.parameters()] + [self.log_alpha], device, config.lr)
+        networks = [p for m in self._learners() for p in m.parameters()]
+        alpha_lr = self._temperature_lr()
+        groups = networks + [self.log_alpha] if alpha_lr is None else \
+            [{"params": networks}, {"params": [self.log_alpha], "lr": alpha_lr}]
+        self._finish(groups, device, config.lr)
+
+    def _temperature_lr(self):
+        """The temperature's own learning rate, or None for the networks' (SAC: `lr`'s)."""
+        return None
 
     def _build_policy(self):
         """The actors, a ~ pi(. | x); returns the width per actor of what they sample (the target entropy's)."""
@@ -206,15 +239,38 @@ class SACCVAE(SAC):
     config_class = SACCVAEConfig
 
     def _build_policy(self):
-        """The CVAEs, then actors reading c = x || zeta (Eq. 25) that pick their latents; returns the latent width."""
+        """The CVAEs, then actors reading c = x || zeta (Eq. 25) that pick their latents (and, with
+        a residual, r on [-1, 1]^a, scaled by `residual_range`); returns the width they sample."""
         cfg, n, a = self.config, len(self.actor_specs), self.member_action_dim
         latent = cfg.latent_per_action * a
         self.cvae = CVAE(a, self.input_width + 1, latent, cfg.cvae_hidden, n=n)
-        self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, n=n)
-        return latent
+        if cfg.residual == 0:
+            self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, n=n)
+            return latent
+        scale = [cfg.latent_scale] * latent + [1.0] * a
+        self.actor = SquashedGaussian(self.input_width + 1, latent + a, cfg.hidden, scale=scale, n=n)
+        return latent + a
 
     def _learners(self):
         return [*super()._learners(), self.cvae]  # a CVAE past its K updates: no gradient
+
+    def _temperature_lr(self):
+        return self.config.alpha_lr
+
+    @property
+    def cvae_updates(self):
+        """K of Algorithm 2: `cvae_fraction` of the run's planned updates, else `cvae_updates`."""
+        cfg = self.config
+        if cfg.cvae_fraction is None or self.planned_updates is None:
+            return cfg.cvae_updates
+        return int(cfg.cvae_fraction * self.planned_updates)
+
+    @property
+    def residual_range(self):
+        """phi: the residual's bound, growing from 0 to `residual` over the CVAE's K updates (the
+        residual moves the action only as far as the critics have had time to be trusted)."""
+        k = self.cvae_updates
+        return self.config.residual * (1.0 if k == 0 else min(1.0, self.updates / k))
 
     # --- acting ---------------------------------------------------------------
     def _condition(self, x, zeta):
@@ -228,11 +284,14 @@ class SACCVAE(SAC):
         if zeta is None:
             zeta = torch.full((x.shape[1], 1), self.config.zeta_star, device=x.device)
         c = self._condition(x, zeta)
+        width = self.config.latent_per_action * self.member_action_dim
         if decoder_only:
-            latent = c.new_zeros(*c.shape[:2], self.config.latent_per_action * self.member_action_dim)
-            return self.cvae.decode(latent, c), None
-        latent, log_prob = self.actor(c, deterministic)
-        return self.cvae.decode(latent, c), log_prob
+            return self.cvae.decode(c.new_zeros(*c.shape[:2], width), c), None
+        sample, log_prob = self.actor(c, deterministic)
+        action = self.cvae.decode(sample[..., :width], c)
+        if self.config.residual > 0:  # a = clip(decoded + phi r, -1, 1): BCQ's perturbation
+            action = (action + self.residual_range * sample[..., width:]).clamp(-1.0, 1.0)
+        return action, log_prob
 
     # --- learning -------------------------------------------------------------
     def _policy_losses(self, batch, x, value, q_buffer, alpha):
@@ -252,17 +311,23 @@ class SACCVAE(SAC):
             q_new = self.q(batch["state"], new_action).min(0).values
         log_prob = log_prob[:, :n_batch].sum(0)
         # refined J_pi (Eq. 29): -lambda Q(s, a*_zeta) + ||a - a_zeta||^2 + alpha log pi(z* | c*)
-        scale = cfg.q_scale / q_new.abs().mean().detach().clamp_min(1e-6)
-        regulariser = ((action - conditioned_action) ** 2).sum(-1)
+        # with lambda = q_scale / mean |Q| (A2PO), on the Q less the entropy bonus the soft critic
+        # adds: sum_k gamma^k alpha H = gamma alpha H / (1 - gamma) at the batch's entropy H
+        bonus = cfg.gamma * alpha * -log_prob.mean().detach() / (1 - cfg.gamma) if cfg.lambda_without_bonus else 0.0
+        scale = cfg.q_scale / (q_new - bonus).abs().mean().detach().clamp_min(1e-6)
+        squared = (action - conditioned_action) ** 2
+        regulariser = squared.mean(-1) if cfg.regulariser == "mean" else squared.sum(-1)
         terms = {"q": -scale * q_new, "regulariser": regulariser, "entropy": alpha * log_prob}
         losses = {"actor_loss": (terms["q"] + terms["regulariser"] + terms["entropy"]).mean()}
         stats = {}
-        if self.updates < cfg.cvae_updates:
+        if self.updates < self.cvae_updates:
             # J_C (Eq. 27): summed over the actors' CVAEs, each on c = its own input || zeta
             reconstruction, kl = self.cvae.terms(self.split_action(action), self._condition(x, zeta))
             losses["cvae_loss"] = reconstruction + cfg.kl_weight * kl
             stats.update(cvae_loss=losses["cvae_loss"].item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
-        stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item())
+        stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item(), q_weight=float(scale))
+        if cfg.residual > 0:
+            stats["residual_range"] = self.residual_range
         return losses, q_new, log_prob, stats, {"terms": terms, "zeta": zeta}
 
 

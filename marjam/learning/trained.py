@@ -51,7 +51,7 @@ class Trained:
         """(TrainConfig, algorithm config, Scenario) of a checkpoint, each validated; `source` names it."""
         config = parse_config(TrainConfig, {"budget_share": False, **saved["train_config"]}, f"{source} (train_config)")
         algo_config = config_from_dict(algorithm(config.algo).agent_class.config_class, saved["agent"]["config"],
-                                       f"{source} (agent config)")
+                                       f"{source} (agent config)", saved=True)
         return config, algo_config, scenario_from_dict(saved["scenario"], source=f"{source} (checkpoint)")
 
     @classmethod

@@ -6,7 +6,7 @@ from dataclasses import MISSING, asdict, dataclass
 from pathlib import Path
 
 from ..files import content_digest, path_safe
-from ..validation import setting
+from ..validation import identity_dict, setting
 from .methods import PLANNERS
 from .settings import predictor_default
 
@@ -64,10 +64,11 @@ def run_identity(run, scenario, train, algo_config):
     """The SHA-256 (hex) of a run's whole configuration: its grid point but for the scenario's
     spelling (`run.scenario`, a name or a path), the content of the scenario it plays (weights
     and jamming applied), the ``train`` fields the experiment sets and the algorithm's resolved
-    config (None for a planner).  A field the file leaves to its default is not part of it."""
+    config (None for a planner; a field at its ``legacy`` value left out, `identity_dict`).  A field
+    the file leaves to its default is not part of it."""
     point = {k: v for k, v in asdict(run).items() if k != "scenario"}
     body = {"run": point, "scenario": scenario.to_dict(), "train": dict(sorted(train.items())),
-            "algo_config": None if algo_config is None else asdict(algo_config)}
+            "algo_config": None if algo_config is None else identity_dict(algo_config)}
     return content_digest(body)
 
 

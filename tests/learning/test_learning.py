@@ -11,7 +11,7 @@ import torch
 import marjam
 from marjam.errors import InvalidConfig
 from marjam.learning.actors import per_agent_specs
-from marjam.learning.algorithms import ALGORITHMS, algorithm
+from marjam.learning.algorithms import ALGORITHMS, algorithm, config_from_dict
 from marjam.learning.checkpoint import load_checkpoint, save_checkpoint
 from marjam.learning.ddpg import DDPG, TD3
 from marjam.learning.networks import CVAE
@@ -19,6 +19,7 @@ from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
 from marjam.learning.sac import SAC, SACCVAE, SACConfig, SACCVAEConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
+from marjam.validation import identity_dict
 
 TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False,
             updates_per_step=1.0)  # one update per env step: the counts below
@@ -48,8 +49,9 @@ def test_a_tiny_budget_trains_without_error_and_losses_stay_finite(scenario, alg
     train_stats = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[-1])["train"]
     losses = {k: v for k, v in train_stats.items() if k.endswith("loss")}
     assert losses and finite(losses)
-    if algo == "sac-cvae":
-        assert "cvae_loss" in losses
+    if algo == "sac-cvae":  # the CVAE trains for its K updates (80% of the run's 48), then is frozen
+        assert trainer.agent.planned_updates == 48 and trainer.agent.cvae_updates == 38
+        assert "cvae_loss" not in losses
     assert (tmp_path / "checkpoint.pt").is_file()
     assert load_trained(tmp_path).agent.config == trainer.algo_config
 
@@ -157,13 +159,25 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
     assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvae.parameters()))
 
 
+ADDED_SINCE = {"alpha_lr": None, "regulariser": "sum", "lambda_without_bonus": False, "cvae_fraction": None,
+               "residual": 0.0}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
+
+
 def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by_the_class():
     # asdict(config) is hashed into run identities: SAC's keeps SAC-CVAE's fields, both keep use_cvae first
     sac, sac_cvae = (dataclasses.asdict(algorithm(name).config()) for name in ("sac", "sac-cvae"))
-    assert list(sac) == list(sac_cvae) == [
+    assert list(sac) == [
         "use_cvae", "batch_size", "gamma", "hidden", "lr", "tau", "initial_alpha", "target_entropy_per_dim",
         "cvae_hidden", "latent_per_action", "latent_scale", "cvae_updates", "kl_weight", "q_scale", "zeta_star"]
-    assert sac_cvae == {**sac, "use_cvae": True} and sac["use_cvae"] is False
+    assert list(sac_cvae) == [*sac, *ADDED_SINCE] and sac["use_cvae"] is False
+    # the update as it was: its identity dict is SAC's with use_cvae true, as before the fields came
+    legacy = algorithm("sac-cvae").config(**ADDED_SINCE)
+    assert identity_dict(legacy) == {**sac, "use_cvae": True}
+    assert set(identity_dict(algorithm("sac-cvae").config())) == set(sac_cvae) - {"residual"}  # today's differ
+    # a config saved before the fields existed reads back as the update it ran, not today's defaults
+    saved = {**sac, "use_cvae": True}
+    assert config_from_dict(SACCVAEConfig, saved, saved=True) == legacy
+    assert config_from_dict(SACCVAEConfig, saved) == algorithm("sac-cvae").config()
     assert type(algorithm("sac-cvae").config()) is SACCVAEConfig and type(algorithm("sac").config()) is SACConfig
     assert algorithm("sac-cvae").config(use_cvae=True).use_cvae  # a saved config states it: still read
     for name, wrong in (("sac-cvae", False), ("sac", True)):
@@ -310,8 +324,8 @@ def test_resume_continues_the_step_count(tmp_path):
     trained_run(tmp_path)
     resumed = Trainer.resume(tmp_path, steps=192, progress=False)
     assert resumed.env_steps == 96 and resumed.agent.updates == 48
-    resumed.train()
-    assert resumed.env_steps == 192 and resumed.agent.updates == 144
+    resumed.train()  # (the policy it ends with may be an earlier evaluation's, the best)
+    assert resumed.env_steps == 192 and resumed.learner.updates_done == 144
     assert load_checkpoint(tmp_path)["env_steps"] == 192
 
 

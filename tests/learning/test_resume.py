@@ -8,6 +8,7 @@ from test_learning import tiny_config
 
 from marjam.cli import main
 from marjam.files import read_json, write_tensors
+from marjam.learning.callbacks import Callback
 from marjam.learning.checkpoint import CHECKPOINT_NAME, REPLAY_NAME, load_checkpoint
 from marjam.learning.trainer import TrainConfig, Trainer
 
@@ -24,10 +25,22 @@ def _metrics_without_wall_clock(folder):
     return lines
 
 
-def _train(folder, algo, steps, predictor):
+class StopAt(Callback):
+    """Ends the run at the evaluation of env step `steps`, as a time limit or Ctrl-C would."""
+
+    def __init__(self, steps):
+        self.steps = steps
+
+    def on_evaluation(self, line):
+        return line["env_steps"] < self.steps
+
+
+def _train(folder, algo, steps, predictor, stop_at=None):
+    """A run of `steps` env steps (what its schedules, the CVAE's freeze among them, are planned
+    over), ended early at the evaluation of `stop_at` if given."""
     trainer = Trainer(SHORT, TrainConfig(algo=algo, steps=steps, predictor=predictor, **RUN),
                       algo_config=tiny_config(algo), out=folder, progress=False)
-    trainer.train()
+    trainer.train(callbacks=[StopAt(stop_at)] if stop_at else ())
     return trainer
 
 
@@ -36,7 +49,7 @@ def _train(folder, algo, steps, predictor):
 def test_a_stopped_and_resumed_run_writes_what_an_uninterrupted_one_does(tmp_path, algo, predictor):
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     _train(whole, algo, 144, predictor)
-    _train(parts, algo, 96, predictor)  # stopped at the evaluation of env step 96
+    _train(parts, algo, 144, predictor, stop_at=96)
     resumed = Trainer.resume(parts, steps=144, progress=False)
     assert resumed.resume_note is None
     resumed.train()
@@ -158,7 +171,7 @@ def test_a_checkpoint_from_before_the_trainer_did_its_callbacks_work_resumes_exa
     keeps their state under the callbacks' class names: a resume reads it there."""
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     _train(whole, "sac-cvae", 96, True)
-    _train(parts, "sac-cvae", 48, True)
+    _train(parts, "sac-cvae", 96, True, stop_at=48)
     saved = load_checkpoint(parts)
     progress = saved["progress"]
     progress["callbacks"] = {"FineTunePredictor": progress.pop("eve_histories"),

@@ -66,9 +66,10 @@ def test_the_logged_evaluations_and_statistics_are_metrics_jsonls_at_the_same_en
         for tag, value in [("eval/total_reward/mean", line["eval"]["total_reward"]["mean"]),
                            ("eval/total_secrecy_rate_bit_s_Hz/std", line["eval"]["total_secrecy_rate"]["std"]),
                            ("eval/total_energy_j/min", line["eval"]["total_energy_j"]["min"]),
-                           ("train/q_loss", line["train"]["q_loss"]),
-                           ("train/cvae_kl_nats", line["train"]["cvae_kl"])]:
+                           ("train/q_loss", line["train"]["q_loss"])] + \
+                ([("train/cvae_kl_nats", line["train"]["cvae_kl"])] if "cvae_kl" in line["train"] else []):
             assert dict(log[tag])[at] == np.float32(value), tag  # TensorBoard keeps float32
+    assert "cvae_kl" in lines[0]["train"]  # the CVAE trains for the run's first 80% of updates, then is frozen
     # the two copies' episodes end at env steps 24 and 48: their mean is the line's mean of the last 20
     episodes = dict(log["train_episode/total_reward"])
     assert sorted(episodes) == [24, 48, 72, 96]
