@@ -115,7 +115,17 @@ def changed_settings(run, saved, scenario):
         changed.update({k: v for k, v in own.items()
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
                         and not (k == "gamma" and run.gamma is not None)})
+        legacy = legacy_values(algorithm(run.algo).agent_class.config_class)
+        if any(k in changed for k in legacy) and all(_canonical(own[k]) == _canonical(v) for k, v in legacy.items()):
+            # every field added since at what it meant before: the update as it was, named once
+            changed = {UPDATE_SETTING: LEGACY_UPDATE, **{k: v for k, v in changed.items() if k not in legacy}}
     return changed
+
+
+UPDATE_SETTING, LEGACY_UPDATE = "update", "of 27b71ef"
+"""What a run whose algorithm config predates the fields its update has gained since (SAC-CVAE's
+at 27b71ef, `marjam.learning.sac.SACCVAEConfig`) is named by: "SAC-CVAE (update of 27b71ef)",
+always, beside runs at today's defaults or not, for its rows are not today's method."""
 
 
 def _name_variants(results):
@@ -126,7 +136,7 @@ def _name_variants(results):
     for result in results:
         points.setdefault(group_key(result), {}).setdefault(_canonical(result.settings), []).append(result)
     for variants in points.values():
-        if len(variants) < 2:
+        if len(variants) < 2 and not any(UPDATE_SETTING in members[0].settings for members in variants.values()):
             continue
         for members in variants.values():
             changed = members[0].settings

@@ -61,11 +61,13 @@ class SACConfig:
     """SAC-CVAE: K, the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours:
     the length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
     kl_weight: float = setting(0.1, ge=0)
-    """SAC-CVAE: iota, the KL weight of J_C.  Ours: A2PO's offline 1.0 collapsed the posterior
-    online (the decoder ignored the latent, leaving the actor no say: no learning in 20,000 steps,
-    measured), 0.1 keeps the latent informative."""
+    """SAC-CVAE: iota, the KL weight of J_C, on J_C's sums over the action and latent dimensions.
+    Ours: 1.0 collapsed the posterior online (the decoder ignored the latent, leaving the actor no
+    say: no learning in 20,000 steps, measured); 0.1 keeps the latent informative.  A2PO's 1.0 is
+    on per-dimension means, which is 0.5 in this summed convention: the 1.0 rejected was twice it."""
     q_scale: float = setting(2.5, ge=0)
-    """SAC-CVAE: lambda = q_scale / mean |Q| scales the Q term of the refined J_pi (A2PO)."""
+    """SAC-CVAE: lambda = q_scale / mean |Q| scales the Q term of the refined J_pi, as A2PO scales
+    it.  2.5 is TD3+BC's (and the default of A2PO's class); A2PO's main.py runs it at 1.0."""
     zeta_star: float = 1.0
     """SAC-CVAE: the optimal advantage condition zeta* (paper: 1)."""
 
@@ -94,6 +96,11 @@ class SACCVAEConfig(SACConfig):
     """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
     that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
     `cvae_updates` (50,000), which no run of the claims' budgets reached."""
+    zeta_value: Literal["policy", "behaviour"] = setting("policy", legacy="policy")
+    """The V of zeta = tanh(Q(s, a) - V(s)): "policy", the soft V of J_V (the paper's; it carries
+    the entropy bonus, so zeta sat near -0.9 while alpha was large), or "behaviour", a second V
+    head regressed on the buffer's TD targets (A2PO's), so that zeta is the buffer action's
+    advantage over the buffer's own and spans [-1, 1] (beyond the paper)."""
     residual: float = setting(0.0, ge=0, le=2, legacy=0.0)
     """A bounded residual actor (BCQ's perturbation model, beyond the paper): the actor also
     picks r in [-phi, phi]^a per UAV, added to the decoded action (clipped to [-1, 1]), so the Q
@@ -123,6 +130,7 @@ class SAC(ActorCritic):
             raise ValueError(f"{type(self).__name__} takes a {self.config_class.__name__} (use_cvae "
                              f"{self.config_class.use_cvae}), got a {type(config).__name__} with use_cvae {config.use_cvae}")
         super().__init__(actor_specs, config)
+        self.state_dim = state_dim
         self.value = mlp(state_dim, 1, config.hidden)
         self.value_target = copy.deepcopy(self.value).requires_grad_(False)
         self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2)
@@ -175,10 +183,7 @@ class SAC(ActorCritic):
 
         value = self.value(state).squeeze(-1)
         q_buffer = self.q(state, batch["action"])
-        with torch.no_grad():
-            # Q_hat = r + gamma V_target(s') (Eq. 23)
-            q_target = batch["reward"] + cfg.gamma * (1.0 - batch["done"]) * \
-                self.value_target(batch["next_state"]).squeeze(-1)
+        q_target = self._td_target(batch)
         losses, q_new, log_prob, stats, _ = self._policy_losses(batch, x, value, q_buffer, alpha)
 
         # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
@@ -195,6 +200,12 @@ class SAC(ActorCritic):
         stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=losses["actor_loss"].item(),
                      alpha=alpha.item(), entropy=-log_prob.mean().item())
         return stats
+
+    @torch.no_grad()
+    def _td_target(self, batch):
+        """Q_hat = r + gamma V_target(s') (Eq. 23) [B]."""
+        return batch["reward"] + self.config.gamma * (1.0 - batch["done"]) * \
+            self.value_target(batch["next_state"]).squeeze(-1)
 
     def _policy_losses(self, batch, x, value, q_buffer, alpha):
         """The policy's losses by name ('actor_loss': J_pi), and from the same sample what J_V and
@@ -244,6 +255,8 @@ class SACCVAE(SAC):
         cfg, n, a = self.config, len(self.actor_specs), self.member_action_dim
         latent = cfg.latent_per_action * a
         self.cvae = CVAE(a, self.input_width + 1, latent, cfg.cvae_hidden, n=n)
+        if cfg.zeta_value == "behaviour":
+            self.behaviour_value = mlp(self.state_dim, 1, cfg.hidden)
         if cfg.residual == 0:
             self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, n=n)
             return latent
@@ -252,7 +265,8 @@ class SACCVAE(SAC):
         return latent + a
 
     def _learners(self):
-        return [*super()._learners(), self.cvae]  # a CVAE past its K updates: no gradient
+        behaviour = [self.behaviour_value] if self.config.zeta_value == "behaviour" else []
+        return [*super()._learners(), self.cvae, *behaviour]  # a CVAE past its K updates: no gradient
 
     def _temperature_lr(self):
         return self.config.alpha_lr
@@ -298,6 +312,11 @@ class SACCVAE(SAC):
         """The refined J_pi and, for the first K updates, J_C (Algorithm 2), with the batch's mean
         condition and behaviour-cloning term (what the refined J_pi saw) among the statistics."""
         cfg, action = self.config, batch["action"]
+        losses = {}
+        if cfg.zeta_value == "behaviour":  # V_b(s) -> the buffer's TD target r + gamma V_target(s'), as Q(s, a)
+            behaviour = self.behaviour_value(batch["state"]).squeeze(-1)
+            losses["behaviour_value_loss"] = 0.5 * ((behaviour - self._td_target(batch)) ** 2).mean()
+            value = behaviour
         with torch.no_grad():
             # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
             zeta = torch.tanh(q_buffer.min(0).values - value).unsqueeze(-1)
@@ -318,14 +337,15 @@ class SACCVAE(SAC):
         squared = (action - conditioned_action) ** 2
         regulariser = squared.mean(-1) if cfg.regulariser == "mean" else squared.sum(-1)
         terms = {"q": -scale * q_new, "regulariser": regulariser, "entropy": alpha * log_prob}
-        losses = {"actor_loss": (terms["q"] + terms["regulariser"] + terms["entropy"]).mean()}
+        losses["actor_loss"] = (terms["q"] + terms["regulariser"] + terms["entropy"]).mean()
         stats = {}
         if self.updates < self.cvae_updates:
             # J_C (Eq. 27): summed over the actors' CVAEs, each on c = its own input || zeta
             reconstruction, kl = self.cvae.terms(self.split_action(action), self._condition(x, zeta))
             losses["cvae_loss"] = reconstruction + cfg.kl_weight * kl
             stats.update(cvae_loss=losses["cvae_loss"].item(), reconstruction=reconstruction.item(), cvae_kl=kl.item())
-        stats.update(zeta=zeta.mean().item(), regulariser=regulariser.mean().item(), q_weight=float(scale))
+        stats.update({k: v.item() for k, v in losses.items() if k == "behaviour_value_loss"},
+                     zeta=zeta.mean().item(), regulariser=regulariser.mean().item(), q_weight=float(scale))
         if cfg.residual > 0:
             stats["residual_range"] = self.residual_range
         return losses, q_new, log_prob, stats, {"terms": terms, "zeta": zeta}

@@ -443,3 +443,29 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
     assert changed_settings(run, {"train": {"envs": 32}}, budget) == {"envs": 32}
     assert changed_settings(Run("approach", "sac", True, None, 100, 0, gamma=0.97),
                             {"algo_config": {**defaults, "gamma": 0.97}}, approach) == {}  # a grid's discount is its own axis
+
+
+def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path):
+    """A run.json saved before SAC-CVAE's config gained its update's fields (without them, or with
+    them all at their legacy values) is "SAC-CVAE (update of 27b71ef)", even with no run at
+    today's defaults beside it: its rows are not today's method's, and the claims leave it out."""
+    from marjam.analysis.results import changed_settings
+    from marjam.learning.algorithms import algo_config_for
+    from marjam.learning.sac import SACConfig
+    from marjam.validation import legacy_values
+
+    old = {**dataclasses.asdict(SACConfig()), "use_cvae": True}  # the dict every SAC-CVAE run saved then
+    legacy = legacy_values(type(algo_config_for("sac-cvae")))
+    approach = load_scenario("approach")
+    run = Run("approach", "sac-cvae", True, None, 100, 0)
+    assert changed_settings(run, {"algo_config": old}, approach) == {"update": "of 27b71ef"}
+    assert changed_settings(run, {"algo_config": {**old, **legacy, "lr": 0.001}}, approach) == \
+        {"update": "of 27b71ef", "lr": 0.001}
+    today = dataclasses.asdict(algo_config_for("sac-cvae"))
+    assert changed_settings(run, {"algo_config": today}, approach) == {}
+    assert changed_settings(run, {"algo_config": {**today, "regulariser": "sum"}}, approach) == {"regulariser": "sum"}
+    for seed in range(2):
+        _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed), {"total_reward": 10.0},
+                   train={"eval_episodes": 10}, algo_config=old)
+    rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
+    assert set(rows) == {"SAC-CVAE (update of 27b71ef)"} and rows["SAC-CVAE (update of 27b71ef)"]["seeds"] == 2

@@ -91,3 +91,21 @@ def test_without_a_residual_the_actor_picks_latents_only_on_their_scale():
     sac_cvae = agent()
     assert sac_cvae.target_entropy == -2 * 8 and sac_cvae.actor.scale == 2.0
     assert math.isclose(sac_cvae.residual_range, 0.0)
+
+
+def test_a_behaviour_value_head_regresses_on_the_td_targets_and_gives_zeta():
+    sac_cvae = agent(zeta_value="behaviour")
+    batch = random_batch()
+    target = sac_cvae._td_target(batch)
+    with torch.no_grad():
+        before = float(0.5 * ((sac_cvae.behaviour_value(batch["state"]).squeeze(-1) - target) ** 2).mean())
+    for _ in range(200):
+        stats = sac_cvae.update(batch)
+    assert stats["behaviour_value_loss"] < before / 2  # (the target moves a little with V_target's soft update)
+    # zeta is the buffer action's Q over the behaviour value, not over the soft V of J_V
+    _, _, _, _, extras = policy_terms(sac_cvae)
+    with torch.no_grad():
+        q = sac_cvae.q(batch["state"], batch["action"]).min(0).values
+        expected = torch.tanh(q - sac_cvae.behaviour_value(batch["state"]).squeeze(-1))
+    assert torch.allclose(extras["zeta"].squeeze(-1), expected)
+    assert not hasattr(agent(), "behaviour_value")  # the paper's zeta: no second head
