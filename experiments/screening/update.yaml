@@ -1,8 +1,10 @@
-# Issue 31's screen: SAC-CVAE at today's defaults (the update as the paper describes it: the
-# temperature's own learning rate, A2PO's mean regulariser, lambda without the entropy bonus, the
-# CVAE frozen after 80% of the updates), as update-27b71ef.yaml runs the update before them.
+# Issue 31's screen: SAC-CVAE with its update as the paper describes it, the actor learning
+# (experiments/configs/sac-cvae-learning-actor.yaml), beside update-27b71ef.yaml's update of before
+# (today's defaults): 5 training seeds on approach and retreat at the claims budget, judged on the
+# screening seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
 #   marjam experiment experiments/screening/update.yaml
 name: update
+config: experiments/configs/sac-cvae-learning-actor.yaml
 scenarios: [approach, retreat]
 algorithms: [sac-cvae]
 budgets: [40000]

@@ -76,29 +76,36 @@ class SACConfig:
 class SACCVAEConfig(SACConfig):
     """Hyper-parameters of SAC-CVAE: `SACConfig`'s fields, the CVAE's among them used, and the
     fields below, added since runs were first saved: each has the ``legacy`` value that a config
-    saved before it meant (the update as it was at 27b71ef), so SAC's config is what it was."""
+    saved before it meant, so SAC's config, and every run made before, are what they were.
+
+    The first four are the update as the paper describes it, with its actor learning
+    (docs/MODEL.md, "Algorithms"; ``experiments/configs/sac-cvae-learning-actor.yaml`` sets them);
+    the last two go beyond the paper.  Their defaults are still the update of 27b71ef, where the
+    actor contributes nothing, until the screen over 5 seeds on approach and retreat decides
+    (benchmarks/README.md, "SAC-CVAE's actor"): on the seeds it has run, the learning actor is
+    below it."""
 
     use_cvae: bool = True
-    alpha_lr: float | None = setting(3e-3, gt=0, le=1, legacy=None)
-    """Adam learning rate of the temperature; None: `lr`'s.  Ours: Adam moves log alpha by about
-    its learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
-    steps) alpha could fall only from 0.1 to 0.024 and the latent entropy never left its maximum;
-    3e-3 lets it reach its target within a run (docs/MODEL.md, "Algorithms")."""
-    regulariser: Literal["sum", "mean"] = setting("mean", legacy="sum")
+    alpha_lr: float | None = setting(None, gt=0, le=1, legacy=None)
+    """Adam learning rate of the temperature; None: `lr`'s.  Adam moves log alpha by about its
+    learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
+    steps) alpha can fall only from 0.1 to 0.024 and the latent entropy never leaves its maximum;
+    3e-3 lets it reach its target within a run (measured: 1.8 nats at 20,000 env steps)."""
+    regulariser: Literal["sum", "mean"] = setting("sum", legacy="sum")
     """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
     mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
-    extended) outweighed the Q term 7 to 14 times."""
-    lambda_without_bonus: bool = setting(True, legacy=False)
+    extended) outweighs the Q term 7 to 14 times (measured)."""
+    lambda_without_bonus: bool = setting(False, legacy=False)
     """lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q carries taken out
-    (gamma alpha H / (1 - gamma), H the batch's latent entropy): A2PO's critic has no bonus, and
-    ours made lambda 5x smaller at the start of a run.  False: on the soft Q."""
-    cvae_fraction: float | None = setting(0.8, gt=0, le=1, legacy=None)
+    (gamma alpha H / (1 - gamma), H the batch's latent entropy), as A2PO's critic has none;
+    False: on the soft Q, which makes lambda about 5x smaller while alpha is large."""
+    cvae_fraction: float | None = setting(None, gt=0, le=1, legacy=None)
     """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
     that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
-    `cvae_updates` (50,000), which no run of the claims' budgets reached."""
+    `cvae_updates` (50,000), which no run at the claims' budgets reaches."""
     zeta_value: Literal["policy", "behaviour"] = setting("policy", legacy="policy")
     """The V of zeta = tanh(Q(s, a) - V(s)): "policy", the soft V of J_V (the paper's; it carries
-    the entropy bonus, so zeta sat near -0.9 while alpha was large), or "behaviour", a second V
+    the entropy bonus, so zeta sits near -0.9 while alpha is large), or "behaviour", a second V
     head regressed on the buffer's TD targets (A2PO's), so that zeta is the buffer action's
     advantage over the buffer's own and spans [-1, 1] (beyond the paper)."""
     residual: float = setting(0.0, ge=0, le=2, legacy=0.0)

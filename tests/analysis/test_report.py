@@ -445,23 +445,27 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
                             {"algo_config": {**defaults, "gamma": 0.97}}, approach) == {}  # a grid's discount is its own axis
 
 
-def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path):
-    """A run.json saved before SAC-CVAE's config gained its update's fields (without them, or with
-    them all at their legacy values) is "SAC-CVAE (update of 27b71ef)", even with no run at
-    today's defaults beside it: its rows are not today's method's, and the claims leave it out."""
+def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path, monkeypatch):
+    """Once SAC-CVAE's defaults are the learning actor's, a run.json saved before its config gained
+    the update's fields (without them, or with them all at their legacy values) is "SAC-CVAE (update
+    of 27b71ef)", even with no run at today's defaults beside it: its rows are not today's method's."""
+    import marjam.learning.algorithms as algorithms
     from marjam.analysis.results import changed_settings
-    from marjam.learning.algorithms import algo_config_for
     from marjam.learning.sac import SACConfig
     from marjam.validation import legacy_values
 
+    learning = {"alpha_lr": 3e-3, "regulariser": "mean", "lambda_without_bonus": True, "cvae_fraction": 0.8}
+    real = algorithms.algo_config_for
+    monkeypatch.setattr(algorithms, "algo_config_for", lambda algo, changes=None, gamma=None: real(
+        algo, {**(learning if algo == "sac-cvae" else {}), **(changes or {})}, gamma))
     old = {**dataclasses.asdict(SACConfig()), "use_cvae": True}  # the dict every SAC-CVAE run saved then
-    legacy = legacy_values(type(algo_config_for("sac-cvae")))
+    legacy = legacy_values(type(real("sac-cvae")))
     approach = load_scenario("approach")
     run = Run("approach", "sac-cvae", True, None, 100, 0)
     assert changed_settings(run, {"algo_config": old}, approach) == {"update": "of 27b71ef"}
     assert changed_settings(run, {"algo_config": {**old, **legacy, "lr": 0.001}}, approach) == \
         {"update": "of 27b71ef", "lr": 0.001}
-    today = dataclasses.asdict(algo_config_for("sac-cvae"))
+    today = {**old, **legacy, **learning}
     assert changed_settings(run, {"algo_config": today}, approach) == {}
     assert changed_settings(run, {"algo_config": {**today, "regulariser": "sum"}}, approach) == {"regulariser": "sum"}
     for seed in range(2):
@@ -469,3 +473,5 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
                    train={"eval_episodes": 10}, algo_config=old)
     rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
     assert set(rows) == {"SAC-CVAE (update of 27b71ef)"} and rows["SAC-CVAE (update of 27b71ef)"]["seeds"] == 2
+    monkeypatch.undo()  # at today's defaults (the update of 27b71ef) they are SAC-CVAE
+    assert {row["method"] for row in summary_rows(load_results(tmp_path))} == {"SAC-CVAE"}

@@ -19,7 +19,7 @@ from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
 from marjam.learning.sac import SAC, SACCVAE, SACConfig, SACCVAEConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
-from marjam.validation import identity_dict
+from marjam.validation import identity_dict, setting
 
 TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False,
             updates_per_step=1.0)  # one update per env step: the counts below
@@ -49,9 +49,8 @@ def test_a_tiny_budget_trains_without_error_and_losses_stay_finite(scenario, alg
     train_stats = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[-1])["train"]
     losses = {k: v for k, v in train_stats.items() if k.endswith("loss")}
     assert losses and finite(losses)
-    if algo == "sac-cvae":  # the CVAE trains for its K updates (80% of the run's 48), then is frozen
-        assert trainer.agent.planned_updates == 48 and trainer.agent.cvae_updates == 38
-        assert "cvae_loss" not in losses
+    if algo == "sac-cvae":  # the trainer tells the agent the updates it plans; K (50,000) is not reached
+        assert trainer.agent.planned_updates == 48 and "cvae_loss" in losses
     assert (tmp_path / "checkpoint.pt").is_file()
     assert load_trained(tmp_path).agent.config == trainer.algo_config
 
@@ -160,7 +159,7 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
 
 
 ADDED_SINCE = {"alpha_lr": None, "regulariser": "sum", "lambda_without_bonus": False, "cvae_fraction": None,
-               "residual": 0.0}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
+               "zeta_value": "policy", "residual": 0.0}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
 
 
 def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by_the_class():
@@ -170,14 +169,18 @@ def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by
         "use_cvae", "batch_size", "gamma", "hidden", "lr", "tau", "initial_alpha", "target_entropy_per_dim",
         "cvae_hidden", "latent_per_action", "latent_scale", "cvae_updates", "kl_weight", "q_scale", "zeta_star"]
     assert list(sac_cvae) == [*sac, *ADDED_SINCE] and sac["use_cvae"] is False
-    # the update as it was: its identity dict is SAC's with use_cvae true, as before the fields came
+    # the update as it was (today's defaults): its identity dict is SAC's with use_cvae true, as before
     legacy = algorithm("sac-cvae").config(**ADDED_SINCE)
-    assert identity_dict(legacy) == {**sac, "use_cvae": True}
-    assert set(identity_dict(algorithm("sac-cvae").config())) == set(sac_cvae) - {"residual"}  # today's differ
-    # a config saved before the fields existed reads back as the update it ran, not today's defaults
+    assert legacy == algorithm("sac-cvae").config() and identity_dict(legacy) == {**sac, "use_cvae": True}
+    learning = algorithm("sac-cvae").config(alpha_lr=3e-3, regulariser="mean")
+    assert set(identity_dict(learning)) == set(sac) | {"alpha_lr", "regulariser"}
+    # a config saved before the fields existed reads back as the update it ran, whatever the defaults
     saved = {**sac, "use_cvae": True}
     assert config_from_dict(SACCVAEConfig, saved, saved=True) == legacy
-    assert config_from_dict(SACCVAEConfig, saved) == algorithm("sac-cvae").config()
+    changed_defaults = dataclasses.make_dataclass("Later", [("alpha_lr", float | None, setting(1e-3, legacy=None))],
+                                                  bases=(SACCVAEConfig,))
+    assert config_from_dict(changed_defaults, saved, saved=True).alpha_lr is None
+    assert config_from_dict(changed_defaults, saved).alpha_lr == 1e-3
     assert type(algorithm("sac-cvae").config()) is SACCVAEConfig and type(algorithm("sac").config()) is SACConfig
     assert algorithm("sac-cvae").config(use_cvae=True).use_cvae  # a saved config states it: still read
     for name, wrong in (("sac-cvae", False), ("sac", True)):

@@ -69,7 +69,7 @@ def test_the_logged_evaluations_and_statistics_are_metrics_jsonls_at_the_same_en
                            ("train/q_loss", line["train"]["q_loss"])] + \
                 ([("train/cvae_kl_nats", line["train"]["cvae_kl"])] if "cvae_kl" in line["train"] else []):
             assert dict(log[tag])[at] == np.float32(value), tag  # TensorBoard keeps float32
-    assert "cvae_kl" in lines[0]["train"]  # the CVAE trains for the run's first 80% of updates, then is frozen
+    assert "cvae_kl" in lines[0]["train"]  # (with cvae_fraction the CVAE is frozen before a run's end)
     # the two copies' episodes end at env steps 24 and 48: their mean is the line's mean of the last 20
     episodes = dict(log["train_episode/total_reward"])
     assert sorted(episodes) == [24, 48, 72, 96]
