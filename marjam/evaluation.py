@@ -38,7 +38,7 @@ from .tables import table
 from .validation import integer
 
 __all__ = ["MAX_EPISODES", "METRICS", "check_evaluation_memory", "evaluate", "evaluation_bytes", "format_comparison",
-           "format_results", "is_above"]
+           "format_results", "is_above", "why_not_above"]
 
 MAX_EPISODES = 100_000
 """The most episodes one evaluation plays (``--episodes``, ``eval_episodes``): its episodes are
@@ -200,10 +200,22 @@ def is_above(a, b, metric):
     """docs/MODEL.md, "Evaluation protocol": policy A is above B on `metric` when A's mean
     exceeds B's by more than 10% of |B's mean| and by more than two standard errors of the
     difference."""
+    return not why_not_above(a, b, metric)
+
+
+def why_not_above(a, b, metric):
+    """Which part of the "above" rule (`is_above`) A fails against B, in words ("" where A is
+    above): "below", "within 10%" or "within two standard errors (gap G, 2 SE S)"."""
     ma, mb = a["metrics"][metric], b["metrics"][metric]
     gap = ma["mean"] - mb["mean"]
     standard_error = np.sqrt(ma["std"] ** 2 / a["episodes"] + mb["std"] ** 2 / b["episodes"])
-    return bool(gap > 0.1 * abs(mb["mean"]) and gap > 2.0 * standard_error)
+    if gap <= 0:
+        return "below"
+    if gap <= 0.1 * abs(mb["mean"]):
+        return "within 10%"
+    if gap <= 2.0 * standard_error:
+        return f"within two standard errors (gap {gap:,.1f}, 2 SE {2 * standard_error:,.1f})"
+    return ""
 
 
 def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "min_total_secrecy_rate",

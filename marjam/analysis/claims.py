@@ -1,7 +1,9 @@
 """The source paper's claims about its results, checked against an experiment's runs.
 
-Each claim is tested at a scenario's default point (`marjam.analysis.results.default_point`: each
-method at its own largest budget, which a claim's evidence names where they differ), over seeds:
+Each claim is tested at a scenario's default point (`marjam.analysis.results.default_point`) with
+every learner it compares read at one training budget, which its evidence names: of the budgets
+SAC-CVAE was trained at, the one where the most of them have runs, the largest of those (a pair
+that shares no budget is not compared: "not decided"); planners beside them.  Over seeds:
 a method's value is its mean over seeds, and "A above B" is the rule of docs/MODEL.md,
 "Evaluation protocol", applied to the seed values (A's mean exceeds B's by more than 10% of
 |B's mean| and by more than two standard errors of the difference).  The paper's claims (Section VI):
@@ -29,10 +31,10 @@ instead of yes / no.  ``holds`` is what the runs measure either way.
 
 import numpy as np
 
-from ..evaluation import is_above
+from ..evaluation import is_above, why_not_above
 from ..tables import table
 from ..runs.methods import METHODS, OURS, PAPER_METHODS
-from .results import steps_note, default_point, scenarios_of
+from .results import default_point, scenario_name, scenarios_of
 
 NEAR = 0.1
 """'Near the best' and 'about 0' both mean within this fraction."""
@@ -90,102 +92,189 @@ def decision(*compared):
     return not why, "; ".join(why)
 
 
-def _row(scenario, claim, holds, evidence, *compared):
+def _row(scenario, claim, holds, evidence, *compared, budget=None, reason="", unread=""):
+    """One claim's row.  `budget`: the env steps its learners were read at (one for all);
+    `reason`: why it does not hold, in words (the part of the "above" rule that failed);
+    `unread`: why the runs could not be compared at all (no budget they share): then it is not
+    decided and ``holds`` is None."""
     decided, why = decision(*compared)
-    budgets = steps_note([r for runs in compared for r in runs])
-    if budgets:
-        evidence += f" ({budgets})"
-    return {"scenario": scenario, "claim": claim, "holds": bool(holds), "evidence": evidence,
-            "decided": decided, "not_decided_because": why}
+    if unread:
+        decided, why, holds = False, unread, None
+    if budget:
+        evidence += f" (at {budget:,} env steps)"
+    return {"scenario": scenario, "claim": claim, "holds": None if holds is None else bool(holds),
+            "evidence": evidence, "decided": decided, "not_decided_because": why,
+            "reason": "" if holds else reason}
+
+
+def _above(scenario, claim, ours, theirs, metric, evidence, budget, value=None):
+    """The row of "`ours` above `theirs` on `metric`" by the rule, over seeds."""
+    mine, other = seed_summary(ours, metric, value), seed_summary(theirs, metric, value)
+    return _row(scenario, claim, is_above(mine, other, metric), evidence, ours, theirs, budget=budget,
+                reason=why_not_above(mine, other, metric))
+
+
+def _at_one_budget(results, scenario, jamming, algos):
+    """(budget, {algo: its runs there}, [algos not run there]): the trained `algos` read at one
+    training budget, never each at its own: of the budgets SAC-CVAE was trained at, the one where
+    the most of them have runs, the largest of those; planners beside them as they are.  (None,
+    {}, algos) where SAC-CVAE has no run."""
+    budgets = sorted({r.run.steps for r in results if r.run.trained and r.run.algo == OURS
+                      and scenario_name(r.run) == scenario and r.run.jamming == jamming}, reverse=True)
+    best = None
+    for budget in budgets:
+        point = default_point(results, scenario, jamming, steps=budget)
+        runs = {algo: [r for r in point if r.run.algo == algo] for algo in algos}
+        runs = {algo: members for algo, members in runs.items() if members}
+        if OURS in runs and (best is None or len(runs) > len(best[1])):
+            best = budget, runs
+    if best is None:
+        return None, {}, list(algos)
+    return best[0], best[1], [algo for algo in algos if algo not in best[1]]
+
+
+def _budgets_note(results, scenario, jamming, algos):
+    """Where `algos` were trained on `scenario` ("SAC-CVAE: 40,000; TD3: 120,000, 400,000 env steps")."""
+    parts = []
+    for algo in algos:
+        steps = sorted({r.run.steps for r in results if r.run.algo == algo and r.run.trained
+                        and scenario_name(r.run) == scenario and r.run.jamming == jamming})
+        if steps:
+            parts.append(f"{METHODS[algo].label}: {', '.join(f'{b:,}' for b in steps)}")
+    return "; ".join(parts) + " env steps"
+
+
+def _present(results, scenario, jamming, algo):
+    """Whether `algo` has runs at the scenario's default point (at any budget)."""
+    return any(r.run.algo == algo for r in default_point(results, scenario, jamming))
 
 
 def check_claims(results):
-    """[{scenario, claim, holds (bool: what the runs measure), evidence (str with units), decided
-    (bool, `decision`), not_decided_because (str)}] for every claim the runs can test."""
+    """[{scenario, claim, holds (bool: what the runs measure; None where they could not be compared),
+    evidence (str with units and the budget read at), decided (bool, `decision`), not_decided_because
+    (str), reason (why it does not hold)}] for every claim the runs can test.  Every row reads the
+    learners it compares at one training budget (`_at_one_budget`)."""
     rows = []
     for scenario in scenarios_of(results):
-        jam, nojam = default_point(results, scenario, True), default_point(results, scenario, False)
-        multi_eve = any(r.n_eves > 1 for r in jam + nojam)
-        ours = [r for r in jam if r.run.algo == "sac-cvae"]
-        ours_off = [r for r in nojam if r.run.algo == "sac-cvae"]
-        if not multi_eve and ours:
-            mine = seed_summary(ours, "total_secrecy_rate")
-            for algo in BASELINES:
-                theirs = [r for r in jam if r.run.algo == algo]
-                if theirs:
-                    holds = is_above(mine, seed_summary(theirs, "total_secrecy_rate"), "total_secrecy_rate")
-                    rows.append(_row(scenario, f"SAC-CVAE above {theirs[0].method} in total secrecy", holds,
-                                     f"{_mean(ours, 'total_secrecy_rate'):.1f} vs "
-                                     f"{_mean(theirs, 'total_secrecy_rate'):.1f} bit/s/Hz", ours, theirs))
-            energies = {}
-            for r in jam:
-                if r.run.algo in ("sac-cvae", *BASELINES):
-                    energies.setdefault(r.method, []).append(r)
-            best_method = min(energies, key=lambda m: _mean(energies[m], "total_energy_j"))
-            best = _mean(energies[best_method], "total_energy_j")
-            own = _mean(ours, "total_energy_j")
-            rows.append(_row(scenario, "SAC-CVAE's total energy near the best (within 10%)", own <= (1 + NEAR) * best,
-                             f"{own:,.0f} J vs {best:,.0f} J ({best_method})", ours, *energies.values()))
-            lowest = _pattern_lowest_energy(jam, energies)
-            if lowest is not None:
-                label = lowest[0].method
-                rows.append(_row(scenario, f"{label} lowest in total energy (the paper's Figs. 4-5)",
-                                 label == best_method,
-                                 f"{label}: {_mean(lowest, 'total_energy_j'):,.0f} J; lowest: {best_method}, "
-                                 f"{best:,.0f} J", *energies.values()))
-            rows += _convergence_claims(scenario, jam, ours)
-        if ours and ours_off:
-            metric_on = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate"
-            metric_off = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate_unclipped"
-            on, off = _mean(ours, metric_on), _mean(ours_off, metric_off)
-            if multi_eve:
-                rows.append(_row(scenario, "non-jamming min total secrecy (unclipped) negative", off < 0,
-                                 f"{off:.1f} bit/s/Hz", ours_off))
-            else:
-                rows.append(_row(scenario, "non-jamming total secrecy (unclipped) about 0", abs(off) <= NEAR * abs(on),
-                                 f"{off:.1f} bit/s/Hz (jamming: {on:.1f})", ours, ours_off))
-            on_summary = seed_summary(ours, metric_on)
-            off_summary = seed_summary(ours_off, metric_off)
-            off_summary["metrics"][metric_on] = off_summary["metrics"].pop(metric_off)
-            rows.append(_row(scenario, "jamming above non-jamming (SAC-CVAE)",
-                             is_above(on_summary, off_summary, metric_on), f"{on:.1f} vs {off:.1f} bit/s/Hz",
-                             ours, ours_off))
+        multi_eve = any(r.n_eves > 1 for r in results if scenario_name(r.run) == scenario)
+        if not multi_eve and _present(results, scenario, True, OURS):
+            secrecy, converged = _pairwise_claims(results, scenario)
+            rows += secrecy + _energy_claims(results, scenario) + converged
+        rows += _non_jamming_claims(results, scenario, multi_eve)
     return rows
 
 
-def _pattern_lowest_energy(jam, energies):
+def _pairwise_claims(results, scenario):
+    """(rows of SAC-CVAE above each baseline in total secrecy, rows of its converged reward above
+    each learned baseline's, Figs. 6-7): each pair read at one budget, a pair that shares none not
+    decided."""
+    secrecy, converged = [], []
+    for algo in BASELINES:
+        if not _present(results, scenario, True, algo):
+            continue
+        budget, runs, missing = _at_one_budget(results, scenario, True, (OURS, algo))
+        label = METHODS[algo].label
+        claims = [(f"SAC-CVAE above {label} in total secrecy", "total_secrecy_rate", None)]
+        if algo in LEARNED_BASELINES:
+            claims.append((f"SAC-CVAE's converged reward above {label}'s (Figs. 6-7)", "total_reward",
+                           _converged_reward))
+        for claim, metric, value in claims:
+            rows = secrecy if value is None else converged
+            if missing:
+                rows.append(_row(scenario, claim, None, "not compared", unread="no training budget both were run at ("
+                                 + _budgets_note(results, scenario, True, (OURS, algo)) + ")"))
+                continue
+            ours, theirs = runs[OURS], runs[algo]
+            if value is not None:
+                ours, theirs = [r for r in ours if r.curve], [r for r in theirs if r.curve]
+                if not ours or not theirs:
+                    continue
+                evidence = (f"{np.mean([value(r) for r in ours]):.1f} vs {np.mean([value(r) for r in theirs]):.1f} "
+                            "(last evaluation, validation seeds)")
+                claim = claim.replace(label, theirs[0].method)
+            else:
+                evidence = f"{_mean(ours, metric):.1f} vs {_mean(theirs, metric):.1f} bit/s/Hz"
+                claim = claim.replace(label, theirs[0].method)
+            rows.append(_above(scenario, claim, ours, theirs, metric, evidence, budget, value))
+    return secrecy, converged
+
+
+def _energy_claims(results, scenario):
+    """SAC-CVAE's energy near the best of the paper's methods, and the pattern's lowest (Figs. 4-5),
+    every learner read at one budget; the learners not run there are named."""
+    budget, runs, missing = _at_one_budget(results, scenario, True, (OURS, *BASELINES))
+    missing = [METHODS[a].label for a in missing if _present(results, scenario, True, a)]
+    energies = {members[0].method: members for members in runs.values()}
+    best_method = min(energies, key=lambda m: _mean(energies[m], "total_energy_j"))
+    best, own = _mean(energies[best_method], "total_energy_j"), _mean(runs[OURS], "total_energy_j")
+    absent = f"; not run at this budget: {', '.join(missing)}" if missing else ""
+    rows = [_row(scenario, "SAC-CVAE's total energy near the best (within 10%)", own <= (1 + NEAR) * best,
+                 f"{own:,.0f} J vs {best:,.0f} J ({best_method}{absent})", *energies.values(), budget=budget,
+                 reason=f"{own / best - 1:.0%} above the lowest" if best > 0 else "")]
+    lowest = _pattern_lowest_energy(runs, scenario)
+    if lowest is not None:
+        label = lowest[0].method
+        rows.append(_row(scenario, f"{label} lowest in total energy (the paper's Figs. 4-5)", label == best_method,
+                         f"{label}: {_mean(lowest, 'total_energy_j'):,.0f} J; lowest: {best_method}, {best:,.0f} J"
+                         f"{absent}", *energies.values(), budget=budget, reason=f"{best_method} is lower"))
+    return rows
+
+
+def _non_jamming_claims(results, scenario, multi_eve):
+    """The non-jamming approach's secrecy about 0 (one Eve) or negative (several), and jamming above
+    it: SAC-CVAE with and without jamming at one budget."""
+    if not (_present(results, scenario, True, OURS) and _present(results, scenario, False, OURS)):
+        return []
+    budgets = [b for b in sorted({r.run.steps for r in results if r.run.algo == OURS and not r.run.jamming
+                                  and scenario_name(r.run) == scenario}, reverse=True)]
+    for budget in budgets:
+        ours = [r for r in default_point(results, scenario, True, steps=budget) if r.run.algo == OURS]
+        ours_off = [r for r in default_point(results, scenario, False, steps=budget) if r.run.algo == OURS]
+        if ours and ours_off:
+            break
+    else:
+        return [_row(scenario, "jamming above non-jamming (SAC-CVAE)", None, "not compared",
+                     unread="no training budget both were run at (jamming: "
+                     + _budgets_note(results, scenario, True, (OURS,)) + "; non-jamming: "
+                     + _budgets_note(results, scenario, False, (OURS,)) + ")")]
+    metric_on = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate"
+    metric_off = "min_total_secrecy_rate_unclipped" if multi_eve else "total_secrecy_rate_unclipped"
+    on, off = _mean(ours, metric_on), _mean(ours_off, metric_off)
+    rows = []
+    if multi_eve:
+        rows.append(_row(scenario, "non-jamming min total secrecy (unclipped) negative", off < 0,
+                         f"{off:.1f} bit/s/Hz", ours_off, budget=budget, reason="not negative"))
+    else:
+        rows.append(_row(scenario, "non-jamming total secrecy (unclipped) about 0", abs(off) <= NEAR * abs(on),
+                         f"{off:.1f} bit/s/Hz (jamming: {on:.1f})", ours, ours_off, budget=budget,
+                         reason=f"{abs(off) / abs(on):.0%} of jamming's" if on else ""))
+    on_summary, off_summary = seed_summary(ours, metric_on), seed_summary(ours_off, metric_off)
+    off_summary["metrics"][metric_on] = off_summary["metrics"].pop(metric_off)
+    rows.append(_row(scenario, "jamming above non-jamming (SAC-CVAE)", is_above(on_summary, off_summary, metric_on),
+                     f"{on:.1f} vs {off:.1f} bit/s/Hz", ours, ours_off, budget=budget,
+                     reason=why_not_above(on_summary, off_summary, metric_on)))
+    return rows
+
+
+def _pattern_lowest_energy(runs, scenario):
     """The runs of the method the paper finds lowest in energy for this scenario's one Eve's
-    pattern (`LOWEST_ENERGY`), or None."""
+    pattern (`LOWEST_ENERGY`), among `runs` ({algo: runs}), or None."""
     from ..experiments import run_scenario
 
-    algo = LOWEST_ENERGY.get(run_scenario(jam[0].run).eves[0].pattern)
-    matches = [runs for runs in energies.values() if runs[0].run.algo == algo]
-    return matches[0] if matches else None
-
-
-def _convergence_claims(scenario, jam, ours):
-    """SAC-CVAE's converged reward above each learned baseline's (Figs. 6-7)."""
-    rows = []
-    ours = [r for r in ours if r.curve]
-    if not ours:
-        return rows
-    mine = seed_summary(ours, "total_reward", _converged_reward)
-    for algo in LEARNED_BASELINES:
-        theirs = [r for r in jam if r.run.algo == algo and r.curve]
-        if theirs:
-            rows.append(_row(scenario, f"SAC-CVAE's converged reward above {theirs[0].method}'s (Figs. 6-7)",
-                             is_above(mine, seed_summary(theirs, "total_reward", _converged_reward), "total_reward"),
-                             f"{mine['metrics']['total_reward']['mean']:.1f} vs "
-                             f"{np.mean([_converged_reward(r) for r in theirs]):.1f} "
-                             f"(last evaluation, validation seeds)", ours, theirs))
-    return rows
+    first = next(iter(runs.values()))[0]
+    return runs.get(LOWEST_ENERGY.get(run_scenario(first.run).eves[0].pattern))
 
 
 def verdict(row):
-    """The "holds here" cell: yes, **no**, or not decided (why, and what the runs measured)."""
+    """The "holds here" cell: yes, **no** (and which part of the rule failed), or not decided (why,
+    and what the runs measured where they could be compared)."""
     if not row.get("decided", True):
+        if row["holds"] is None:
+            return f"not decided ({row['not_decided_because']})"
         return f"not decided ({row['not_decided_because']}; measured: {'yes' if row['holds'] else 'no'})"
-    return "yes" if row["holds"] else "**no**"
+    if row["holds"]:
+        return "yes"
+    return f"**no** ({row['reason']})" if row.get("reason") else "**no**"
 
 
 def claim_counts(rows):

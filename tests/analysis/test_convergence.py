@@ -18,9 +18,12 @@ def test_the_quarters_are_the_evaluations_in_the_third_and_last_quarter_of_the_b
     assert convergence.quarter_means(curve[:5], 8000) == (100.0, None)
 
 
-@pytest.mark.parametrize("third, last, flattened", [(100, 104.9, True), (100, 105.1, False), (100, 50, True),
-                                                    (-100, -96, True), (-100, -94, False)])
-def test_a_group_has_flattened_where_its_last_quarter_gains_under_five_percent(monkeypatch, third, last, flattened):
+@pytest.mark.parametrize("third, last, curve", [(100, 104.9, "flattened"), (100, 105.1, "rising"),
+                                                (100, 95.1, "flattened"), (100, 50, "falling"),
+                                                (-100, -96, "flattened"), (-100, -94, "rising"),
+                                                (-100, -106, "falling")])
+def test_a_group_has_flattened_where_its_last_quarter_changes_under_five_percent_up_or_down(monkeypatch, third,
+                                                                                           last, curve):
     runs = [SimpleNamespace(curve=_curve([0, 0, third, last], 4000)) for _ in range(3)]
     planner = [SimpleNamespace(curve=[])]
     monkeypatch.setattr(convergence, "groups", lambda results: {("approach", "SAC", 0.6, 0.4, 4000): runs,
@@ -28,5 +31,6 @@ def test_a_group_has_flattened_where_its_last_quarter_gains_under_five_percent(m
     (row,) = convergence.convergence_rows([])
     assert (row["third_quarter"], row["last_quarter"], row["seeds"]) == pytest.approx((third, last, 3))
     assert row["change"] == pytest.approx((last - third) / abs(third))
-    assert row["flattened"] is flattened
-    assert ("yes" if flattened else "**no**") in convergence.convergence_markdown([row])
+    assert row["curve"] == curve and row["flattened"] is (curve == "flattened")
+    cell = {"flattened": "| yes |", "rising": "| **no** (rising) |", "falling": "| no (falling) |"}[curve]
+    assert cell in convergence.convergence_markdown([row])

@@ -277,10 +277,11 @@ def test_convergence_puts_a_few_methods_per_panel_planners_as_lines_and_the_lege
     assert any("No line for Greedy, Heuristic: not in this experiment" in n for n in notes)
 
 
-def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figures_say_so(tmp_path, drawn):
+def test_figures_read_each_learner_at_its_largest_budget_and_the_claims_at_one_budget(tmp_path, drawn):
     """A longer run of one baseline (PPO, whose on-policy curve flattens late) replaces its own
-    shorter runs at the default point, and leaves every other method at its budget."""
-    from marjam.analysis.claims import check_claims
+    shorter runs at the default point, and leaves every other method at its budget; a claim reads
+    the learners it compares at one budget, and a pair that shares none is not compared."""
+    from marjam.analysis.claims import check_claims, claims_markdown
     from marjam.analysis.figures import convergence, objectives
     from marjam.analysis.results import default_point
 
@@ -294,9 +295,19 @@ def test_each_learner_is_read_at_its_own_largest_budget_and_the_claims_and_figur
     assert {r.run.steps for r in default_point(results, "approach", steps=10_000) if r.run.trained} == {10_000}
     claims = {c["claim"]: c for c in check_claims(results)}
     against_ppo = claims["SAC-CVAE above PPO in total secrecy"]
-    assert not against_ppo["holds"]  # 100 against the longer run's 401, not the short run's 20
-    assert against_ppo["evidence"].endswith("(PPO at 60,000 env steps; the others at 10,000)")
-    assert "env steps" not in claims["SAC-CVAE above SAC in total secrecy"]["evidence"]  # one budget: nothing said
+    # 100 against PPO's 20 at SAC-CVAE's 10,000, not the longer run's 401; SAC-CVAE's seeds spread 0-300
+    assert against_ppo["evidence"] == "100.0 vs 20.0 bit/s/Hz (at 10,000 env steps)"
+    assert not against_ppo["holds"] and against_ppo["reason"] == "within two standard errors (gap 80.0, 2 SE 200.0)"
+    assert "**no** (within two standard errors (gap 80.0, 2 SE 200.0))" in claims_markdown([against_ppo])
+    only_long = tmp_path / "only-long"  # PPO only at 60,000: no budget the two share
+    for seed in range(3):
+        for algo, steps in (("sac-cvae", 10_000), ("ppo", 60_000)):
+            _write_run(only_long, Run("approach", algo, True, None, steps, seed),
+                       {"total_secrecy_rate": 100.0 + seed, "total_energy_j": 1000.0}, curve=[1.0, 2.0 + seed])
+    unread = {c["claim"]: c for c in check_claims(load_results(only_long))}["SAC-CVAE above PPO in total secrecy"]
+    assert unread["holds"] is None and not unread["decided"]
+    assert unread["not_decided_because"] == "no training budget both were run at (SAC-CVAE: 10,000; PPO: 60,000 env steps)"
+    assert claims_markdown([unread]).count("| not decided (no training budget both were run at (") == 1
     [(_, notes)] = objectives(results, tmp_path)
     assert "Each learner at its own largest budget: PPO at 60,000 env steps; the others at 10,000." in notes
     [(path, _)] = convergence(results, tmp_path)
@@ -324,7 +335,7 @@ def test_claims_the_seeds_or_the_budget_cannot_decide_are_not_decided(tmp_path, 
         assert all(f"| not decided ({why}; measured: " in line for line in rows)
         assert "**no**" not in table and "| yes |" not in table
     else:
-        assert "not decided" not in "".join(rows) and all(("| yes |" in r) != ("| **no** |" in r) for r in rows)
+        assert "not decided" not in "".join(rows) and all(("| yes |" in r) != ("| **no**" in r) for r in rows)
     holds = {c["claim"]: c["holds"] for c in claims}  # what the runs measure, decided or not
     assert holds["SAC-CVAE's converged reward above PPO's (Figs. 6-7)"]
     assert not holds["non-jamming total secrecy (unclipped) about 0"]
