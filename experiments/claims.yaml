@@ -18,10 +18,17 @@
 # TD3 on approach rose +17.2% in the last quarter at 120,000 here (two seeds took off, three did
 # not), so it runs again at 400,000, where its time-to-quality seed that got that far had flattened;
 # it had here too (+3.1%), its seeds still split (docs/RESULTS.md).
-# 145 trained runs, 45 planner runs and 12 TorchRL runs (202): `marjam experiment` prints its estimate before it starts.
+# Issue 31 added random_walk, the third Eve pattern the project's users name, under the same
+# protocol (every learner, greedy, hover, random and non-jamming SAC-CVAE, 5 seeds, 40,000 env
+# steps); the heuristic, a deterministic floor, once per scenario; and SAC-CVAE and SAC at the
+# paper's 400,000 env steps on approach and retreat, 5 seeds, so that the claims, which now read
+# the learners they compare at one budget, compare them where TD3 was run longest too.
+# 175 trained runs, 64 planner runs and 12 TorchRL runs before the 400,000-step grid's 20 (271 in
+# all): `marjam experiment` prints its estimate before it starts.  Its finished runs are kept in
+# experiments/records/claims/ (`python experiments/records.py restore claims` to resume).
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
-scenarios: [approach, retreat, extended]
+scenarios: [approach, retreat, extended, random_walk]
 algorithms: [sac-cvae, sac, ddpg, td3, ppo, greedy, hover, random]
 budgets: [40000]
 seeds: [0, 1, 2, 3, 4]
@@ -37,3 +44,7 @@ grids:
   # learners nobody in this project wrote (issue 15): TorchRL's MAPPO and multi-agent SAC, the
   # same env steps, beside SAC-CVAE and SAC (the runs above), 3 seeds
   - {scenarios: [approach, extended], algorithms: [torchrl-mappo, torchrl-masac], seeds: [0, 1, 2]}
+  # a deterministic floor (the same episodes whatever the seed): one run per scenario (issue 31)
+  - {scenarios: [approach, retreat, extended, random_walk], algorithms: [heuristic], seeds: [0]}
+  # the paper's budget for SAC-CVAE and SAC, the claims' equal-budget comparisons (issue 31)
+  - {scenarios: [approach, retreat], algorithms: [sac-cvae, sac], budgets: [400000]}
