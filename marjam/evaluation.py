@@ -179,21 +179,47 @@ def _with_unit(value, unit, count=False):
     return (f"{value:,.0f} {unit}" if count else f"{value:,.2f} {unit}").rstrip()
 
 
+_PER_EVE = {"min_total_secrecy_rate": "total_secrecy_rate",
+            "min_total_secrecy_rate_unclipped": "total_secrecy_rate_unclipped"}
+"""The metrics over Eves and the totals they equal when there is one Eve."""
+
+
+_PER_EVE_NOTE = ("  (min total secrecy rate: the smallest of the Eves' episode totals; the total secrecy rate sums "
+                 "each slot's smallest, so it can be the lower)")
+
+
+def _one_eve(results):
+    """Whether every episode's minimum over Eves equals its total (one Eve: the row would repeat it)."""
+    episodes = results.get("per_episode") or []
+    return bool(episodes) and all(row.get(m) == row.get(total) for row in episodes for m, total in _PER_EVE.items())
+
+
 def format_results(results):
-    """The `evaluate` dict as a human-readable table: mean ± std, min and max, each with its unit."""
+    """The `evaluate` dict as a human-readable table: mean ± std, min and max, each with its unit
+    (one episode: its values alone).  The minimum over Eves is shown only where it differs from
+    the total (several Eves), with why it can be the larger."""
     k, s = results["episodes"], results["seed"]
     seeds = f"seed {s}" if k == 1 else f"seeds {s}-{s + k - 1}"
     header = (f"scenario {results['scenario']}, policy {results['policy']}: "
               f"{k} episode{'s' if k != 1 else ''} ({seeds})")
+    one_eve = _one_eve(results)
     rows = []
     for name, summary in results["metrics"].items():
+        if one_eve and name in _PER_EVE:
+            continue  # with one Eve the minimum over Eves repeats the total
         label, unit = METRICS.get(name, (name, ""))
+        if k == 1:
+            rows.append((label, _with_unit(summary["mean"], unit, count=name in _COUNTS)))
+            continue
         rows.append((label,
                      f"{summary['mean']:,.2f} ± {_with_unit(summary['std'], unit)}",
                      _with_unit(summary["min"], unit, count=name in _COUNTS),
                      _with_unit(summary["max"], unit, count=name in _COUNTS)))
-    return (f"{header}\n" + table(("metric", "mean ± std", "min", "max"), rows, indent="  ")
-            + "  (the reward has no unit; violations count slots)")
+    columns = ("metric", "value") if k == 1 else ("metric", "mean ± std", "min", "max")
+    notes = "  (the reward has no unit; violations count slots)"
+    if not one_eve and any(name in results["metrics"] for name in _PER_EVE):
+        notes += "\n" + _PER_EVE_NOTE
+    return f"{header}\n" + table(columns, rows, indent="  ") + notes
 
 
 def is_above(a, b, metric):
@@ -224,14 +250,19 @@ def format_comparison(results, metrics=("total_reward", "total_secrecy_rate", "m
     each of the others by the rule of docs/MODEL.md, "Evaluation protocol" ("above", for reward
     and secrecy)."""
     first = results[0]
+    one_eve = all(_one_eve(r) for r in results)
     rows = []
     for name in metrics:
+        if one_eve and name in _PER_EVE:
+            continue
         label, unit = METRICS[name]
         rows.append([f"{label} ({unit})" if unit else label]
                     + [f"{r['metrics'][name]['mean']:,.2f} ± {r['metrics'][name]['std']:,.2f}" for r in results])
     k, s = first["episodes"], first["seed"]
     lines = [f"scenario {first['scenario']}: {k} episodes (seeds {s}-{s + k - 1}), mean ± std",
              table(["metric"] + [r["policy"] for r in results], rows, indent="  ").rstrip("\n")]
+    if not one_eve and any(name in _PER_EVE for name in metrics):
+        lines.append(_PER_EVE_NOTE)
     for other in results[1:]:
         verdicts = [f"{METRICS[m][0]}: {'above' if is_above(first, other, m) else 'not above'}"
                     for m in ("total_reward", "total_secrecy_rate")]

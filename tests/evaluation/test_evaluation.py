@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import marjam
-from marjam.evaluation import METRICS, evaluate, format_results
+from marjam.evaluation import METRICS, evaluate, format_comparison, format_results
 from marjam.policies import POLICIES, HoverPolicy, Policy, RandomPolicy, make_policy
 from marjam.scenario import load_scenario
 from marjam.sim.simulator import BatchedSimulator
@@ -190,6 +190,21 @@ def test_table_shows_mean_and_std_with_units():
     secrecy = next(line for line in table.splitlines() if line.strip().startswith("total secrecy rate "))
     assert secrecy.count("bit/s/Hz") == 3
     assert "0 slots" in next(line for line in table.splitlines() if "interference violations" in line)
+
+
+def test_one_episode_shows_its_values_alone_and_one_eve_no_minimum_over_eves():
+    table = format_results(evaluate("approach", HoverPolicy("approach"), episodes=1, seed=1000, progress=False))
+    assert "1 episode (seed 1000)" in table and "±" not in table and "  metric " in table and " value" in table
+    assert "33,698.00 J" in table and "over Eves" not in table and "min total secrecy" not in table
+    comparison = format_comparison([evaluate("approach", HoverPolicy("approach"), episodes=2, progress=False)] * 2)
+    assert "min total secrecy" not in comparison
+
+
+def test_several_eves_show_the_minimum_over_eves_and_why_it_can_exceed_the_total():
+    results = evaluate("extended", HoverPolicy("extended"), episodes=2, seed=1000, progress=False)
+    for text in (format_results(results), format_comparison([results, results])):
+        assert "min total secrecy rate" in text
+        assert "the total secrecy rate sums each slot's smallest, so it can be the lower" in text
 
 
 def test_greedy_takes_the_best_candidate_and_the_slot_then_gives_exactly_its_reward():
