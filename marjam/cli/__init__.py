@@ -22,6 +22,7 @@ it in `COMMANDS`.
 """
 
 import argparse
+from importlib.metadata import version
 import os
 import sys
 import traceback
@@ -44,6 +45,7 @@ COMMANDS = [add_scenarios, add_check, add_run, add_train, add_eval, add_replay, 
 def build_parser():
     parser = argparse.ArgumentParser(
         prog="marjam", description="Secure maritime communication with UAV jammers: simulator and tools.")
+    parser.add_argument("--version", action="version", version=f"marjam {version('marjam')}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in COMMANDS:
         add(subparsers)

@@ -97,6 +97,14 @@ def _next_multiple(steps, every):
     return (steps // every + 1) * every
 
 
+def final_env_steps(run):
+    """The env steps a `RunStart`'s run ends at: its copies step together, so the budget rounded up
+    to a whole number of steps of them (10,016 for 10,000 over 32 copies)."""
+    copies = len(run.starting)
+    return run.env_steps + -(-(run.steps - run.env_steps) // copies) * copies if run.steps > run.env_steps \
+        else run.env_steps
+
+
 class ProgressBar(Callback):
     """A tqdm bar of env steps, with the recent training reward and secrecy and the last evaluation."""
 
@@ -105,8 +113,8 @@ class ProgressBar(Callback):
         self.post = {}
 
     def on_start(self, run):
-        self.bar = tqdm(total=run.steps, initial=run.env_steps, unit="step", desc=f"{run.algo} on {run.scenario}",
-                        disable=not self.enabled, dynamic_ncols=True)
+        self.bar = tqdm(total=final_env_steps(run), initial=run.env_steps, unit="step",
+                        desc=f"{run.algo} on {run.scenario}", disable=not self.enabled, dynamic_ncols=True)
         self.shown = run.env_steps
 
     def on_step(self, step):

@@ -219,3 +219,12 @@ def test_asking_for_cuda_without_a_gpu_is_an_input_error(tmp_path, capsys, monke
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     assert main(["train", "approach", *TINY_TRAIN, "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
     assert "CUDA" in capsys.readouterr().err
+
+
+def test_version_prints_the_installed_version(capsys):
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0 and capsys.readouterr().out == f"marjam {version('marjam')}\n"
+    import marjam
+
+    assert version("marjam") == marjam.__version__

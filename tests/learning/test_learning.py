@@ -430,3 +430,13 @@ def test_periodic_evaluations_use_validation_seeds_and_the_final_one_the_test_se
     assert saved["train"]["budget_share"] is True and saved["algorithm"]["gamma"] == 0.9
     policy = DecentralisedPolicy.load(tmp_path)  # the fair share is rebuilt from the checkpoint
     assert policy.inputs.budget_share
+
+
+def test_the_progress_bar_counts_to_the_env_steps_the_copies_end_at():
+    """4 copies step together: a 90-step budget ends at 92 env steps, and the bar's total is 92, not 90."""
+    from marjam.learning.callbacks import ProgressBar
+
+    trainer = Trainer("approach", TrainConfig(algo="sac", **{**TINY, "steps": 90}), progress=False)
+    trainer.train()
+    (bar,) = [c for c in trainer.callbacks if isinstance(c, ProgressBar)]
+    assert trainer.env_steps == 92 and bar.bar.total == 92 and bar.shown == 92
