@@ -10,6 +10,17 @@ MAX_FPS = 120
 """--fps's upper bound: more frames a second than a screen shows would only make the file larger."""
 
 
+def seed_list(seeds):
+    """Seeds as a short list: runs of consecutive ones as ranges ("1000-1009, 2000")."""
+    ranges = []
+    for seed in seeds:
+        if ranges and seed == ranges[-1][1] + 1:
+            ranges[-1][1] = seed
+        else:
+            ranges.append([seed, seed])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in ranges)
+
+
 def _replay_input(path):
     """Refuse, before numpy would, a file that is not an episode archive: a rerun recording (what
     --rerun save writes, and easily mistaken for one) gets the command that opens it."""
@@ -42,9 +53,10 @@ def _replay(args):
     except (FileNotFoundError, ValueError) as exc:
         raise InvalidFlags(str(exc)) from None
     if args.seed is not None:
+        stored = sorted(e.seed for e in episodes)
         episodes = [e for e in episodes if e.seed == args.seed]
         if not episodes:
-            raise InvalidFlags(f"{args.path}: no episode with seed {args.seed}")
+            raise InvalidFlags(f"{args.path}: no episode with seed {args.seed}; the seeds stored: {seed_list(stored)}")
     if not args.rerun and not args.png and not args.video:
         raise InvalidFlags("replay needs --rerun SINK (a viewer or a file), --png FILE and/or --video FILE")
     if args.png:

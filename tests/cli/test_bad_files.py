@@ -239,6 +239,17 @@ def test_replay_refuses_a_png_path_that_is_a_folder_before_reading(tmp_path, cap
     refused(["replay", episodes, "--png", tmp_path], capsys, "--png", "folder")
 
 
+def test_replay_of_a_seed_not_stored_lists_the_seeds_that_are(tmp_path, capsys):
+    from marjam.cli.replay import seed_list
+
+    episodes = tmp_path / "episodes"
+    assert main(["run", "approach", "--policy", "hover", "--episodes", "3", "--save-episodes", str(episodes)]) == 0
+    capsys.readouterr()
+    refused(["replay", episodes, "--seed", "5", "--png", tmp_path / "x.png"], capsys,
+            "no episode with seed 5; the seeds stored: 1000-1002")
+    assert seed_list([3, 1000, 1001, 1002, 1004]) == "3, 1000-1002, 1004"
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes anywhere")
 def test_an_unwritable_output_folder_is_refused(tmp_path, capsys):
     locked = tmp_path / "locked"
