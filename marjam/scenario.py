@@ -699,4 +699,31 @@ def describe(s: Scenario) -> str:
         f"  reward weights: w_secrecy {r.w_secrecy:g}, w_energy {r.w_energy:g} "
         f"(mu_secrecy {r.mu_secrecy:g} per bit/s/Hz, mu_energy {r.mu_energy:g} per J)"
     )
+    changed = overrides(s)
+    lines.append("  other settings off their defaults (each key's suffix is its unit): "
+                 + (", ".join(f"{key} {_plain_value(value)} (default {_plain_value(was)})"
+                              for key, value, was in changed) if changed else "none"))
     return "\n".join(lines)
+
+
+_SUMMARISED = ("name", "alice", "bobs", "eves")
+"""The top-level keys `describe` shows in full, whatever their values."""
+
+
+def overrides(s: Scenario) -> list[tuple[str, Any, Any]]:
+    """[(dotted key, the scenario's value, the default)] of every setting outside `_SUMMARISED`
+    that differs from a default scenario's: what a file changes beyond the summary's lines."""
+    def walk(ours, default, path):
+        if isinstance(ours, dict) and isinstance(default, dict):
+            for key, value in ours.items():
+                yield from walk(value, default.get(key), f"{path}.{key}" if path else key)
+        elif ours != default:
+            yield path, ours, default
+
+    default = Scenario().to_dict()
+    return [row for key, value in s.to_dict().items() if key not in _SUMMARISED
+            for row in walk(value, default.get(key), key)]
+
+
+def _plain_value(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)

@@ -23,6 +23,7 @@ import numbers
 import operator
 import reprlib
 from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import field, fields, is_dataclass
 from functools import cache
 from types import NoneType, UnionType
@@ -296,29 +297,46 @@ def _parse_dataclass(cls: type, data: Any, default: Any, path: str, source: str)
     if not isinstance(data, Mapping):
         _fail(source, path, data, f"expected a mapping with keys {', '.join(f.name for f in keys)}; got {_kind(data)}")
     allowed = {f.name for f in keys}
+    problems = []  # every key's refusal, so that a file's errors are all reported at once
     for key in data:
         if key not in allowed:
-            _fail(source, _join(path, str(key)), data[key], f"unknown key; allowed keys: {', '.join(sorted(allowed))}")
+            with _collected(problems):
+                _fail(source, _join(path, str(key)), data[key], f"unknown key; allowed keys: {', '.join(sorted(allowed))}")
     values = {}
     for f in keys:
-        key_path = _join(path, f.name)
-        current = getattr(default, f.name) if default is not None else f.default
-        if f.name not in data:
-            if current is dataclasses.MISSING:
-                _fail(source, key_path, None, "missing required key")
-            values[f.name] = current
-            continue
-        raw = data[f.name]
-        inner_default = f.metadata.get("item_default") if _is_variadic(_hints(cls)[f.name]) else current
-        if inner_default is dataclasses.MISSING:
-            inner_default = None
-        parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source, f.metadata)
-        _check_bounds(f.metadata, parsed, raw, key_path, source)
-        values[f.name] = parsed
+        with _collected(problems):
+            values[f.name] = _parse_field(cls, f, data, default, _join(path, f.name), source)
+    if problems:
+        raise problems[0] if len(problems) == 1 else InvalidConfig("\n".join(map(str, problems)))
     obj = cls(**values)
     for key, value, reason in CROSS_CHECKS.get(cls, lambda _: ())(obj):
         _fail(source, _join(path, key), value, reason)
     return obj
+
+
+@contextmanager
+def _collected(problems: list) -> Iterator[None]:
+    """Within the block, an `InvalidConfig` is appended to `problems` instead of raised."""
+    try:
+        yield
+    except InvalidConfig as exc:
+        problems.append(exc)
+
+
+def _parse_field(cls: type, f: dataclasses.Field, data: Mapping, default: Any, key_path: str, source: str) -> Any:
+    """The value of field `f` of `cls` from `data` (its default where the key is missing)."""
+    current = getattr(default, f.name) if default is not None else f.default
+    if f.name not in data:
+        if current is dataclasses.MISSING:
+            _fail(source, key_path, None, "missing required key")
+        return current
+    raw = data[f.name]
+    inner_default = f.metadata.get("item_default") if _is_variadic(_hints(cls)[f.name]) else current
+    if inner_default is dataclasses.MISSING:
+        inner_default = None
+    parsed = _parse(_hints(cls)[f.name], raw, inner_default, key_path, source, f.metadata)
+    _check_bounds(f.metadata, parsed, raw, key_path, source)
+    return parsed
 
 
 def _check_bounds(checks: Mapping[str, Any], value: Any, raw: Any, path: str, source: str) -> None:

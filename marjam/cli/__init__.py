@@ -79,7 +79,8 @@ def main(argv=None):
     try:
         return args.func(args)
     except InvalidInput as exc:  # a bad scenario, config, file or flag (marjam.errors)
-        print(f"marjam: {_one_paragraph(exc)}", file=sys.stderr)
+        for problem in str(exc).split("\n"):  # a file's several errors (marjam.validation): one line each
+            print(f"marjam: {_one_paragraph(problem)}", file=sys.stderr)
         return EXIT_INVALID
     except BrokenPipeError:  # stdout closed early (`marjam scenarios | head -1`): stop quietly
         try:

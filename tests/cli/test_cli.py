@@ -57,6 +57,24 @@ def test_check_prints_the_summary_of_a_valid_file(tmp_path, capsys):
     assert "M = 2 Eve(s)" in out and "eve_1: static from (100, 100, 60) m" in out
 
 
+def test_check_shows_every_setting_a_file_changes_beyond_the_summary(tmp_path, capsys):
+    path = write(tmp_path, "name: mine\nobservation: {eve_detect_prob: 0.5}\nvessel: {sea_state: {wind_speed_mps: 12.0}}\n")
+    assert main(["check", str(path)]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last == ("  other settings off their defaults (each key's suffix is its unit): vessel.sea_state.wind_speed_mps "
+                    "12 (default 5), observation.eve_detect_prob 0.5 (default 0.8)")
+    assert main(["check", "approach"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].endswith(": none")
+
+
+def test_check_reports_every_error_of_a_file_one_line_each(tmp_path, capsys):
+    path = write(tmp_path, "name: bad\ntime: {slots: 0}\nobservation: {eve_detect_prob: 2}\nbogus: 1\n", "bad.yaml")
+    assert main(["check", str(path)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert [line.split(": ")[2] for line in lines] == ["bogus", "time.slots", "observation.eve_detect_prob"]
+    assert all(line.startswith(f"marjam: {path}: ") for line in lines)
+
+
 def test_check_refuses_an_invalid_file_with_the_key_path_and_status_2(tmp_path, capsys):
     path = write(tmp_path, "bobs:\n  - {box: {min: [300, 400, 50], max: [200, 500, 70]}}\n", "bad.yaml")
     assert main(["check", str(path)]) == 2
