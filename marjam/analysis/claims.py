@@ -123,7 +123,7 @@ def _at_one_budget(results, scenario, jamming, algos):
                       and scenario_name(r.run) == scenario and r.run.jamming == jamming}, reverse=True)
     best = None
     for budget in budgets:
-        point = default_point(results, scenario, jamming, steps=budget)
+        point = _point(results, scenario, jamming, steps=budget)
         runs = {algo: [r for r in point if r.run.algo == algo] for algo in algos}
         runs = {algo: members for algo, members in runs.items() if members}
         if OURS in runs and (best is None or len(runs) > len(best[1])):
@@ -144,9 +144,15 @@ def _budgets_note(results, scenario, jamming, algos):
     return "; ".join(parts) + " env steps"
 
 
+def _point(results, scenario, jamming, steps=None):
+    """The scenario's default point (`default_point`) at the defaults: no preset's runs, no older
+    update's (`marjam.analysis.results.NAMED`), for the claims are about the methods as they are."""
+    return [r for r in default_point(results, scenario, jamming, steps=steps) if not r.named]
+
+
 def _present(results, scenario, jamming, algo):
     """Whether `algo` has runs at the scenario's default point (at any budget)."""
-    return any(r.run.algo == algo for r in default_point(results, scenario, jamming))
+    return any(r.run.algo == algo for r in _point(results, scenario, jamming))
 
 
 def check_claims(results):
@@ -228,8 +234,8 @@ def _non_jamming_claims(results, scenario, multi_eve):
     budgets = [b for b in sorted({r.run.steps for r in results if r.run.algo == OURS and not r.run.jamming
                                   and scenario_name(r.run) == scenario}, reverse=True)]
     for budget in budgets:
-        ours = [r for r in default_point(results, scenario, True, steps=budget) if r.run.algo == OURS]
-        ours_off = [r for r in default_point(results, scenario, False, steps=budget) if r.run.algo == OURS]
+        ours = [r for r in _point(results, scenario, True, steps=budget) if r.run.algo == OURS]
+        ours_off = [r for r in _point(results, scenario, False, steps=budget) if r.run.algo == OURS]
         if ours and ours_off:
             break
     else:

@@ -576,10 +576,10 @@ def weights(results, out):
 def ablation(results, out):
     """The appendix ablation: SAC and SAC-CVAE with and without the LSTM predictor."""
     panels = []
-    for scenario in scenarios_of(results):
+    for scenario, named in _configurations(results):
         def variant(algo, predictor):
             return lambda budget: [r for r in default_point(results, scenario, True, predictor=predictor, steps=budget)
-                                   if r.run.algo == algo and r.run.trained]
+                                   if r.run.algo == algo and r.run.trained and r.named == named]
 
         chosen = {label: variant(*key) for key, label in ABLATION.items()}
         budget = shared_steps(results, scenario, chosen.values())
@@ -588,7 +588,7 @@ def ablation(results, out):
             runs = runs_at(budget)
             (variants if runs else absent).append((label, runs) if runs else label)
         if len(variants) >= 2:
-            panels.append((f"{scenario}, {budget:,} env steps", variants,
+            panels.append((f"{scenario}, {budget:,} env steps{named}", variants,
                            [f"no bar for {', '.join(absent)}: not run at {budget:,} env steps."] if absent else []))
     if not panels:
         raise NoData("needs two or more of SAC / SAC-CVAE with and without the predictor (grid key predictor)")
@@ -693,16 +693,22 @@ def upper_bound_gap(results, out):
     return [(_save(fig, out / "upper_bound.png"), notes)]
 
 
+def _configurations(results):
+    """(scenario, named configuration) pairs with trained runs (`RunResult.named`: "" for the
+    defaults, " (paper preset)"): a figure comparing variants draws each configuration apart."""
+    return list(dict.fromkeys((scenario_name(r.run), r.named) for r in results if r.run.trained))
+
+
 def layouts(results, out):
     """Decentralised execution (per-agent actors, each UAV from its own observation) against
     centralised (one joint actor on the global state), same algorithm and budget."""
     panels = []
-    for scenario in scenarios_of(results):
+    for scenario, named in _configurations(results):
         pairs = []
         for algo in dict.fromkeys(r.run.algo for r in results if r.run.trained):
             def side(actor, algo=algo):
                 return lambda budget: [r for r in default_point(results, scenario, True, actor=actor, steps=budget)
-                                       if r.run.algo == algo and r.run.trained]
+                                       if r.run.algo == algo and r.run.trained and r.named == named]
 
             layouts_at = [side(a) for a in ("per-agent", "joint")]
             budget = shared_steps(results, scenario, layouts_at)
@@ -711,7 +717,7 @@ def layouts(results, out):
                 pairs += [(f"{method_label(algo)}\n{a}\n{budget:,} steps", s)
                           for a, s in zip(("per-agent", "joint"), sides)]
         if pairs:
-            panels.append((scenario, pairs, []))
+            panels.append((f"{scenario}{named}", pairs, []))
     if not panels:
         raise NoData("needs an algorithm run with both actor layouts (grid key actors)")
     return [_reward_and_secrecy(panels, "per-agent vs joint actors", out / "layouts.png")]

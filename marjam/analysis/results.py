@@ -59,9 +59,12 @@ class RunResult:
     upper_bound: dict | None = None
     settings: dict = field(default_factory=dict)
     """What the run's experiment file changed of its training settings (`changed_settings`)."""
+    named: str = ""
+    """The named configuration the run's settings are, always part of its name (`NAMED`): e.g.
+    " (preset paper)"; empty at the defaults."""
     variant: str = ""
-    """What tells the run's settings from another's at the same grid point (`load_results`), e.g.
-    " (lr 0.000366, tau 0.00117)"; empty where no other settings ran there."""
+    """What else tells the run's settings from another's at the same grid point (`load_results`),
+    e.g. " (lr 0.000366, tau 0.00117)"; empty where no other settings ran there."""
 
     def value(self, metric):
         """The run's value of `metric`: its mean over the evaluation episodes."""
@@ -69,7 +72,10 @@ class RunResult:
 
     @property
     def method(self):
-        return method_label(self.run) + self.variant
+        name = method_label(self.run)
+        for extra in (self.named, self.variant):  # "SAC-CVAE (no LSTM, paper preset)", not "(no LSTM) (...)"
+            name = name[:-1] + ", " + extra[2:] if extra and name.endswith(")") else name + extra
+        return name
 
 
 def method_label(run):
@@ -102,7 +108,7 @@ def changed_settings(run, saved, scenario):
     aside: that is `run.gamma`)."""
     from ..learning.algorithms import ALGORITHMS
     from ..learning.algorithms import algo_config_for, algorithm
-    from ..runs.settings import TrainConfig, resolve_train_config
+    from ..runs.settings import PRESETS, TrainConfig, resolve_train_config
 
     known = run.algo in ALGORITHMS  # else another library's learner (TorchRL's): every field it sets counts
     train = dataclasses.asdict(resolve_train_config(TrainConfig(algo=run.algo), scenario)) if known else {}
@@ -115,31 +121,42 @@ def changed_settings(run, saved, scenario):
         changed.update({k: v for k, v in own.items()
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
                         and not (k == "gamma" and run.gamma is not None)})
-        legacy = legacy_values(algorithm(run.algo).agent_class.config_class)
-        if any(k in changed for k in legacy) and all(_canonical(own[k]) == _canonical(v) for k, v in legacy.items()):
-            # every field added since at what it meant before: the update as it was, named once
-            changed = {UPDATE_SETTING: LEGACY_UPDATE, **{k: v for k, v in changed.items() if k not in legacy}}
+        # the named configurations: the fields added to the algorithm since (at what they meant
+        # before: the update as it was), and each preset
+        values = {**train, **(saved.get("train") or {}), **own}
+        configurations = [("update", LEGACY_UPDATE, legacy_values(algorithm(run.algo).agent_class.config_class))]
+        configurations += [("preset", name, {**preset.train, **preset.algorithm.get(run.algo, {})})
+                           for name, preset in PRESETS.items()]
+        for key, name, fields in configurations:
+            if any(k in changed for k in fields) and all(_canonical(values.get(k)) == _canonical(v)
+                                                         for k, v in fields.items()):
+                changed = {key: name, **{k: v for k, v in changed.items() if k not in fields}}
     return changed
 
 
-UPDATE_SETTING, LEGACY_UPDATE = "update", "of 27b71ef"
-"""What a run whose algorithm config predates the fields its update has gained since (SAC-CVAE's
-at 27b71ef, `marjam.learning.sac.SACCVAEConfig`) is named by: "SAC-CVAE (update of 27b71ef)",
-always, beside runs at today's defaults or not, for its rows are not today's method."""
+LEGACY_UPDATE = "of 27b71ef"
+NAMED = {"update": "update {}", "preset": "{} preset"}
+"""The settings a run is always named by, alone at its grid point or not: a preset's ("SAC-CVAE
+(preset paper)") and, once an algorithm's defaults have moved on, the fields its config has gained
+since, all at what they meant before ("SAC-CVAE (update of 27b71ef)", `marjam.validation.legacy_values`):
+their rows are not today's defaults, and no row pools them with runs that are."""
 
 
 def _name_variants(results):
     """Runs at one grid point (scenario, method, weights, budget) with different settings are
     different methods: the runs at the defaults keep the method's name, the others' names add
-    what they changed, so no row ever pools two configurations."""
+    what they changed, so no row ever pools two configurations; a named configuration (`NAMED`)
+    is in a run's name wherever it is."""
     points = {}
     for result in results:
+        named = [NAMED[k].format(v) for k, v in result.settings.items() if k in NAMED]
+        result.named = f" ({', '.join(named)})" if named else ""
         points.setdefault(group_key(result), {}).setdefault(_canonical(result.settings), []).append(result)
     for variants in points.values():
-        if len(variants) < 2 and not any(UPDATE_SETTING in members[0].settings for members in variants.values()):
+        if len(variants) < 2:
             continue
         for members in variants.values():
-            changed = members[0].settings
+            changed = {k: v for k, v in members[0].settings.items() if k not in NAMED}
             for result in members:
                 result.variant = f" ({settings_text(changed)})" if changed else ""
 

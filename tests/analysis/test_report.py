@@ -486,3 +486,25 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
     assert set(rows) == {"SAC-CVAE (update of 27b71ef)"} and rows["SAC-CVAE (update of 27b71ef)"]["seeds"] == 2
     monkeypatch.undo()  # at today's defaults (the update of 27b71ef) they are SAC-CVAE
     assert {row["method"] for row in summary_rows(load_results(tmp_path))} == {"SAC-CVAE"}
+
+
+def test_paper_preset_runs_are_named_so_alone_and_left_out_of_the_claims(tmp_path):
+    """Runs at the paper preset's settings are "SAC (paper preset)" even with no default run beside
+    them (a budget of their own), so no row pools them with the defaults' and the claims, which are
+    about the defaults, read none of them."""
+    from marjam.analysis.claims import check_claims
+    from marjam.learning.algorithms import algo_config_for
+
+    paper = {"envs": 8, "updates_per_step": 1.0, "final_policy": "last", "eval_episodes": 10}
+    for seed in range(3):
+        for algo, secrecy in (("sac-cvae", 300.0), ("sac", 100.0)):
+            config = dataclasses.asdict(algo_config_for(algo, {"batch_size": 128}))
+            _write_run(tmp_path, Run("approach", algo, True, None, 10_000, seed), {"total_secrecy_rate": secrecy},
+                       folder_name=f"paper-{algo}-{seed}", train=paper, algo_config=config)
+            _write_run(tmp_path, Run("approach", algo, True, None, 40_000, seed), {"total_secrecy_rate": 50.0},
+                       train={"eval_episodes": 10}, algo_config=dataclasses.asdict(algo_config_for(algo)))
+    methods = {(row["method"], row["steps"]) for row in summary_rows(load_results(tmp_path))}
+    assert methods == {("SAC-CVAE (paper preset)", 10_000), ("SAC (paper preset)", 10_000),
+                       ("SAC-CVAE", 40_000), ("SAC", 40_000)}
+    (row,) = [c for c in check_claims(load_results(tmp_path)) if c["claim"] == "SAC-CVAE above SAC in total secrecy"]
+    assert row["evidence"] == "50.0 vs 50.0 bit/s/Hz (at 40,000 env steps)" and row["reason"] == "below"
