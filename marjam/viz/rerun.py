@@ -58,6 +58,9 @@ VESSEL_HALF_SIZES_M = (10.0, 4.0, 2.0)
 reads among flight boxes of 100 m."""
 LINK_RADIUS_M = (0.3, 3.0)
 """Line radius at zero and at full transmit power (P_max)."""
+LABEL_CLEARANCE_M = 20.0
+"""An Eve closer than this to a UAV (a jammer on her) is labelled on hover only: drawn, the two
+labels would overprint each other at the viewer's scale."""
 AGENT_RADIUS_UI = 7.0
 ESTIMATE_RADIUS_UI = 5.0
 TRAIL_RADIUS_UI = 1.5
@@ -204,7 +207,8 @@ class EpisodeLogger:
         for u, agent in enumerate(episode.agents):
             self._agent(world, agent, arrays["uav_pos"][:row + 1, u])
         for m, eve in enumerate(episode.eves):
-            self._agent(world, eve, arrays["eve_pos"][:row + 1, m])
+            apart = np.linalg.norm(arrays["uav_pos"][row] - arrays["eve_pos"][row, m], axis=-1).min() > LABEL_CLEARANCE_M
+            self._agent(world, eve, arrays["eve_pos"][:row + 1, m], show_label=bool(apart))
             self._estimate(world, eve, arrays["eve_estimate"][row, m], int(arrays["eve_estimate_kind"][row, m]))
         roll, pitch, yaw = arrays["vessel_attitude"][row]
         self._log(f"{world}/vessel", rr.Boxes3D(centers=[arrays["mu_pos"][row]], half_sizes=[VESSEL_HALF_SIZES_M],
@@ -243,9 +247,9 @@ class EpisodeLogger:
         self._log(f"{plots}/energy/total", rr.Scalars([float(np.sum(arrays["energy_j"][t]))]))
         self._log(f"{plots}/reward/reward", rr.Scalars([arrays["reward"][t]]))
 
-    def _agent(self, world, name, path):
+    def _agent(self, world, name, path, show_label=True):
         colour = palette.agent_colour(name)
-        self._log(f"{world}/{name}", rr.Points3D([path[-1]], labels=[name], colors=[colour],
+        self._log(f"{world}/{name}", rr.Points3D([path[-1]], labels=[name], colors=[colour], show_labels=show_label,
                                                  radii=[rr.Radius.ui_points(AGENT_RADIUS_UI)]))
         self._log(f"{world}/{name}/trail", rr.LineStrips3D([path], colors=[colour],
                                                            radii=[rr.Radius.ui_points(TRAIL_RADIUS_UI)]))

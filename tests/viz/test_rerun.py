@@ -374,3 +374,16 @@ def test_human_render_mode_serves_instead_of_hanging_where_no_viewer_can_open():
     assert done.returncode == 0, done.stderr
     assert "no viewer can be spawned: serving instead" in done.stderr
     assert "episode done" in done.stdout
+
+
+def test_an_eve_a_uav_sits_on_is_labelled_on_hover_only_so_the_labels_do_not_overprint(tmp_path):
+    from marjam.viz.rerun import LABEL_CLEARANCE_M
+
+    episode, = record_live(tmp_path, policy="heuristic")  # bob_0 flies to where it last saw eve_0
+    rows = read_recording(tmp_path / "live.rrd")
+    arrays = episode.arrays
+    near = np.linalg.norm(arrays["uav_pos"] - arrays["eve_pos"][:, :1], axis=-1).min(-1) <= LABEL_CLEARANCE_M
+    assert near.any() and not near.all()  # the episode has both
+    shown = {t: row["Points3D:show_labels"] for t, row in rows["/episode_1000/world/eve_0"].items()}
+    assert all(shown[t] == [not near[t]] for t in shown)
+    assert all(row["Points3D:show_labels"] == [True] for row in rows["/episode_1000/world/bob_0"].values())
