@@ -48,7 +48,7 @@ from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from ..episodes import HELD, PREDICTED, load_episodes  # noqa: E402
+from ..episodes import OBSERVED, PREDICTED, load_episodes  # noqa: E402
 from ..evaluation import METRICS  # noqa: E402
 from ..files import write_figure  # noqa: E402
 from ..runs.methods import FLOORS, METHODS, PAPER_METHODS, PLANNERS  # noqa: E402
@@ -124,9 +124,10 @@ READING = {
              "algorithm run both ways at the default point of a scenario with several Eves. " + _SEEDS,
     "ablation": "Total reward and total secrecy rate (clipped) of SAC and SAC-CVAE, each with and without the "
                 "LSTM predictor (SAC + CVAE is SAC-CVAE without it), at the default point otherwise. " + _SEEDS,
-    "predictor_error": "Distance between the Eve's estimated and true positions at the slots where it was not "
-                       "observed, over the stored evaluation episodes of trained runs: the LSTM's prediction "
-                       "against the last observation held. Boxes: quartiles and median; whiskers: 1.5 times the "
+    "predictor_error": "Distance between the Eve's estimated and true positions at the slots where the LSTM "
+                       "predicted her (unseen, after her first sighting), over the stored evaluation episodes of "
+                       "trained runs: the LSTM's prediction against the last observation held, at the same slots "
+                       "(a paired comparison). Boxes: quartiles and median; whiskers: 1.5 times the "
                        "interquartile range (points beyond are not drawn); the mean is under each box.",
     "pareto": "Each method's total secrecy rate against total energy at each reward weighting it was run with "
               "(large markers: means over seeds, joined along its Pareto front; faint dots: single seeds). HV: "
@@ -596,25 +597,43 @@ def ablation(results, out):
 
 
 def predictor_errors(results):
-    """{(scenario, 'LSTM' | 'last seen'): [errors in m]} over the stored evaluation episodes of
-    trained runs, at every slot where the Eve was not observed."""
-    errors = defaultdict(list)
+    """({(scenario, 'LSTM' | 'last seen'): [errors in m]}, {scenario: (episodes, runs)}): paired, at
+    the same slots: every slot of a stored evaluation episode of a trained run where the LSTM
+    predicted the unseen Eve (after her first sighting), its prediction's error and the error of the
+    last observation held instead."""
+    errors, counted = defaultdict(list), defaultdict(lambda: [0, set()])
     for r in results:
         folder = r.folder / "episodes"
         if not r.run.trained or not folder.is_dir():
             continue
         for episode in load_episodes(folder):
-            kind = episode.eve_estimate_kind
-            gap = np.linalg.norm(episode.eve_estimate - episode.eve_pos, axis=-1)
-            for code, name in ((PREDICTED, "LSTM"), (HELD, "last seen")):
-                errors[(scenario_name(r.run), name)].extend(gap[kind == code].tolist())
-    return {k: v for k, v in errors.items() if v}
+            kind, estimate, truth = episode.eve_estimate_kind, episode.eve_estimate, episode.eve_pos
+            held = last_observed(estimate, kind == OBSERVED)
+            paired = (kind == PREDICTED) & np.isfinite(held).all(-1)
+            if not paired.any():
+                continue
+            scenario = scenario_name(r.run)
+            errors[(scenario, "LSTM")].extend(np.linalg.norm(estimate - truth, axis=-1)[paired].tolist())
+            errors[(scenario, "last seen")].extend(np.linalg.norm(held - truth, axis=-1)[paired].tolist())
+            counted[scenario][0] += 1
+            counted[scenario][1].add(r.folder)
+    return dict(errors), {s: (episodes, len(runs)) for s, (episodes, runs) in counted.items()}
+
+
+def last_observed(estimate, observed):
+    """[T, M, 3]: at each slot, each Eve's last observation before it (NaN before her first):
+    what an estimator that holds the last sighting would say where the LSTM predicts."""
+    slots = np.arange(len(observed))[:, None]
+    latest = np.maximum.accumulate(np.where(observed, slots, -1), axis=0)  # the last sighting up to t
+    before = np.vstack([np.full((1, observed.shape[1]), -1), latest[:-1]])  # strictly before t
+    held = np.take_along_axis(estimate, np.maximum(before, 0)[..., None], axis=0)
+    return np.where((before >= 0)[..., None], held, np.nan)
 
 
 def predictor_error(results, out):
-    errors = predictor_errors(results)
+    errors, counted = predictor_errors(results)
     if not errors:
-        raise NoData("needs trained runs' stored episodes with unobserved Eve slots")
+        raise NoData("needs the stored episodes of trained runs with the LSTM, at slots where it predicted")
     keys = sorted(errors)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(keys)), 4.4))
     ax.boxplot([errors[k] for k in keys], showfliers=False)
@@ -624,11 +643,8 @@ def predictor_error(results, out):
     ax.set_ylabel("Eve position error where unseen (m)")
     ax.set_title("Eve estimates: LSTM prediction against the last observation held", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    scenarios = {s for s, _ in keys}
-    why = {"LSTM": "no stored episodes of a run with the LSTM",
-           "last seen": "no stored episodes of a run without the LSTM"}
-    notes = [f"{s}: no '{n}' box: {why[n]}." for s in sorted(scenarios) for n in ("LSTM", "last seen")
-             if (s, n) not in errors]
+    notes = [f"{s}: {episodes} stored episode{'s' * (episodes != 1)} of {runs} run{'s' * (runs != 1)}, "
+             f"each box over the same {len(errors[(s, 'LSTM')]):,} slots." for s, (episodes, runs) in sorted(counted.items())]
     return [(_save(fig, out / "predictor_error.png"), notes)]
 
 

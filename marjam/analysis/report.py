@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from ..errors import InvalidInput
 from ..evaluation import METRICS
@@ -64,12 +65,23 @@ def summary_rows(results):
     TABLE_METRICS name ``<name>_mean`` and ``<name>_ci95``."""
     rows = []
     for (scenario, method, w1, w2, steps), members in groups(results).items():
+        alike = not steps and all(m.eval["metrics"] == members[0].eval["metrics"] for m in members)
         row = {"scenario": scenario, "method": method, "w_secrecy": w1, "w_energy": w2, "steps": steps,
-               "seeds": len(members), "train_s_mean": float(np.mean([m.train_s for m in members]))}
+               "seeds": len(members), "alike": alike, "train_s_mean": float(np.mean([m.train_s for m in members]))}
         for metric in TABLE_METRICS:
-            row[f"{metric}_mean"], row[f"{metric}_ci95"] = mean_ci95([m.value(metric) for m in members])
+            row[f"{metric}_mean"], row[f"{metric}_ci95"] = (_over_episodes(members[0], metric) if alike else
+                                                            mean_ci95([m.value(metric) for m in members]))
         rows.append(row)
     return rows
+
+
+def _over_episodes(result, metric):
+    """(mean, half-width of the 95% t interval) over one run's evaluation episodes: a planner's
+    runs that are alike (deterministic on the same test episodes) are one run, spread over episodes."""
+    summary, episodes = result.eval["metrics"][metric], result.eval["episodes"]
+    if episodes < 2:
+        return summary["mean"], math.nan
+    return summary["mean"], float(stats.t.ppf(0.975, episodes - 1) * summary["std"] / math.sqrt(episodes))
 
 
 def _cell(mean, half, digits):
@@ -97,14 +109,16 @@ def summary_markdown(rows):
         header.append(f"{label} ({unit})" if unit else label)
     lines = []
     for row in rows:
+        seeds = (f"1 run ({row['seeds']} alike)" if row["seeds"] > 1 else "1 run") if row.get("alike") else row["seeds"]
         line = [row["scenario"], row["method"], f"{row['w_secrecy']:g} / {row['w_energy']:g}",
-                f"{row['steps']:,}" if row["steps"] else "not trained", row["seeds"]]
+                f"{row['steps']:,}" if row["steps"] else "not trained", seeds]
         line += [_cell(row[f"{m}_mean"], row[f"{m}_ci95"], digits.get(m, 1)) for m in TABLE_METRICS]
         line.append(f"{row['train_s_mean'] / 60:,.1f}" if row["steps"] else "not trained")
         lines.append(line)
     header.append("training, mean per run (min)")
     return ("Mean over seeds ± the 95% confidence interval (Student's t); each seed's value is its mean over "
-            "the evaluation episodes.  A run's training time is its wall-clock from the start of training "
+            "the evaluation episodes.  A planner whose runs are alike (\"1 run\": deterministic on the same "
+            "test episodes, whatever its seed) is one run, ± its interval over those episodes.  A run's training time is its wall-clock from the start of training "
             "to its final evaluation (one torch thread; the predictor's fitting and the periodic evaluations "
             "included).\n\n" + table(header, lines, "markdown"))
 

@@ -2,6 +2,7 @@
 
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from marjam.analysis import convergence
@@ -34,3 +35,14 @@ def test_a_group_has_flattened_where_its_last_quarter_changes_under_five_percent
     assert row["curve"] == curve and row["flattened"] is (curve == "flattened")
     cell = {"flattened": "| yes |", "rising": "| **no** (rising) |", "falling": "| no (falling) |"}[curve]
     assert cell in convergence.convergence_markdown([row])
+
+
+def test_the_last_observation_held_is_each_eves_latest_sighting_strictly_before_the_slot():
+    from marjam.analysis.figures import last_observed
+
+    estimate = np.arange(5 * 2 * 3, dtype=float).reshape(5, 2, 3)  # slot t, Eve m: a distinct point each
+    observed = np.array([[False, True], [True, False], [False, False], [True, False], [False, False]])
+    held = last_observed(estimate, observed)
+    assert np.isnan(held[:2, 0]).all() and np.isnan(held[0, 1]).all()  # before the first sighting: none
+    assert (held[2, 0] == estimate[1, 0]).all() and (held[3, 0] == estimate[1, 0]).all()  # not its own slot's
+    assert (held[4, 0] == estimate[3, 0]).all() and (held[1:, 1] == estimate[0, 1]).all()

@@ -508,3 +508,17 @@ def test_paper_preset_runs_are_named_so_alone_and_left_out_of_the_claims(tmp_pat
                        ("SAC-CVAE", 40_000), ("SAC", 40_000)}
     (row,) = [c for c in check_claims(load_results(tmp_path)) if c["claim"] == "SAC-CVAE above SAC in total secrecy"]
     assert row["evidence"] == "50.0 vs 50.0 bit/s/Hz (at 40,000 env steps)" and row["reason"] == "below"
+
+
+def test_a_planner_whose_runs_are_alike_is_one_run_spread_over_its_episodes(tmp_path):
+    from marjam.analysis.report import summary_markdown
+
+    for seed in range(3):
+        _write_run(tmp_path, Run("approach", "hover", True, None, 0, seed), {"total_reward": 38.0})
+        _write_run(tmp_path, Run("approach", "random", True, None, 0, seed), {"total_reward": 40.0 + seed})
+    rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
+    assert rows["Hover"]["alike"] and not rows["Random"]["alike"]
+    assert rows["Hover"]["total_reward_ci95"] == 0.0  # over its 2 episodes (std 0), not NaN over 3 equal seeds
+    table = summary_markdown(list(rows.values()))
+    assert "| approach | Hover | 0.6 / 0.4 | not trained | 1 run (3 alike) |" in table
+    assert "| approach | Random | 0.6 / 0.4 | not trained | 3 |" in table
