@@ -1,4 +1,4 @@
-"""`marjam train SCENARIO`: train a learner, then compare it with random and hover.  Its flags for the
+"""`marjam train SCENARIO`: train a learner, then compare it with random and hover (--compare-with).  Its flags for the
 training settings are generated from `marjam.runs.settings`: each field's flag, type, bounds and help."""
 
 import argparse
@@ -177,8 +177,22 @@ def _train_locked(args, stack):
     if args.no_compare:
         print(format_results(result))
     else:
-        print(format_comparison(evaluate_beside_baselines(trainer.scenario, result)))
+        print(format_comparison(evaluate_beside_baselines(trainer.scenario, result, args.compare_with)))
     return EXIT_OK
+
+
+COMPARABLE = ("random", "hover", "heuristic", "greedy")
+"""The policies needing no training that a run can be compared with (non-jamming has no jammers)."""
+
+
+def policy_names(text):
+    """--compare-with: comma-separated names of `COMPARABLE`, each once, in the order given."""
+    names = [name.strip() for name in text.split(",")]
+    unknown = [name for name in names if name not in COMPARABLE]
+    if unknown or not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected distinct names from {','.join(COMPARABLE)} separated by "
+                                         f"commas, got {text!r}")
+    return tuple(names)
 
 
 def add_train(subparsers):
@@ -212,5 +226,9 @@ def add_train(subparsers):
                    help="start from a training config file (YAML: train: TrainConfig fields, algo_config: "
                         "{algorithm: its fields}, optional preset:), under the other flags; `marjam tune` "
                         "writes one. Where it configures one algorithm and --algo is not given, that one")
-    p.add_argument("--no-compare", action="store_true", help="skip the closing random and hover evaluations")
+    p.add_argument("--compare-with", type=policy_names, default=("random", "hover"), metavar="P,Q",
+                   help="the policies the trained one is evaluated beside at the end, on the same test episodes "
+                        f"(default random,hover; any of {','.join(COMPARABLE)}: heuristic,greedy are the "
+                        "stronger floors, greedy about 1 s an episode)")
+    p.add_argument("--no-compare", action="store_true", help="skip the closing evaluations of --compare-with")
     p.set_defaults(func=_train)

@@ -558,7 +558,7 @@ __all__ = ["ACTOR_LAYOUTS", "ALGORITHMS", "LearnedPolicy", "TrainConfig", "Train
 
 
 def evaluate_beside_baselines(scenario, trained_result, baselines=("random", "hover")):
-    """[trained, random, hover] evaluations under the same protocol (episodes and seeds)."""
+    """[trained, then each of `baselines`] evaluations under the same protocol (episodes and seeds)."""
     out = [trained_result]
     for name in baselines:
         policy, run_on = make_policy(name, scenario, seed=trained_result["seed"])

@@ -217,6 +217,17 @@ def test_train_ends_with_the_policy_beside_random_and_hover(tmp_path, capsys):
     assert "sac-cvae" in out and "random" in out and "hover" in out and "evaluation protocol" in out
 
 
+def test_train_ends_beside_the_policies_compare_with_names_in_its_order(tmp_path, capsys):
+    assert main(["train", "approach", "--algo", "sac", *TINY_TRAIN, "--eval-episodes", "2", "--out", str(tmp_path / "r"),
+                 "--compare-with", "heuristic,random"]) == 0
+    out = capsys.readouterr().out
+    header = next(line for line in out.splitlines() if line.strip().startswith("metric"))
+    assert header.split()[1:] == ["sac", "heuristic", "random"]
+    assert "sac vs heuristic (the evaluation protocol's rule)" in out and "hover" not in out
+    assert main(["train", "approach", "--compare-with", "heuristic,bogus"]) == 2
+    assert "expected distinct names from random,hover,heuristic,greedy" in capsys.readouterr().err
+
+
 def test_eval_takes_a_named_policy_instead_of_a_checkpoint(capsys):
     assert main(["eval", "--policy", "hover", "--scenario", "approach", "--episodes", "2", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["policy"] == "hover"
