@@ -22,6 +22,9 @@ from pathlib import Path
 QUOTED = {
     "main-job": ("README.md", "marjam", "the main job's table and training time, under the set-up commands",
                  "marjam train approach --steps 10000 --out {out}/main-job"),
+    "extended": ("README.md", "The multi-UAV scenario", "SAC on extended beside the four floors",
+                 "marjam train extended --algo sac --steps 20000 --compare-with random,hover,heuristic,greedy"
+                 " --out {out}/extended"),
     "floors": ("docs/training.md", "The methods", "heuristic, hover, random, greedy on the test seeds",
                "for p in heuristic hover random greedy; do marjam run approach --policy $p; done"),
     "budget-floors": ("docs/training.md", "Pacing a budget that binds", "the floors on the validation seeds",
