@@ -28,7 +28,7 @@ fig08_09_trajectories_<s>      SAC-CVAE's 3D trajectories and secrecy per slot (
 fig10_weights                  total secrecy and energy against w1 (w1 + w2 = 1) (Fig. 10)
 fig11_min_secrecy_multi_eve    minimum total secrecy (unclipped) with and without jamming,
                                scenarios with several Eves (Fig. 11)
-ablation                       SAC, SAC + LSTM, SAC + CVAE, SAC-CVAE (appendix)
+ablation                       SAC, SAC + LSTM, SAC-CVAE (no LSTM), SAC-CVAE (appendix)
 predictor_error                Eve position error where the Eve was not seen: LSTM against the
                                last observation held (appendix)
 pareto                         secrecy against energy over the weights, fronts and hypervolumes
@@ -69,7 +69,7 @@ LOG_STEPS_SPREAD = 4
 factor, its env-steps axis is logarithmic."""
 THOUSANDS = FuncFormatter(lambda steps, _: f"{steps / 1000:g}k" if abs(steps) >= 1000 else f"{steps:g}")
 """A linear env-steps axis's labels: six-digit budgets' labels run into each other."""
-ABLATION = {("sac", False): "SAC", ("sac", True): "SAC + LSTM", ("sac-cvae", False): "SAC + CVAE",
+ABLATION = {("sac", False): "SAC", ("sac", True): "SAC + LSTM", ("sac-cvae", False): "SAC-CVAE (no LSTM)",
             ("sac-cvae", True): "SAC-CVAE"}
 NON_NEGATIVE = frozenset({"total_secrecy_rate", "min_total_secrecy_rate", "total_energy_j", "rate_violations",
                           "interference_violations"})
@@ -90,7 +90,7 @@ CAPTIONS = {
     "fig08_09": "Figs. 8-9: SAC-CVAE's trajectories",
     "fig10": "Fig. 10: weight sensitivity",
     "fig11": "Fig. 11: minimum total secrecy rate with several Eves, jamming against non-jamming (unclipped)",
-    "ablation": "Ablation: SAC, SAC + LSTM, SAC + CVAE, SAC-CVAE",
+    "ablation": "Ablation: SAC, SAC + LSTM, SAC-CVAE (no LSTM), SAC-CVAE",
     "predictor_error": "The predictor's error where the Eve is unseen",
     "pareto": "Pareto fronts of secrecy against energy",
     "upper_bound": "Gap to the offline upper bound",
@@ -123,7 +123,7 @@ READING = {
     "fig11": "The minimum over Eves of the total secrecy rate, unclipped, with the jammers on and off, for each "
              "algorithm run both ways at the default point of a scenario with several Eves. " + _SEEDS,
     "ablation": "Total reward and total secrecy rate (clipped) of SAC and SAC-CVAE, each with and without the "
-                "LSTM predictor (SAC + CVAE is SAC-CVAE without it), at the default point otherwise. " + _SEEDS,
+                "LSTM predictor (the names the tables give them), at the default point otherwise. " + _SEEDS,
     "predictor_error": "Distance between the Eve's estimated and true positions at the slots where the LSTM "
                        "predicted her (unseen, after her first sighting), over the stored evaluation episodes of "
                        "trained runs: the LSTM's prediction against the last observation held, at the same slots "
@@ -219,10 +219,13 @@ def _seed_dots(ax, x, values, scale=1.0, width=0.8):
         ax.scatter(xi + offsets, np.asarray(vals) * scale, s=9, color="black", alpha=0.75, zorder=4, linewidths=0)
 
 
-def _annotate(ax, x, intervals, digits, scale=1.0):
-    for xi, (mean, low, high) in zip(x, intervals):
+def _annotate(ax, x, intervals, digits, values, scale=1.0):
+    """The mean written beyond the whisker's end or the farthest seed dot, whichever is farther,
+    so that no dot strikes the number through."""
+    for xi, (mean, low, high), dots in zip(x, intervals, values):
         above = mean >= 0
-        ax.annotate(f"{mean * scale:,.{digits}f}", (xi, (high if above else low) * scale),
+        end = max([high, *dots]) if above else min([low, *dots])
+        ax.annotate(f"{mean * scale:,.{digits}f}", (xi, end * scale),
                     xytext=(0, 3 if above else -3), textcoords="offset points", ha="center",
                     va="bottom" if above else "top", fontsize=7)
 
@@ -237,7 +240,7 @@ def _bars(ax, labels, members, metric, colour=None, value=None, x=None, width=0.
     ax.bar(x, [i[0] for i in intervals], width, yerr=_yerr(intervals), capsize=4, color=colour,
            edgecolor="black", linewidth=0.6, label=label, error_kw={"linewidth": 1.0})
     _seed_dots(ax, x, values, width=width)
-    _annotate(ax, x, intervals, 0 if abs(np.mean([i[0] for i in intervals])) >= 1000 else 1)
+    _annotate(ax, x, intervals, 0 if abs(np.mean([i[0] for i in intervals])) >= 1000 else 1, values)
     if ticks:
         ax.set_xticks(np.arange(len(labels)), labels, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel(_label(metric))
@@ -258,7 +261,7 @@ def _points(ax, labels, members, metric, colour, scale=KJ_PER_J, unit="kJ"):
     ax.errorbar(x, [i[0] for i in intervals], yerr=_yerr(intervals), fmt="o", markersize=7, color=colour,
                 markeredgecolor="black", ecolor="black", capsize=4, linewidth=1.0, zorder=3)
     _seed_dots(ax, x, values)
-    _annotate(ax, x, intervals, 1)
+    _annotate(ax, x, intervals, 1, values)
     low = min(min(i[1] for i in intervals), min(min(v) for v in values))
     high = max(max(i[2] for i in intervals), max(max(v) for v in values))
     bottom, top = zoomed_limits(low, high, 0.0 if metric in NON_NEGATIVE else None)
@@ -473,12 +476,15 @@ def convergence(results, out):
         spread = max(budgets) > LOG_STEPS_SPREAD * min(budgets)  # else the short runs' curves are squeezed flat
         fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels) + 0.6, 5.2), squeeze=False,
                                  sharey=True, sharex=spread)
+        lines, bands = [np.mean([r.value("total_reward") for r in rs]) for _, rs in planners], []
         for ax, (title, members) in zip(axes[0], panels):
             for method, runs in members:
                 steps, mean, low, high = _curve(runs)
                 ax.plot(steps, mean, marker="o", markersize=3, color=colours[method],
                         label=f"{method} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
                 ax.fill_between(steps, low, high, color=colours[method], alpha=0.15, linewidth=0)
+                lines += [float(np.nanmin(mean)), float(np.nanmax(mean))]
+                bands.append((method, float(np.nanmin(low)), float(np.nanmax(high))))
             for method, runs in planners:
                 colour, style = METHODS[runs[0].run.algo].style
                 ax.axhline(np.mean([r.value("total_reward") for r in runs]), color=colour, linestyle=style,
@@ -492,9 +498,18 @@ def convergence(results, out):
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+        # the axis holds every mean curve and planner line; a band one seed's dip stretches past them
+        # by more than half their range is cut at the axis, and the notes say so
+        bottom, top = min(lines), max(lines)
+        reach = 0.5 * (top - bottom or 1.0)
+        low = max(bottom - reach, min([bottom] + [b for _, b, _ in bands]))
+        high = min(top + reach, max([top] + [t for _, _, t in bands]))
+        cut = [m for m, b, t in bands if b < low or t > high]
+        axes[0][0].set_ylim(low - 0.05 * (high - low), high + 0.05 * (high - low))
         axes[0][0].set_ylabel("evaluation total reward (validation seeds)")
         fig.suptitle(f"{scenario}: convergence")
-        notes = []
+        notes = [f"The interval bands of {', '.join(dict.fromkeys(cut))} reach past the axis (a seed's dip) and are "
+                 "cut at it."] if cut else []
         present = {r.run.algo for r in point}
         missing_curves = [m for m, rs in _by_method(point) if rs[0].run.trained and not all(r.curve for r in rs)]
         notes += _missing(present, results, scenario, ("sac-cvae", *absent), "curve")
@@ -523,7 +538,8 @@ def trajectories(results, out):
             continue
         episode = load_episodes(folder)[0]
         path = episode_figure(episode, out / f"fig08_09_trajectories_{scenario}.png",
-                              title=f"{scenario}: {runs[0].method}, run seed {runs[0].run.seed}, episode seed "
+                              title=f"{scenario}: {runs[0].method} after {runs[0].run.steps:,} env steps, run seed "
+                                    f"{runs[0].run.seed}, episode seed "
                                     f"{episode.seed} (dot: start, cross: end, square: the vessel's end)")
         notes = [] if runs[0].run.algo == "sac-cvae" else \
             [f"SAC-CVAE has no stored episodes at {scenario}'s default point: {runs[0].method} is shown instead."]

@@ -429,7 +429,7 @@ def test_the_ablation_compares_its_variants_at_one_budget_never_across_budgets(t
     ablation(load_results(tmp_path), tmp_path)
     axes = drawn["ablation.png"].axes[0]
     assert axes.get_title() == "approach, 10,000 env steps: ablation"
-    assert [t.get_text() for t in axes.get_xticklabels()] == ["SAC", "SAC + LSTM", "SAC + CVAE", "SAC-CVAE"]
+    assert [t.get_text() for t in axes.get_xticklabels()] == ["SAC", "SAC + LSTM", "SAC-CVAE (no LSTM)", "SAC-CVAE"]
 
 
 def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_pooled(tmp_path):
