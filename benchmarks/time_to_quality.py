@@ -395,7 +395,12 @@ def figure(by):
                         fontsize=8, color="0.3")
         ax.set(title=f"{scenario}: evaluation (validation seeds) against wall-clock", xlabel="wall-clock (min)",
                ylabel="mean total reward (no unit)")
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+    legend = {}  # one legend for both panels, every subject once: two side by side ran into each other
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, handle)
+    fig.legend(legend.values(), legend.keys(), fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3,
+               frameon=False)
     write_figure(fig, FIGURE, bbox_inches="tight")  # the legend sits under the axes
     print(f"\nfigure: {FIGURE}")
 
