@@ -4,7 +4,8 @@
 
 Each entry below names the page (README.md or a page under docs/) and the section of it, by its
 heading, that quotes it, and what it quotes (tests/docs/test_readme.py checks that the page and the
-heading exist).  Run it (all of it, about 40 minutes on 2 cores with nothing else running)
+heading exist).  The examples' docstrings quote only their own episode's scores, and
+tests/docs/test_examples.py checks those against what each example prints, on every test run.  Run it (all of it, about 40 minutes on 2 cores with nothing else running)
 whenever a change can move a quoted number: the model or its defaults, a learner, the trainer,
 the evaluation, or the policies.  Run folders go under `--out` (default a fresh temporary
 folder), so the README's own `runs/` is left alone.  The timings printed are wall-clock of this

@@ -48,3 +48,19 @@ def test_sb3_sac_example_trains_and_prints_marjams_evaluation():
     assert "trained SAC for 300 steps" in out
     assert "policy sb3-sac: 2 episodes (seeds 1000-1001)" in out
     assert "total secrecy rate" in out and "bit/s/Hz" in out and "MU rate violations" in out
+
+
+@pytest.mark.parametrize("name", ["quickstart.py", "extended_scenario.py"])
+def test_what_an_examples_docstring_says_its_episode_scores_is_what_it_prints(name):
+    """The docstring's "What to expect" numbers for the script's own episode (a total reward, a
+    total or minimum total secrecy rate) are what the script prints, to the digit quoted."""
+    import ast
+    import re
+
+    doc = " ".join(ast.get_docstring(ast.parse((EXAMPLES / name).read_text())).split())
+    expected = re.findall(r"(?:total reward|total secrecy(?: rate)?) of (-?[\d,]+\.\d)", doc)
+    assert len(expected) == 2, doc
+    out = run_example(name)
+    printed = [float(x.replace(",", "")) for x in re.findall(r"(?:total reward|total secrecy rate) (-?[\d,]+\.\d+)", out)]
+    for quoted in expected:
+        assert any(abs(value - float(quoted)) <= 0.05 for value in printed), (quoted, printed)
