@@ -380,8 +380,9 @@ def results_page(results, sections, figures, figure_prefix, notes="", captions=N
     body.append("## Figures\n")
     for name in figures:
         title = next((c for prefix, c in CAPTIONS.items() if name.startswith(prefix)), name)
-        if name.startswith(PER_SCENARIO):
-            title += f", {name[:-len('.png')].rsplit('_', 1)[1]}"
+        prefix = next((p for p in PER_SCENARIO if name.startswith(p)), None)
+        if prefix:  # <prefix>_<what>_<scenario>.png, the scenario's name its own underscores and all
+            title += f", {name[len(prefix) + 1:-len('.png')].split('_', 1)[1]}"
         text = captions.get(name) or caption(name)
         body.append(f"### {title}\n\n![{title}]({figure_prefix}{name})\n\n*{text}*\n")
     if skipped:

@@ -522,3 +522,13 @@ def test_a_planner_whose_runs_are_alike_is_one_run_spread_over_its_episodes(tmp_
     table = summary_markdown(list(rows.values()))
     assert "| approach | Hover | 0.6 / 0.4 | not trained | 1 run (3 alike) |" in table
     assert "| approach | Random | 0.6 / 0.4 | not trained | 3 |" in table
+
+
+def test_a_per_scenario_figures_heading_names_a_scenario_with_underscores_whole(tmp_path):
+    from marjam.analysis.report import results_page
+
+    _paper_grid(tmp_path)
+    page = results_page(load_results(tmp_path), {}, ["fig04_05_objectives_random_walk.png",
+                                                     "fig06_07_convergence_approach.png"], "f/")
+    assert "### Figs. 4-5: objectives by method, random_walk\n" in page
+    assert "### Figs. 6-7: convergence, approach\n" in page
