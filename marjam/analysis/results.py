@@ -143,15 +143,24 @@ their rows are not today's defaults, and no row pools them with runs that are.""
 
 
 def _name_variants(results):
-    """Runs with different settings are different methods: the runs at the defaults keep the
-    method's name, every other's adds what it changed (a named configuration, `NAMED`, by its
-    name), alone at its grid point or not, so no row ever pools two configurations and none passes
-    for the defaults."""
+    """Runs at one grid point (scenario, method, weights, budget) with different settings are
+    different methods: the runs at the defaults keep the method's name, the others' names add
+    what they changed, so no row ever pools two configurations.  A named configuration (`NAMED`:
+    a preset, an older update) is in a run's name wherever it is; other settings only where runs
+    at other settings share the grid point, for an experiment's own settings (a tiny budget's
+    copies and warm-up, say) are its defaults when nothing else ran there."""
+    points = {}
     for result in results:
         named = [NAMED[k].format(v) for k, v in result.settings.items() if k in NAMED]
         result.named = f" ({', '.join(named)})" if named else ""
-        changed = {k: v for k, v in result.settings.items() if k not in NAMED}
-        result.variant = f" ({settings_text(changed)})" if changed else ""
+        points.setdefault(group_key(result), {}).setdefault(_canonical(result.settings), []).append(result)
+    for variants in points.values():
+        if len(variants) < 2:
+            continue
+        for members in variants.values():
+            changed = {k: v for k, v in members[0].settings.items() if k not in NAMED}
+            for result in members:
+                result.variant = f" ({settings_text(changed)})" if changed else ""
 
 
 def mean_ci95(values):

@@ -532,12 +532,3 @@ def test_a_per_scenario_figures_heading_names_a_scenario_with_underscores_whole(
                                                      "fig06_07_convergence_approach.png"], "f/")
     assert "### Figs. 4-5: objectives by method, random_walk\n" in page
     assert "### Figs. 6-7: convergence, approach\n" in page
-
-
-def test_runs_at_other_settings_are_named_by_them_even_alone_at_their_grid_point(tmp_path):
-    from marjam.learning.algorithms import algo_config_for
-
-    config = dataclasses.asdict(algo_config_for("sac-cvae", {"zeta_value": "behaviour"}))
-    _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, 0), {"total_reward": 1.0},
-               train={"eval_episodes": 10}, algo_config=config)
-    assert [row["method"] for row in summary_rows(load_results(tmp_path))] == ["SAC-CVAE (zeta_value behaviour)"]
