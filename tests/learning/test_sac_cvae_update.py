@@ -47,7 +47,7 @@ def test_lambda_is_taken_on_the_q_less_the_entropy_bonus_the_soft_critic_carries
         sac_cvae = agent(lambda_without_bonus=without, initial_alpha=0.5)
         _, q_new, log_prob, stats, _ = policy_terms(sac_cvae)
         gamma, alpha = sac_cvae.config.gamma, 0.5
-        bonus = gamma * alpha * -log_prob.mean() / (1 - gamma) if without else 0.0
+        bonus = gamma * alpha * -log_prob.detach().mean() / (1 - gamma) if without else 0.0
         assert stats["q_weight"] == pytest.approx(2.5 / float((q_new.detach() - bonus).abs().mean()), rel=1e-5)
 
 
