@@ -80,10 +80,9 @@ class SACCVAEConfig(SACConfig):
 
     The first four are the update as the paper describes it, with its actor learning
     (docs/MODEL.md, "Algorithms"; ``experiments/configs/sac-cvae-learning-actor.yaml`` sets them);
-    the last two go beyond the paper.  Their defaults are still the update of 27b71ef, where the
-    actor contributes nothing, until the screen over 5 seeds on approach and retreat decides
-    (benchmarks/README.md, "SAC-CVAE's actor"): on the seeds it has run, the learning actor is
-    below it."""
+    the last two go beyond the paper.  Their defaults are the update of 27b71ef, where the actor
+    contributes nothing: over 5 seeds on approach and retreat the learning actor is not above it
+    (below in the mean on approach, level on retreat; benchmarks/README.md, "SAC-CVAE's actor")."""
 
     use_cvae: bool = True
     alpha_lr: float | None = setting(None, gt=0, le=1, legacy=None)
