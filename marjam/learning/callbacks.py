@@ -100,9 +100,8 @@ def _next_multiple(steps, every):
 def final_env_steps(run):
     """The env steps a `RunStart`'s run ends at: its copies step together, so the budget rounded up
     to a whole number of steps of them (10,016 for 10,000 over 32 copies)."""
-    copies = len(run.starting)
-    return run.env_steps + -(-(run.steps - run.env_steps) // copies) * copies if run.steps > run.env_steps \
-        else run.env_steps
+    copies, left = len(run.starting), max(0, run.steps - run.env_steps)
+    return run.env_steps + -(-left // copies) * copies
 
 
 class ProgressBar(Callback):

@@ -190,7 +190,7 @@ class SAC(ActorCritic):
         value = self.value(state).squeeze(-1)
         q_buffer = self.q(state, batch["action"])
         q_target = self._td_target(batch)
-        losses, q_new, log_prob, stats, _ = self._policy_losses(batch, x, value, q_buffer, alpha)
+        losses, q_new, log_prob, stats, _ = self._policy_losses(batch, x, value, q_buffer, alpha, q_target)
 
         # J_V (Eq. 22): V(s) towards E_{a ~ pi}[min Q(s, a) - alpha log pi]
         value_loss = 0.5 * ((value - (q_new - alpha * log_prob).detach()) ** 2).mean()
@@ -213,10 +213,12 @@ class SAC(ActorCritic):
         return batch["reward"] + self.config.gamma * (1.0 - batch["done"]) * \
             self.value_target(batch["next_state"]).squeeze(-1)
 
-    def _policy_losses(self, batch, x, value, q_buffer, alpha):
+    def _policy_losses(self, batch, x, value, q_buffer, alpha, q_target=None):
         """The policy's losses by name ('actor_loss': J_pi), and from the same sample what J_V and
         the temperature need: min Q(s, a ~ pi) and the summed log pi [B]; its statistics; and
-        what `diagnostics` reads: the actor loss's terms per sample, and zeta where there is one."""
+        what `diagnostics` reads: the actor loss's terms per sample, and zeta where there is one.
+        `q_target`: the batch's TD targets where the caller has them (SAC-CVAE's behaviour value
+        regresses on them; computed if not given)."""
         with frozen(self.q):  # the actor's loss moves the actor only
             # a ~ pi(.|s)
             actions, log_prob = self._actors(x)
@@ -314,14 +316,15 @@ class SACCVAE(SAC):
         return action, log_prob
 
     # --- learning -------------------------------------------------------------
-    def _policy_losses(self, batch, x, value, q_buffer, alpha):
+    def _policy_losses(self, batch, x, value, q_buffer, alpha, q_target=None):
         """The refined J_pi and, for the first K updates, J_C (Algorithm 2), with the batch's mean
         condition and behaviour-cloning term (what the refined J_pi saw) among the statistics."""
         cfg, action = self.config, batch["action"]
         losses = {}
         if cfg.zeta_value == "behaviour":  # V_b(s) -> the buffer's TD target r + gamma V_target(s'), as Q(s, a)
             behaviour = self.behaviour_value(batch["state"]).squeeze(-1)
-            losses["behaviour_value_loss"] = 0.5 * ((behaviour - self._td_target(batch)) ** 2).mean()
+            target = self._td_target(batch) if q_target is None else q_target  # `update` has it already
+            losses["behaviour_value_loss"] = 0.5 * ((behaviour - target) ** 2).mean()
             value = behaviour
         with torch.no_grad():
             # zeta = tanh(Q(s, a) - V(s)) (Eq. 26), from the centralised critics
