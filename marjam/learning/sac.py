@@ -89,11 +89,11 @@ class SACCVAEConfig(SACConfig):
     """Adam learning rate of the temperature; None: `lr`'s.  Adam moves log alpha by about its
     learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
     steps) alpha can fall only from 0.1 to 0.024 and the latent entropy never leaves its maximum;
-    3e-3 lets it reach its target within a run (measured: 1.8 nats at 20,000 env steps)."""
+    3e-3 lets it reach its target within a run (benchmarks/README.md, "SAC-CVAE's actor")."""
     regulariser: Literal["sum", "mean"] = setting("sum", legacy="sum")
     """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
     mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
-    extended) outweighs the Q term 7 to 14 times (measured)."""
+    extended) outweighs the Q term several times over (benchmarks/README.md, "SAC-CVAE's actor")."""
     lambda_without_bonus: bool = setting(False, legacy=False)
     """lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q carries taken out
     (gamma alpha H / (1 - gamma), H the batch's latent entropy), as A2PO's critic has none;
