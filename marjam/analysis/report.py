@@ -11,7 +11,9 @@ single seed).  ``RESULTS/report/`` receives:
 - ``pareto.csv`` and ``pareto.md``: each algorithm's Pareto front of total secrecy rate against
   total energy over the weights it was run with, and its hypervolume (`marjam.analysis.pareto`);
 - ``upper_bound.csv`` and ``upper_bound.md`` when runs carry an offline upper bound
-  (`marjam.analysis.upper_bound`): each method's gap to it;
+  (`marjam.analysis.upper_bound`): each method's gap to it and its percentage of it; the bounds
+  themselves are kept in ``report/upper_bounds/``, one file per episode and scenario content, so
+  that a later report (or another method's run of the same episode) reuses them;
 - one PNG per figure of `marjam.analysis.figures` that the runs have data for;
 - ``RESULTS.md``: all of the above as one page, opening with the training budget, the seeds and
   how many claims the runs decide, each figure with a caption saying what it shows and what is
@@ -56,6 +58,8 @@ from .results import (
 )
 
 REPORT_DIR = "report"
+BOUND_CACHE_DIR = "upper_bounds"
+"""Under ``report/``: the offline upper bounds by episode key (`marjam.analysis.upper_bound`)."""
 SUMMARY_WIDTH = 118
 """The widest line `summary_lines` prints."""
 
@@ -154,7 +158,8 @@ def pareto_rows(results):
 
 def upper_bound_rows(results):
     """Per group whose runs carry an upper bound: the policy's deterministic total reward, the
-    bound's, and the gap, means with 95% intervals over seeds."""
+    bound's, the gap, and the policy's share of the bound (percent, each run's own ratio),
+    means with 95% intervals over seeds."""
     rows = []
     for (scenario, method, w1, w2, steps), members in groups(results).items():
         bounded = [m for m in members if m.upper_bound is not None]
@@ -163,59 +168,103 @@ def upper_bound_rows(results):
         row = {"scenario": scenario, "method": method, "w_secrecy": w1, "steps": steps, "seeds": len(bounded)}
         for key, values in (("policy_reward", [m.upper_bound["start"]["total_reward"] for m in bounded]),
                             ("bound_reward", [m.upper_bound["total_reward"] for m in bounded]),
-                            ("gap", [m.upper_bound["gap"] for m in bounded])):
+                            ("gap", [m.upper_bound["gap"] for m in bounded]),
+                            ("percent_of_bound", [100.0 * m.upper_bound["start"]["total_reward"]
+                                                  / m.upper_bound["total_reward"]
+                                                  if m.upper_bound["total_reward"] > 0 else math.nan
+                                                  for m in bounded])):
             row[f"{key}_mean"], row[f"{key}_ci95"] = mean_ci95(values)
         rows.append(row)
     return rows
 
 
-def bound_run(folder, run, max_iterations=None):
-    """Compute and write ``folder/upper_bound.json``: the offline upper bound of the run's first
-    evaluation episode (`marjam.analysis.upper_bound`, at most `max_iterations` optimiser iterations,
-    default its own); returns its dict."""
+def bound_runs(todo, max_iterations=None, cache=None):
+    """Compute the offline upper bound of the first evaluation episode of each run of `todo`
+    (``[(folder, run)]``, runs of one scenario content), all in one batch of
+    `marjam.analysis.upper_bound.upper_bounds` (at most `max_iterations` optimiser iterations,
+    default its own; bounds kept in the `cache` folder), and write each ``folder/upper_bound.json``;
+    returns their dicts, in order."""
     import torch
 
     from ..episodes import load_episodes
     from ..experiments import run_scenario
-    from .upper_bound import DEFAULT_MAX_ITERATIONS, upper_bound
+    from .upper_bound import CACHE_VERSION, DEFAULT_MAX_ITERATIONS, upper_bounds
 
     torch.set_num_threads(1)
-    episode = load_episodes(Path(folder) / "episodes")[0]
-    bound = upper_bound(run_scenario(run), episode, max_iterations or DEFAULT_MAX_ITERATIONS).to_dict()
-    bound["episode_seed"] = episode.seed
-    write_json(Path(folder) / UPPER_BOUND_FILE, bound)  # checksummed, atomic
-    return bound
+    episodes = [load_episodes(Path(folder) / "episodes")[0] for folder, _ in todo]
+    bounds = upper_bounds(run_scenario(todo[0][1]), episodes, max_iterations or DEFAULT_MAX_ITERATIONS,
+                          cache=cache)
+    out = []
+    for (folder, _), episode, bound in zip(todo, episodes, bounds):
+        record = bound.to_dict() | {"episode_seed": episode.seed, "solver_version": CACHE_VERSION}
+        write_json(Path(folder) / UPPER_BOUND_FILE, record)  # checksummed, atomic
+        out.append(record)
+    return out
 
 
 def runs_to_bound(results):
-    """The runs the report bounds: each scenario's default point with jamming on (the methods
-    compared in Figs. 4-5), those with stored episodes."""
+    """The runs the report bounds: each scenario's default point with jamming on (every method
+    compared in Figs. 4-5, each at its largest budget), those with stored episodes."""
     chosen = []
     for scenario in scenarios_of(results):
         chosen += [r for r in default_point(results, scenario, True) if (r.folder / "episodes").is_dir()]
     return chosen
 
 
-def compute_upper_bounds(results, workers=None, progress=True, max_iterations=None):
-    """Bound every run of `runs_to_bound` that has no ``upper_bound.json`` yet, `workers` at a time
-    on a process pool (default one per CPU); the results gain their `upper_bound`."""
+def _current(bound):
+    from .upper_bound import CACHE_VERSION
+
+    return bound is not None and bound.get("solver_version") == CACHE_VERSION
+
+
+def compute_upper_bounds(results, workers=None, progress=True, max_iterations=None, cache=None):
+    """Bound every run of `runs_to_bound` whose ``upper_bound.json`` is missing or from an older
+    solver: one batch per scenario content, `workers` batches at a time on a process pool
+    (default one per CPU), bounds kept in the `cache` folder.  Then every run of one episode
+    (`marjam.analysis.upper_bound.episode_key`) is measured against the highest bound any of them
+    reached, so that no method's number depends on whose trajectory found it.  The results gain
+    their `upper_bound`."""
     import os
     import sys
     from concurrent.futures import as_completed
 
     from tqdm import tqdm
 
+    from ..experiments import run_scenario
     from ..experiments.pools import process_pool  # workers that die with this process
+    from ..files import content_digest
 
-    todo = [r for r in runs_to_bound(results) if r.upper_bound is None]
-    if not todo:
-        return
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    with process_pool(workers) as pool:
-        futures = {pool.submit(bound_run, r.folder, r.run, max_iterations): r for r in todo}
-        for future in tqdm(as_completed(futures), total=len(todo), desc="upper bounds", unit="run",
-                           disable=not progress, file=sys.stderr):
-            futures[future].upper_bound = future.result()
+    chosen = runs_to_bound(results)
+    batches = {}
+    for r in chosen:
+        if not _current(r.upper_bound):
+            batches.setdefault(content_digest(run_scenario(r.run).to_dict()), []).append(r)
+    if batches:
+        workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
+        with process_pool(workers) as pool:
+            futures = {pool.submit(bound_runs, [(r.folder, r.run) for r in batch], max_iterations, cache): batch
+                       for batch in batches.values()}
+            for future in tqdm(as_completed(futures), total=sum(map(len, batches.values())), desc="upper bounds",
+                               unit="run", disable=not progress, file=sys.stderr):
+                for r, bound in zip(futures[future], future.result()):
+                    r.upper_bound = bound
+    _share_the_best_bound([r for r in chosen if _current(r.upper_bound)])
+
+
+def _share_the_best_bound(runs):
+    """Runs whose episodes share a key take the highest bound among them (rewriting their files)."""
+    best = {}
+    for r in runs:
+        key = r.upper_bound["key"]
+        if key not in best or r.upper_bound["total_reward"] > best[key]["total_reward"]:
+            best[key] = r.upper_bound
+    for r in runs:
+        top = best[r.upper_bound["key"]]
+        if top["total_reward"] > r.upper_bound["total_reward"]:
+            own = r.upper_bound["start"]
+            r.upper_bound = {**top, "start": own, "gap": top["total_reward"] - own["total_reward"],
+                             "improved": top["total_reward"] > own["total_reward"]}
+            write_json(r.folder / UPPER_BOUND_FILE, r.upper_bound)
 
 
 def _write_table(out, name, rows, markdown, written):
@@ -270,10 +319,10 @@ def build_report(results_dir, upper_bounds=True, workers=None, progress=True, pa
     notes = read_text(notes, "notes file", MAX_NOTES_BYTES, error=InvalidInput) if notes is not None else ""  # before any work
     copies = {}
     results = load_results(results_dir, copies)
-    if upper_bounds:
-        compute_upper_bounds(results, workers, progress, bound_iterations)
     results_dir = [Path(d) for d in (results_dir if isinstance(results_dir, (list, tuple)) else [results_dir])]
     out = results_dir[0] / REPORT_DIR
+    if upper_bounds:
+        compute_upper_bounds(results, workers, progress, bound_iterations, cache=out / BOUND_CACHE_DIR)
     out.mkdir(exist_ok=True)
     with folder_lock(out, "the report folder"):  # one `marjam report` at a time writes it
         written, sections = {}, {}
@@ -461,9 +510,13 @@ def pareto_markdown(rows):
 def upper_bound_markdown(rows):
     lines = [[r["scenario"], r["method"], f"{r['w_secrecy']:g}", f"{r['steps']:,}" if r["steps"] else "not trained",
               r["seeds"], _cell(r["policy_reward_mean"], r["policy_reward_ci95"], 1),
-              _cell(r["bound_reward_mean"], r["bound_reward_ci95"], 1), _cell(r["gap_mean"], r["gap_ci95"], 1)]
+              _cell(r["bound_reward_mean"], r["bound_reward_ci95"], 1), _cell(r["gap_mean"], r["gap_ci95"], 1),
+              _cell(r["percent_of_bound_mean"], r["percent_of_bound_ci95"], 1)]
              for r in rows]
-    return ("Total reward of the first evaluation episode with fading off and the Eve and vessel tracks known "
-            "(`marjam.analysis.upper_bound`): the policy's own trajectory, the optimum warm-started from it, and the gap.\n\n"
-            + table(["scenario", "method", "w1", "budget (env steps)", "seeds", "policy", "upper bound", "gap"],
-                    lines, "markdown"))
+    return ("Total reward of the first evaluation episode (seed 1000) with fading off and the Eve and vessel tracks "
+            "known (`marjam.analysis.upper_bound`): the policy's own trajectory under that model, the bound (the "
+            "best optimum over warm starts from the heuristic's, greedy's, hover's, random policies' and every "
+            "method's own trajectories, so that every method of a scenario is measured against one number), the "
+            "gap, and the policy's total as a percentage of the bound.\n\n"
+            + table(["scenario", "method", "w1", "budget (env steps)", "seeds", "policy", "upper bound", "gap",
+                     "% of bound"], lines, "markdown"))

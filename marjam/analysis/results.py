@@ -33,7 +33,7 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
                  "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
 """The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
 UPPER_BOUND_FILE = "upper_bound.json"
-"""A run's cached offline upper bound (`bound_run`)."""
+"""A run's cached offline upper bound (`marjam.analysis.report.bound_runs`)."""
 
 
 

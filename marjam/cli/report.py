@@ -42,7 +42,7 @@ def add_report(subparsers):
     p.add_argument("--workers", type=int_at_least(1), metavar="W",
                    help="upper bounds computed at once (default: one per CPU)")
     p.add_argument("--upper-bound-iterations", type=int_at_least(1), metavar="N",
-                   help="optimiser iterations per upper bound (default 5000: about 10-20 s a run)")
+                   help="L-BFGS-B iterations of each warm start of an upper bound (default 1000)")
     p.add_argument("--page", metavar="FILE.md",
                    help="also write the results page there, its figures copied into a folder beside it "
                         "(docs/RESULTS.md: docs/results/)")

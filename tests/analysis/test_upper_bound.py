@@ -16,7 +16,10 @@ from marjam.analysis.upper_bound import (
     actions_for,
     constraint_violations,
     deterministic_objective,
+    episode_key,
     upper_bound,
+    upper_bounds,
+    warm_starts,
 )
 from marjam.physics import autograd
 from marjam.physics.channels import (
@@ -93,7 +96,7 @@ BOUND_CALL_S = []
 @pytest.fixture(scope="module")
 def bound(scenario, hover_episode):
     begun = time.perf_counter()
-    result = upper_bound(scenario, hover_episode, max_iterations=1500)
+    result = upper_bound(scenario, hover_episode, max_iterations=600)
     BOUND_CALL_S.append(time.perf_counter() - begun)
     return result
 
@@ -211,7 +214,7 @@ def test_upper_bound_beats_its_start_and_reports_the_gap(scenario, hover_episode
     assert bound.improved
     assert bound.total_reward > start["total_reward"] + 10.0  # hovering leaves a lot on the table
     assert bound.gap == pytest.approx(bound.total_reward - start["total_reward"])
-    assert 0 < bound.iterations <= 1500
+    assert 0 < bound.iterations <= 600
     assert 0.9 * BOUND_CALL_S[-1] <= bound.wall_s <= BOUND_CALL_S[-1]  # the call's own time, in seconds
 
 
@@ -232,8 +235,9 @@ def test_upper_bound_solution_keeps_every_hard_constraint(scenario, hover_episod
     np.testing.assert_array_equal(eve, np.broadcast_to(s.eves[0].start, eve.shape))  # never pushed
     distance = np.linalg.norm(pos[1:, 0] - eve, axis=-1)
     assert distance.min() >= c.eve_min_distance_to_alice_m * (1 - 1e-6)
-    # the security distance is what holds Alice back from the MU: it binds
-    assert distance.min() == pytest.approx(c.eve_min_distance_to_alice_m, rel=1e-3)
+    # the security distance is what holds Alice back from the MU: it binds (at the fixture's 600
+    # iterations the optimum comes to within 0.5% of it)
+    assert distance.min() == pytest.approx(c.eve_min_distance_to_alice_m, rel=5e-3)
     assert bound.max_constraint_violation <= 1e-6
     assert max(constraint_violations(scenario, hover_episode, pos, power).values()) <= 1e-6
 
@@ -254,12 +258,69 @@ def test_upper_bound_without_jamming_optimises_alice_alone(scenario):
     assert total == pytest.approx(result.total_reward, rel=1e-6)
 
 
-def test_upper_bound_with_no_iterations_returns_its_start(scenario, random_episode):
+def test_upper_bound_with_no_iterations_is_the_best_of_its_warm_starts(scenario, random_episode):
     result = upper_bound(scenario, random_episode, max_iterations=0)
-    assert not result.improved and result.gap == 0.0 and result.iterations == 0
-    assert result.total_reward == result.start["total_reward"]
-    np.testing.assert_array_equal(result.positions_m, random_episode.uav_pos)
-    np.testing.assert_array_equal(result.powers_w, random_episode.uav_power_w)
+    assert result.iterations == 0
+    starts = warm_starts(scenario, random_episode)
+    assert [label for label, _, _ in starts][:1] == ["random"]  # the episode's own first, by its policy
+    assert {"heuristic", "greedy", "hover", "random 1", "random 2"} <= {label for label, _, _ in starts}
+    assert result.warm_starts.keys() == {label for label, _, _ in starts}
+    feasible = [v for v in result.warm_starts.values() if v is not None]
+    assert len(feasible) >= 2  # the heuristic's pushes the static Eve away, so its start breaks the distance
+    assert result.total_reward == pytest.approx(max(feasible), rel=1e-12)
+    assert result.total_reward >= result.start["total_reward"]
+    own = warm_starts(scenario, random_episode)[0]
+    np.testing.assert_array_equal(own[1], random_episode.uav_pos)
+    np.testing.assert_array_equal(own[2], random_episode.uav_power_w)
+
+
+class AliceStillRandomRest(RandomPolicy):
+    """Random actions, but Alice keeps her place (so she never pushes the Eve away)."""
+
+    def act(self, obs_alice, obs_bobs, state):
+        actions = super().act(obs_alice, obs_bobs, state)
+        actions[:, 0, :3] = 0.0
+        return actions
+
+
+@pytest.mark.slow
+def test_the_bound_of_an_episode_does_not_depend_on_whose_trajectory_came_with_it(scenario, hover_episode, bound,
+                                                                                tmp_path):
+    other = record(scenario, AliceStillRandomRest(2, seed=5))
+    np.testing.assert_array_equal(other.eve_pos, hover_episode.eve_pos)  # the same tracks ...
+    assert np.abs(other.uav_pos - hover_episode.uav_pos).max() > 10.0  # ... another trajectory
+    assert episode_key(scenario, other, 600) == episode_key(scenario, hover_episode, 600)
+    from_hover, from_other = bound, upper_bound(scenario, other, max_iterations=600)  # the fixture's 600
+    assert from_other.total_reward == pytest.approx(from_hover.total_reward, rel=0.01)
+    assert from_other.start != from_hover.start  # each measured from its own trajectory
+    # with a cache, each later episode of the key starts from its own trajectory only, and the
+    # highest bound found is every method's
+    first = upper_bound(scenario, hover_episode, max_iterations=600, cache=tmp_path)
+    second = upper_bound(scenario, other, max_iterations=600, cache=tmp_path)
+    assert second.key == first.key and second.total_reward >= first.total_reward
+    assert set(second.warm_starts) == set(first.warm_starts) | {"random"}
+    for episode in (hover_episode, other):
+        again = upper_bound(scenario, episode, max_iterations=600, cache=tmp_path)
+        assert again.iterations == 0 and again.total_reward == second.total_reward
+
+
+def test_a_cached_bound_is_kept_apart_by_scenario_content(scenario, hover_episode, tmp_path):
+    heavier = replace_in(scenario, **{"reward.w_secrecy": 0.9, "reward.w_energy": 0.1})
+    assert episode_key(scenario, hover_episode) != episode_key(heavier, hover_episode)
+    upper_bound(scenario, hover_episode, max_iterations=0, cache=tmp_path)
+    upper_bound(heavier, hover_episode, max_iterations=0, cache=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 2
+
+
+def test_episodes_are_bounded_in_one_batch_each_against_its_own_tracks(scenario, hover_episode, random_episode):
+    moved = dc.replace(hover_episode, arrays={**hover_episode.arrays, "eve_pos": hover_episode.eve_pos + 30.0})
+    together = upper_bounds(scenario, [hover_episode, moved, random_episode], max_iterations=0)
+    alone = [upper_bound(scenario, e, max_iterations=0) for e in (hover_episode, moved, random_episode)]
+    assert [b.key for b in together] == [b.key for b in alone]
+    assert together[0].key != together[1].key  # other Eve tracks: another bound
+    for batched, single in zip(together, alone):
+        assert batched.total_reward == pytest.approx(single.total_reward, rel=1e-12)
+        assert batched.start == single.start
 
 
 def test_upper_bound_to_dict_is_json_with_units_in_its_keys(bound):

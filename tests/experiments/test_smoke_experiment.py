@@ -38,3 +38,10 @@ def test_the_smoke_experiment_runs_and_its_report_draws_every_figure(tmp_path, c
         assert f"| {method} |" in summary
     bound = json.loads(next(out.glob("approach-sac-cvae-n256-seed0-*")).joinpath("upper_bound.json").read_text())
     assert bound["total_reward"] >= bound["start"]["total_reward"]
+    # every method of a scenario is measured against one bound, kept in the report's cache
+    for scenario in ("approach", "retreat", "extended"):
+        bounds = [json.loads(f.read_text()) for f in out.glob(f"{scenario}-*/upper_bound.json")]
+        assert len(bounds) >= 2 and len({b["total_reward"] for b in bounds}) == 1, scenario
+        assert all(b["total_reward"] >= b["start"]["total_reward"] for b in bounds)
+    assert len(list((report / "upper_bounds").glob("*.json"))) == 3
+    assert "% of bound" in (report / "upper_bound.md").read_text()
