@@ -167,8 +167,9 @@ def _train_locked(args, stack):
         resolved = trainer.config
         print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
               f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
-              f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}); "
-              f"run folder {out}{taken}", file=sys.stderr)
+              f"{trainer.algo_config.gamma:g}{', fair-share input on' if resolved.budget_share else ''}"
+              + (f", replay buffer {resolved.buffer_size:,} transitions, {trainer.buffer_bytes() / 2 ** 30:.2f} GiB"
+                 if trainer.buffer_bytes() else "") + f"); run folder {out}{taken}", file=sys.stderr)
     result = trainer.train()
     ends = result["policy_env_steps"]
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'} (latest)" + (

@@ -96,6 +96,7 @@ def _train_run(plan, folder, train):
     from ..runs.settings import TrainConfig
 
     run, scenario = plan.run, plan.scenario
+    buffer_size = None  # the replay capacity an off-policy learner of marjam's ran with
     config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
                             "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
     torch.set_num_threads(config.threads)
@@ -108,6 +109,7 @@ def _train_run(plan, folder, train):
         trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
         trainer.train()
         policy, policy_env_steps = trainer.policy(), trainer.ends_with
+        buffer_size = trainer.config.buffer_size
     else:
         policy, scenario = make_policy(run.algo, scenario, seed=run.seed)
         policy_env_steps = 0  # no training made it
@@ -117,17 +119,19 @@ def _train_run(plan, folder, train):
     for episode in recorder.episodes:
         save_episode(episode, folder / "episodes")
     result = write_eval(folder, result, policy_env_steps)  # the one eval.json shape, whoever trained
-    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result))  # last: the run finished
+    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result, buffer_size))  # last: done
     return result
 
 
-def run_record(plan, train, train_s, result):
+def run_record(plan, train, train_s, result, buffer_size=None):
     """What ``run.json`` holds: the grid point, the folder's name, the identity and the
-    configuration it hashes, the training time (s) and the final evaluation."""
-    return {"run": asdict(plan.run), "name": plan.folder, "identity": plan.identity,
-            "scenario": plan.scenario.to_dict(), "train": dict(train),
-            "algo_config": None if plan.algo_config is None else asdict(plan.algo_config),
-            "train_s": train_s, "eval": result}
+    configuration it hashes, the training time (s), the final evaluation and, for an off-policy
+    learner, the replay capacity it ran with (transitions: the default is sized to the memory)."""
+    record = {"run": asdict(plan.run), "name": plan.folder, "identity": plan.identity,
+              "scenario": plan.scenario.to_dict(), "train": dict(train),
+              "algo_config": None if plan.algo_config is None else asdict(plan.algo_config),
+              "train_s": train_s, "eval": result}
+    return record if buffer_size is None else record | {"replay_buffer_transitions": buffer_size}
 
 
 def run_experiment(experiment, out, workers=None, progress=True, ray_address=None, use_ray=False):

@@ -61,7 +61,13 @@ from ..runs.folder import (
     write_metrics,
 )
 from ..runs.lock import folder_lock
-from ..runs.settings import TrainConfig, flag, resolve_train_config
+from ..runs.settings import (
+    BUFFER_MEMORY_SHARE,
+    DEFAULT_BUFFER_SIZE,
+    TrainConfig,
+    flag,
+    resolve_train_config,
+)
 from ..scenario import Scenario, load_scenario
 from ..sim.layout import uav_names
 from ..sim.simulator import BatchedSimulator
@@ -97,7 +103,9 @@ class Trainer:
             config = parse_config(TrainConfig, asdict(config or TrainConfig()), "training config")
             self.config = config = resolve_train_config(config, self.scenario)
             self.algo_config = algo_config or algo_config_for(config.algo)
-            check_memory(self._buffer_bytes(), config, resolve_device(config.device))  # before the predictor's fitting
+            if config.buffer_size is None:
+                self.config = config = self._fitted_buffer(config, progress)
+            check_memory(self.buffer_bytes(), config, resolve_device(config.device))  # before the predictor's fitting
             torch.manual_seed(config.seed)
             torch.set_num_threads(config.threads)
             predictor = None
@@ -127,7 +135,7 @@ class Trainer:
         """The run's identity, drawn at its start (not from any seeded generator) and saved in its
         checkpoints and its replay buffer: a buffer is taken only for its own run's checkpoint."""
         weights = sum(p.numel() * p.element_size() for p in self.agent.parameters())
-        check_memory(self._buffer_bytes() + 4 * weights, self.config, self.device)  # weights, grads, Adam's two
+        check_memory(self.buffer_bytes() + 4 * weights, self.config, self.device)  # weights, grads, Adam's two
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
         self.resume_note = None
         self.stats, self.wall_s, self.eval_s = {}, 0.0, 0.0
@@ -140,15 +148,32 @@ class Trainer:
         self.ends_with = None
         """The env step of the policy the run ends with (`TrainConfig.final_policy`)."""
 
-    def _buffer_bytes(self):
-        """The replay buffer's bytes at full capacity (0 for an on-policy algorithm)."""
+    def buffer_bytes(self, capacity=None):
+        """The replay buffer's bytes at full capacity, or at `capacity` transitions (0 for an
+        on-policy algorithm)."""
         if algorithm(self.config.algo).agent_class.on_policy:
             return 0
         s, c = self.scenario, self.config
         dims = NetworkInputs(s, budget_share=c.budget_share).dims
         if c.predictor:  # each Eve's Z x 4 history becomes a 4-entry estimate
             dims = {k: d - s.n_eves * (s.observation.history - 1) * 4 for k, d in dims.items()}
-        return ReplayBuffer.bytes_needed(c.buffer_size, dims, 4 * len(uav_names(s)))
+        return ReplayBuffer.bytes_needed(c.buffer_size if capacity is None else capacity, dims,
+                                         4 * len(uav_names(s)))
+
+    def _fitted_buffer(self, config, progress):
+        """`config` with the default replay capacity: `DEFAULT_BUFFER_SIZE`, or what fits in
+        `BUFFER_MEMORY_SHARE` of the memory available now if that is fewer (said on stderr)."""
+        per = self.buffer_bytes(1)
+        if per == 0:  # on-policy: no replay buffer
+            return dataclasses.replace(config, buffer_size=DEFAULT_BUFFER_SIZE)
+        free = available_memory(resolve_device(config.device))
+        fits = int(BUFFER_MEMORY_SHARE * free // per)
+        size = max(1, min(DEFAULT_BUFFER_SIZE, fits))
+        if progress and size < DEFAULT_BUFFER_SIZE:
+            print(f"replay buffer: {size:,} transitions of {per:,} bytes ({size * per / 2 ** 30:.2f} GiB), fewer than "
+                  f"the default {DEFAULT_BUFFER_SIZE:,} ({DEFAULT_BUFFER_SIZE * per / 2 ** 30:.1f} GiB): what fits in "
+                  f"{BUFFER_MEMORY_SHARE:.0%} of the {free / 2 ** 30:.1f} GiB available", file=sys.stderr, flush=True)
+        return dataclasses.replace(config, buffer_size=size)
 
     # --- checkpoints ------------------------------------------------------------
     def checkpoint(self, progress=None):

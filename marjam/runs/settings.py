@@ -96,9 +96,11 @@ class TrainConfig:
     updates_per_step: float | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="U", gt=0, le=1000)
     """Off-policy: gradient updates per env step (default 1/8 of a batch of 256; one, as the paper,
     where the scenario's power budget binds: benchmarks/README.md, "Time to quality")."""
-    buffer_size: int = train_setting(200_000, grid=NOT_A_GRID_KEY, metavar="N", ge=1)
-    """Off-policy: replay capacity in transitions; a buffer the machine's memory cannot hold is
-    refused before it is allocated."""
+    buffer_size: int | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="N", ge=1)
+    """Off-policy: replay capacity in transitions.  Default: `DEFAULT_BUFFER_SIZE`, or as many as
+    fit in `BUFFER_MEMORY_SHARE` of the memory available when the run starts, if fewer (the large
+    scenarios': printed before the run starts, recorded in the run's config.json and run.json).
+    A size given here that the machine's memory cannot hold is refused before it is allocated."""
     predictor: bool | None = train_setting(None, grid="predictor")
     """Replace each Eve's history in the inputs by the LSTM predictor's estimate (paper V-C).
     Default: on for sac-cvae, whose contribution it is; off for the baselines, as the paper compares
@@ -179,6 +181,13 @@ def predictor_default(algo):
     """The LSTM predictor's default for `algo`: on for SAC-CVAE only, whose contribution it is
     (paper V-C); a baseline with it is an ablation."""
     return algo == "sac-cvae"
+
+
+DEFAULT_BUFFER_SIZE = 200_000
+"""Replay capacity, transitions, of a run that does not set `TrainConfig.buffer_size` and fits it."""
+BUFFER_MEMORY_SHARE = 0.5
+"""Largest share of the available memory a default-sized replay buffer takes: the rest is for the
+networks, the simulator copies, the evaluation and the runs beside it [choice]."""
 
 
 def resolve_train_config(config, scenario):

@@ -34,6 +34,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.modules import MLP
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
+from ..runs.settings import DEFAULT_BUFFER_SIZE
 from ..scenario import load_scenario
 from ..validation import setting
 from .env import MarjamTorchEnv
@@ -116,7 +117,7 @@ def train_masac(scenario, config=None, train=None, out=None, progress=True):
     warmup = -(-train.learning_starts // chunk) * chunk  # whole collections of random actions
     collector = Collector(env, policy, frames_per_batch=chunk, total_frames=-(-train.steps // chunk) * chunk,
                           init_random_frames=warmup, device=device, storing_device=device)
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(train.buffer_size, device=device),
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(train.buffer_size or DEFAULT_BUFFER_SIZE, device=device),
                                     batch_size=config.batch_size)
     running, env_steps, owed = np.zeros(train.envs), 0, 0.0
     stats = {}

@@ -20,7 +20,7 @@ from marjam.scenario import (
     shipped_scenarios,
 )
 
-SHIPPED = ["approach", "budget", "extended", "random_walk", "retreat"]
+SHIPPED = ["approach", "budget", "extended", "extended_10x10", "extended_5x5", "random_walk", "retreat"]
 
 
 def write(tmp_path: Path, text: str, name: str = "bad.yaml") -> Path:
@@ -110,6 +110,18 @@ def test_approach_is_the_spec_example_which_is_all_defaults():
 def test_retreat_and_random_walk_differ_from_approach_only_in_the_eve_pattern(pattern):
     expected = dataclasses.replace(Scenario(), name=pattern, eves=(EveConfig(pattern=pattern),))
     assert load_scenario(pattern) == expected
+
+
+@pytest.mark.parametrize("n", [5, 10])
+def test_the_large_extended_scenarios_grow_extended_jammer_by_eve(n):
+    s, small = load_scenario(f"extended_{n}x{n}"), load_scenario("extended")
+    assert (s.n_jammers, s.n_eves) == (n, n)
+    assert s.bobs[:3] == small.bobs and s.eves[:3] == small.eves  # extended's first three, then more
+    assert [e.pattern for e in s.eves] == [("approach", "retreat", "random_walk")[i % 3] for i in range(n)]
+    assert len({b.box for b in s.bobs}) == n and len({e.start for e in s.eves}) == n
+    assert (s.alice, s.vessel) == (small.alice, small.vessel)
+    for bob, eve in zip(s.bobs, s.eves):  # each jammer guards the area its Eve starts in
+        assert all(lo <= x <= hi for x, lo, hi in zip(eve.start, bob.box.min, bob.box.max))
 
 
 def test_extended_has_three_jammers_against_three_eves_of_mixed_patterns():
@@ -291,7 +303,7 @@ def test_an_unknown_shipped_name_lists_the_shipped_ones():
         load_scenario("no_such_scenario")
     message = str(info.value)
     assert message.startswith("no_such_scenario: ")
-    assert "approach, budget, extended, random_walk, retreat" in message
+    assert "approach, budget, extended, extended_10x10, extended_5x5, random_walk, retreat" in message
 
 
 def test_an_unreadable_path_is_refused(tmp_path):
