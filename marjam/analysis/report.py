@@ -244,10 +244,12 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
         with process_pool(workers) as pool:
             futures = {pool.submit(bound_runs, [(r.folder, r.run) for r in batch], max_iterations, cache): batch
                        for batch in batches.values()}
-            for future in tqdm(as_completed(futures), total=sum(map(len, batches.values())), desc="upper bounds",
-                               unit="run", disable=not progress, file=sys.stderr):
-                for r, bound in zip(futures[future], future.result()):
-                    r.upper_bound = bound
+            with tqdm(total=sum(map(len, batches.values())), desc="upper bounds", unit="run", disable=not progress,
+                      file=sys.stderr) as bar:
+                for future in as_completed(futures):
+                    for r, bound in zip(futures[future], future.result()):
+                        r.upper_bound = bound
+                    bar.update(len(futures[future]))
     _share_the_best_bound([r for r in chosen if _current(r.upper_bound)])
 
 

@@ -73,7 +73,7 @@ L-BFGS-B runs in a thread of its own, with its own line search and stopping,
 and the threads' evaluations are made together in one batched torch call
 (`_Lockstep`), since torch's per-call cost (about 1,100 operations an
 evaluation) dominates at these sizes; `upper_bounds` batches many episodes the
-same way.  Once the smoothed rounds are over, a start more than `RACE_MARGIN`
+same way.  From round `RACE_FROM_ROUND` on, a start more than `RACE_MARGIN`
 behind its episode's best is dropped.  `cache`, a folder, keeps each episode's
 bound by `episode_key` (the scenario's content, the Eve and MU tracks and the
 UAVs' starts), with the trajectories it has started from: another method's
@@ -145,8 +145,11 @@ SEARCHES = 10
 SEARCH_GAIN = 1e-3
 """A search that raises a warm start's best total reward by less than this fraction is its last."""
 RACE_MARGIN = 0.02
-"""Once the smoothed rounds are over, a warm start whose best is this fraction of the leader's
-below it is dropped: the exact rounds then refine the leaders alone."""
+"""From round `RACE_FROM_ROUND` on, a warm start whose best is this fraction of its episode's
+leader's below it is dropped: the later rounds refine the leaders alone."""
+RACE_FROM_ROUND = 3
+"""The first round after which the race drops starts (the third smoothing temperature, 1 bit/s/Hz;
+benchmarks/README.md, "The offline upper bound", measures what dropping them this early costs)."""
 RANDOM_STARTS = 2
 """Random policies' episodes among the warm starts (`warm_starts`)."""
 CACHE_VERSION = 2
@@ -664,7 +667,7 @@ def _anneal(model, candidates, rows, budgets, progress, label):
             elif violation[i] > FEASIBILITY_TOLERANCE and violation[i] > 0.25 * previous_violation[b]:
                 penalty[b] *= 10.0
             previous_violation[b] = violation[i]
-        if rounds >= len(SMOOTHING_SCHEDULE):  # the race: a start far behind its episode's leader leaves
+        if rounds >= RACE_FROM_ROUND:  # the race: a start far behind its episode's leader leaves
             ended += [b for b in active if b not in ended and _behind(candidates[b], candidates)]
         ended += [b for b in active if b not in ended and used[b] >= budgets[b]]
         if progress:
