@@ -54,6 +54,7 @@ from ..files import write_figure  # noqa: E402
 from ..runs.methods import FLOORS, METHODS, PAPER_METHODS, PLANNERS  # noqa: E402
 from ..runs.methods import label as method_label  # noqa: E402
 from .results import (  # noqa: E402
+    best_over_starts,
     steps_note,
     default_point,
     groups,
@@ -699,9 +700,10 @@ def pareto_figure(results, out, rows):
 
 def upper_bound_gap(results, out):
     """The gap figure: each method's policy beside the offline upper bound of its episodes."""
-    bounded = [r for r in results if r.upper_bound is not None]
+    bounded = [r for r in results if best_over_starts(r.upper_bound)]
     if not bounded:
-        raise NoData("needs runs with an upper_bound.json (marjam.analysis.upper_bound)")
+        raise NoData("needs runs with an upper_bound.json of the best-over-warm-starts bound "
+                     "(marjam.analysis.upper_bound; marjam report computes them)")
     scenarios = scenarios_of(bounded)
     fig, axes = plt.subplots(1, len(scenarios), figsize=(6.5 * len(scenarios), 5.0), squeeze=False)
     notes = []

@@ -49,6 +49,7 @@ from ..tables import table
 from .results import (
     TABLE_METRICS,
     UPPER_BOUND_FILE,
+    best_over_starts,
     default_point,
     default_weights,
     groups,
@@ -162,7 +163,7 @@ def upper_bound_rows(results):
     means with 95% intervals over seeds."""
     rows = []
     for (scenario, method, w1, w2, steps), members in groups(results).items():
-        bounded = [m for m in members if m.upper_bound is not None]
+        bounded = [m for m in members if best_over_starts(m.upper_bound)]
         if not bounded:
             continue
         row = {"scenario": scenario, "method": method, "w_secrecy": w1, "steps": steps, "seeds": len(bounded)}

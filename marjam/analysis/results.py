@@ -33,6 +33,13 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
                  "min_total_secrecy_rate_unclipped", "total_energy_j", "total_reward", "rate_violations", "interference_violations")
 """The summary's columns, in order (units from `marjam.evaluation.METRICS`)."""
 UPPER_BOUND_FILE = "upper_bound.json"
+
+
+def best_over_starts(bound):
+    """Whether a run's upper-bound record is the best over warm starts (issue 32's solver, which
+    records its ``warm_starts``), not an older bound warm-started from the run's own trajectory
+    alone: tables and figures show only these, so that no method's bound depends on its policy."""
+    return bound is not None and "warm_starts" in bound
 """A run's cached offline upper bound (`marjam.analysis.report.bound_runs`)."""
 
 

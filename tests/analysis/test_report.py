@@ -532,3 +532,18 @@ def test_a_per_scenario_figures_heading_names_a_scenario_with_underscores_whole(
                                                      "fig06_07_convergence_approach.png"], "f/")
     assert "### Figs. 4-5: objectives by method, random_walk\n" in page
     assert "### Figs. 6-7: convergence, approach\n" in page
+
+
+def test_the_gap_table_shows_best_over_warm_starts_bounds_with_a_percentage_and_leaves_older_ones_out(tmp_path):
+    from marjam.analysis.report import upper_bound_rows
+
+    results = tmp_path / "results"
+    for seed, (own, bound) in enumerate(((100.0, 250.0), (150.0, 250.0))):
+        folder = _write_run(results, Run("approach", "heuristic", True, None, 0, seed), {"total_reward": own})
+        write_json(folder / "upper_bound.json", {"total_reward": bound, "gap": bound - own,
+                                                 "start": {"total_reward": own}, "warm_starts": {"heuristic": bound}})
+    old = _write_run(results, Run("approach", "hover", True, None, 0, 0), {"total_reward": 36.0})
+    write_json(old / "upper_bound.json", {"total_reward": 60.0, "gap": 24.0, "start": {"total_reward": 36.0}})
+    (row,) = upper_bound_rows(load_results(results))  # hover's bound is the old solver's: no row
+    assert (row["method"], row["seeds"], row["bound_reward_mean"]) == ("Heuristic", 2, 250.0)
+    assert row["percent_of_bound_mean"] == pytest.approx(50.0)  # (40% + 60%) / 2

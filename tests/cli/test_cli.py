@@ -33,7 +33,8 @@ def assert_spec12_shape(results, policy, episodes, seed):
 def test_scenarios_lists_the_shipped_scenarios_with_a_summary(capsys):
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in lines] == ["approach", "budget", "extended", "random_walk", "retreat"]
+    assert [line.split()[0] for line in lines] == ["approach", "budget", "extended", "extended_10x10", "extended_5x5",
+                                                  "random_walk", "retreat"]
     extended = lines[2]
     assert "J = 3 jammer(s)" in extended and "M = 3 Eve(s) (approach, retreat, random_walk)" in extended
     assert "jamming on" in extended and "budget" not in extended  # 100 x 4 mW = 400 mW: it cannot bind
