@@ -31,19 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from marjam.analysis.upper_bound import upper_bound, upper_bounds
-from marjam.episodes import EpisodeRecorder
-from marjam.evaluation import evaluate
-from marjam.policies import make_policy
+from marjam.analysis.upper_bound import planner_episodes, upper_bound, upper_bounds
 from marjam.scenario import load_scenario
-
-
-def episodes_of(scenario, policy_name, seed, count, policy_seed=0):
-    """`count` recorded episodes of a planner at seeds seed ... seed + count - 1."""
-    policy, run_on = make_policy(policy_name, scenario, policy_seed)
-    recorder = EpisodeRecorder()
-    evaluate(run_on, policy, episodes=count, seed=seed, progress=False, recorder=recorder)
-    return recorder.episodes
 
 
 def timed(fn):
@@ -54,7 +43,7 @@ def timed(fn):
 
 def measure(name, episodes, iterations, seed, check_seed):
     scenario = load_scenario(name)
-    heuristic = episodes_of(scenario, "heuristic", seed, episodes)
+    heuristic = planner_episodes(scenario, "heuristic", seed, episodes, policy_seed=0)
     record = {"scenario": name, "seed": seed, "episodes": episodes, "single": [], "date": str(datetime.date.today()),
               "machine": platform.processor() or platform.machine()}
     for limit in iterations:
@@ -68,8 +57,8 @@ def measure(name, episodes, iterations, seed, check_seed):
                        "bounds": [b.total_reward for b in bounds], "mean_bound": float(np.mean([b.total_reward
                                                                                                 for b in bounds]))}
     print(f"{name}: {episodes} episodes in one batch: {wall / episodes:.1f} s per episode", file=sys.stderr)
-    own = episodes_of(scenario, "heuristic", check_seed, 1)[0]
-    other = episodes_of(scenario, "random", check_seed, 1, policy_seed=3)[0]
+    own = planner_episodes(scenario, "heuristic", check_seed, policy_seed=0)[0]
+    other = planner_episodes(scenario, "random", check_seed, policy_seed=3)[0]
     same_tracks = bool(np.array_equal(own.eve_pos, other.eve_pos) and np.array_equal(own.mu_pos, other.mu_pos))
     from_heuristic = upper_bound(scenario, own, iterations[-1])
     from_random = upper_bound(scenario, other, iterations[-1])

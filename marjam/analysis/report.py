@@ -47,6 +47,7 @@ from ..runs.lock import folder_lock
 from ..runs.methods import FLOORS
 from ..tables import table
 from .results import (
+    BOUND_SOLVER_VERSION,
     TABLE_METRICS,
     UPPER_BOUND_FILE,
     best_over_starts,
@@ -189,7 +190,7 @@ def bound_runs(todo, max_iterations=None, cache=None):
 
     from ..episodes import load_episodes
     from ..experiments import run_scenario
-    from .upper_bound import CACHE_VERSION, DEFAULT_MAX_ITERATIONS, upper_bounds
+    from .upper_bound import DEFAULT_MAX_ITERATIONS, upper_bounds
 
     torch.set_num_threads(1)
     episodes = [load_episodes(Path(folder) / "episodes")[0] for folder, _ in todo]
@@ -197,7 +198,7 @@ def bound_runs(todo, max_iterations=None, cache=None):
                           cache=cache)
     out = []
     for (folder, _), episode, bound in zip(todo, episodes, bounds):
-        record = bound.to_dict() | {"episode_seed": episode.seed, "solver_version": CACHE_VERSION}
+        record = bound.to_dict() | {"episode_seed": episode.seed, "solver_version": BOUND_SOLVER_VERSION}
         write_json(Path(folder) / UPPER_BOUND_FILE, record)  # checksummed, atomic
         out.append(record)
     return out
@@ -210,12 +211,6 @@ def runs_to_bound(results):
     for scenario in scenarios_of(results):
         chosen += [r for r in default_point(results, scenario, True) if (r.folder / "episodes").is_dir()]
     return chosen
-
-
-def _current(bound):
-    from .upper_bound import CACHE_VERSION
-
-    return bound is not None and bound.get("solver_version") == CACHE_VERSION
 
 
 def compute_upper_bounds(results, workers=None, progress=True, max_iterations=None, cache=None):
@@ -238,7 +233,7 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
     chosen = runs_to_bound(results)
     batches = {}
     for r in chosen:
-        if not _current(r.upper_bound):
+        if not best_over_starts(r.upper_bound):
             batches.setdefault(content_digest(run_scenario(r.run).to_dict()), []).append(r)
     if batches:
         workers = max(1, min(workers or os.cpu_count() or 1, len(batches)))
@@ -251,7 +246,7 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
                     for r, bound in zip(futures[future], future.result()):
                         r.upper_bound = bound
                     bar.update(len(futures[future]))
-    _share_the_best_bound([r for r in chosen if _current(r.upper_bound)])
+    _share_the_best_bound([r for r in chosen if best_over_starts(r.upper_bound)])
 
 
 def _share_the_best_bound(runs):

@@ -35,11 +35,16 @@ TABLE_METRICS = ("total_secrecy_rate", "total_secrecy_rate_unclipped", "min_tota
 UPPER_BOUND_FILE = "upper_bound.json"
 
 
+BOUND_SOLVER_VERSION = 2
+"""The offline upper bound solver's version (`marjam.analysis.upper_bound`): part of every bound's
+cache key and recorded in each run's ``upper_bound.json``; raised when the solver changes what it finds."""
+
+
 def best_over_starts(bound):
-    """Whether a run's upper-bound record is the best over warm starts (issue 32's solver, which
-    records its ``warm_starts``), not an older bound warm-started from the run's own trajectory
-    alone: tables and figures show only these, so that no method's bound depends on its policy."""
-    return bound is not None and "warm_starts" in bound
+    """Whether a run's upper-bound record is the current solver's, the best over warm starts (it
+    records `BOUND_SOLVER_VERSION`), not an older bound warm-started from the run's own trajectory
+    alone: only these are shown, and the report recomputes the others."""
+    return bound is not None and bound.get("solver_version") == BOUND_SOLVER_VERSION
 """A run's cached offline upper bound (`marjam.analysis.report.bound_runs`)."""
 
 

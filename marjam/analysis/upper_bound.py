@@ -62,17 +62,15 @@ exactly; the best repaired point that is feasible (every constraint to
 `FEASIBILITY_TOLERANCE`, relative to its scale) is kept.
 
 **A bound, not an improvement of one policy.**  A non-convex problem's local
-optimum depends on where the search starts: warm-started from SAC-CVAE's
-trajectories the old bound of `extended` was 166.6, from the heuristic's
-238.4.  So every episode is searched from several warm starts (`warm_starts`):
+optimum depends on where the search starts (benchmarks/README.md, "The
+offline upper bound", measures how much).  So every episode is searched from several warm starts (`warm_starts`):
 its own trajectory, the heuristic's, greedy's and hover's episodes at its seed,
 and `RANDOM_STARTS` random policies' (none of these depends on which method's
 episode was given), and the bound is the best optimum of them all, never below
 the episode's own score.  The starts are searched at once: each start's
 L-BFGS-B runs in a thread of its own, with its own line search and stopping,
 and the threads' evaluations are made together in one batched torch call
-(`_Lockstep`), since torch's per-call cost (about 1,100 operations an
-evaluation) dominates at these sizes; `upper_bounds` batches many episodes the
+(`_Lockstep`), since torch's per-call cost dominates at these sizes; `upper_bounds` batches many episodes the
 same way.  From round `RACE_FROM_ROUND` on, a start more than `RACE_MARGIN`
 behind its episode's best is dropped.  `cache`, a folder, keeps each episode's
 bound by `episode_key` (the scenario's content, the Eve and MU tracks and the
@@ -121,9 +119,10 @@ from ..physics.uav import clip_to_box, norm_clip_scale, power_action_for
 from ..scenario import load_scenario
 from ..sim.kernel import Params, pack_parameters
 from ..sim.layout import uav_names, world_bounds
+from .results import BOUND_SOLVER_VERSION
 
 __all__ = ["FEASIBILITY_TOLERANCE", "UpperBound", "actions_for", "constraint_violations", "deterministic_objective",
-           "episode_key", "upper_bound", "upper_bounds", "warm_starts"]
+           "episode_key", "planner_episodes", "upper_bound", "upper_bounds", "warm_starts"]
 
 FEASIBILITY_TOLERANCE = 1e-6
 """Largest constraint violation, relative to the constraint's own scale, a solution may keep."""
@@ -152,8 +151,9 @@ RACE_FROM_ROUND = 3
 benchmarks/README.md, "The offline upper bound", measures what dropping them this early costs)."""
 RANDOM_STARTS = 2
 """Random policies' episodes among the warm starts (`warm_starts`)."""
-CACHE_VERSION = 2
-"""Part of every cache key (`episode_key`): raised when the solver changes what it finds."""
+CACHE_VERSION = BOUND_SOLVER_VERSION
+"""Part of every cache key (`episode_key`): raised (in `marjam.analysis.results`) when the solver
+changes what it finds."""
 POWER_EPS = 1e-6
 """Smallest step of the power variable's exponential map, as a fraction of P_max - P_min (see `_Problem`)."""
 SMOOTHING_SCHEDULE = (10.0, 3.0, 1.0, 0.3, 0.1, 0.03, 0.01)
@@ -737,16 +737,16 @@ def episode_key(scenario, episode, max_iterations=DEFAULT_MAX_ITERATIONS):
                            "max_iterations": int(max_iterations), "version": CACHE_VERSION})
 
 
-def _rollout(scenario, name, seed, policy_seed=None):
-    """The episode of planner `name` on the scenario, seeded `seed` (the episode's own), recorded."""
+def planner_episodes(scenario, name, seed, count=1, policy_seed=None):
+    """`count` recorded episodes of planner `name` on the scenario, seeded seed ... seed + count - 1."""
     from ..episodes import EpisodeRecorder
     from ..evaluation import evaluate
     from ..policies import make_policy
 
     policy, run_on = make_policy(name, scenario, policy_seed)
     recorder = EpisodeRecorder()
-    evaluate(run_on, policy, episodes=1, seed=seed, progress=False, recorder=recorder)
-    return recorder.episodes[0]
+    evaluate(run_on, policy, episodes=count, seed=seed, progress=False, recorder=recorder)
+    return recorder.episodes
 
 
 def warm_starts(scenario, episode, others=()):
@@ -757,8 +757,10 @@ def warm_starts(scenario, episode, others=()):
     which policy's episode was given.  Trajectories flown twice are kept once."""
     scenario = load_scenario(scenario)
     recorded = [(e.policy, e) for e in (episode, *others)]
-    planned = [(name, _rollout(scenario, name, episode.seed, 0)) for name in ("heuristic", "greedy", "hover")]
-    planned += [(f"random {k + 1}", _rollout(scenario, "random", episode.seed, k)) for k in range(RANDOM_STARTS)]
+    planned = [(name, planner_episodes(scenario, name, episode.seed, policy_seed=0)[0])
+               for name in ("heuristic", "greedy", "hover")]
+    planned += [(f"random {k + 1}", planner_episodes(scenario, "random", episode.seed, policy_seed=k)[0])
+                for k in range(RANDOM_STARTS)]
     starts, seen = [], set()
     for label, e in recorded + planned:
         positions = np.array(e.uav_pos, dtype=np.float64)

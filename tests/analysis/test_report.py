@@ -13,7 +13,7 @@ from scipy import stats
 
 from marjam.analysis.pareto import hypervolume, pareto_front, reference_point
 from marjam.analysis.report import pareto_rows, summary_rows, write_report
-from marjam.analysis.results import load_results, mean_ci95
+from marjam.analysis.results import BOUND_SOLVER_VERSION, load_results, mean_ci95
 from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import RUN_MARKER, Run
@@ -541,7 +541,8 @@ def test_the_gap_table_shows_best_over_warm_starts_bounds_with_a_percentage_and_
     for seed, (own, bound) in enumerate(((100.0, 250.0), (150.0, 250.0))):
         folder = _write_run(results, Run("approach", "heuristic", True, None, 0, seed), {"total_reward": own})
         write_json(folder / "upper_bound.json", {"total_reward": bound, "gap": bound - own,
-                                                 "start": {"total_reward": own}, "warm_starts": {"heuristic": bound}})
+                                                 "start": {"total_reward": own}, "warm_starts": {"heuristic": bound},
+                                                 "solver_version": BOUND_SOLVER_VERSION})
     old = _write_run(results, Run("approach", "hover", True, None, 0, 0), {"total_reward": 36.0})
     write_json(old / "upper_bound.json", {"total_reward": 60.0, "gap": 24.0, "start": {"total_reward": 36.0}})
     (row,) = upper_bound_rows(load_results(results))  # hover's bound is the old solver's: no row

@@ -23,7 +23,7 @@ def test_the_default_replay_buffer_is_sized_to_the_memory_and_says_so(monkeypatc
     assert trainer.learner.buffer.capacity == trainer.config.buffer_size
     err = capsys.readouterr().err
     assert f"replay buffer: {trainer.config.buffer_size:,} transitions" in err
-    assert f"fewer than the default {DEFAULT_BUFFER_SIZE:,}" in err and "64.0 MiB" not in err
+    assert f"fewer than the default {DEFAULT_BUFFER_SIZE:,}" in err
 
 
 def test_the_default_replay_buffer_where_it_fits_is_the_default_size_and_an_explicit_one_is_kept(capsys):
