@@ -21,7 +21,8 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
                                          # false: an ablation (SAC + LSTM, SAC-CVAE without it)
     gammas: [null]                       # null: the algorithm's discount (the paper's 0.9); else in (0, 1)
     budget_share: [null]                 # null: the fair-share input where the budget binds; true, false
-    actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor
+    actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor;
+                                         # shared-jammers: per-agent, one network for every jammer
     train: {envs: 8, eval_every: 1000, eval_episodes: 5}     # TrainConfig fields for every run
     algo_config: {ppo: {rollout_steps: 256}}                  # per-algorithm config fields
     grids:                               # optional: more grids, each a product of its own keys,

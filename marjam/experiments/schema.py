@@ -51,7 +51,7 @@ GRID_HINTS = {
     "budgets": "a non-empty list of budgets in env steps, integers >= 1",
     "seeds": "a non-empty list of seeds, integers >= 0",
     "predictor": "a non-empty list of null (the algorithm's default), true or false",
-    "actors": "a non-empty list of per-agent or joint",
+    "actors": f"a non-empty list of {', '.join(ACTOR_LAYOUTS[:-1])} or {ACTOR_LAYOUTS[-1]}",
     "gammas": "a non-empty list, each null (the algorithm's discount) or a discount in (0, 1)",
     "budget_share": "a non-empty list of null (on where the budget binds), true or false",
 }

@@ -23,7 +23,9 @@ class ActorCritic(nn.Module):
     The actors are one ensemble (`marjam.learning.networks.ensemble_mlp`), member i
     the actor of `actor_specs[i]`: their inputs are stacked into [n, B, W], each
     zero-padded to the widest W, and their actions [n, B, a] laid side by side
-    into the joint action [B, n a], UAV after UAV.
+    into the joint action [B, n a], UAV after UAV.  Where specs share a network
+    (`ActorSpec.network`), the ensemble has one member per network and `members`
+    maps each actor to its own; each spec's `identity` fills the last entries of its input.
     """
 
     on_policy = False
@@ -42,7 +44,15 @@ class ActorCritic(nn.Module):
             raise ValueError(f"the actors of one ensemble must output equally many actions, got {action_dims}")
         self.member_action_dim = action_dims.pop()
         self.action_dim = self.member_action_dim * len(self.actor_specs)
-        self.input_width = max(spec.input_dim for spec in self.actor_specs)
+        networks = [i if spec.network is None else spec.network for i, spec in enumerate(self.actor_specs)]
+        self.n_networks = max(networks) + 1
+        self.members = None if networks == list(range(len(networks))) else tuple(networks)
+        """For each actor, the ensemble member it runs on; None: each its own (actor i on member i)."""
+        identity = max(len(spec.identity) for spec in self.actor_specs)
+        self.input_width = max(spec.input_dim for spec in self.actor_specs) + identity
+        rows = [[0.0] * (self.input_width - len(s.identity)) + list(s.identity) for s in self.actor_specs]
+        # [n, 1, W] or None; not in the state dict: the layout's, rebuilt from the specs
+        self.register_buffer("_identity", torch.tensor(rows).unsqueeze(1) if identity else None, persistent=False)
         self.updates = 0
         self.device = torch.device("cpu")
 
@@ -57,9 +67,15 @@ class ActorCritic(nn.Module):
 
     # --- the actor ensemble -------------------------------------------------------
     def stack_inputs(self, inputs, prefix=""):
-        """[n, B, W]: actor i's input ``inputs[prefix + input_key]`` zero-padded to W, in actor order."""
-        return torch.stack([nn.functional.pad(inputs[prefix + s.input_key], (0, self.input_width - s.input_dim))
-                            for s in self.actor_specs])
+        """[n, B, W]: actor i's input ``inputs[prefix + input_key]`` zero-padded to W, its identity
+        last, in actor order."""
+        return self._identified(torch.stack([nn.functional.pad(inputs[prefix + s.input_key],
+                                                               (0, self.input_width - s.input_dim))
+                                             for s in self.actor_specs]))
+
+    def _identified(self, stacked):
+        """Stacked inputs [n, B, W] with each actor's identity in their last entries (which are zeros)."""
+        return stacked if self._identity is None else stacked + self._identity
 
     def joint_action(self, actions):
         """[n, B, a] per-actor actions -> the joint action [B, n a]."""
@@ -89,11 +105,11 @@ class ActorCritic(nn.Module):
     @torch.no_grad()
     def single_actor_action(self, spec, x, deterministic=True):
         """The action of one actor from its own input x [B, D] alone (decentralised execution).
-        The members are independent networks, so the others' inputs (zeros here) cannot matter."""
+        Each input runs through its network alone, so the others' inputs (zeros here) cannot matter."""
         i = self.actor_specs.index(spec)
         stacked = x.new_zeros(len(self.actor_specs), x.shape[0], self.input_width)
         stacked[i, :, :spec.input_dim] = x
-        return self._actors(stacked, deterministic)[0][i]
+        return self._actors(self._identified(stacked), deterministic)[0][i]
 
     # --- learning and saving ----------------------------------------------------
     def update(self, batch):

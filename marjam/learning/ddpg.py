@@ -66,7 +66,8 @@ class DDPG(ActorCritic):
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
         config = config or self.config_class()
         super().__init__(actor_specs, config)
-        self.actor = ensemble_mlp(len(self.actor_specs), self.input_width, self.member_action_dim, config.hidden)
+        self.actor = ensemble_mlp(self.n_networks, self.input_width, self.member_action_dim, config.hidden,
+                                  self.members)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=self.n_critics)
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)

@@ -6,41 +6,60 @@ import torch
 from torch import nn
 
 
-def mlp(in_dim, out_dim, hidden=(256, 256)):
-    """Fully connected ReLU network (the paper: two ReLU hidden layers)."""
+def mlp(in_dim, out_dim, hidden=(256, 256), layer_norm=False):
+    """Fully connected ReLU network (the paper: two ReLU hidden layers); `layer_norm`: each hidden
+    layer normalised before its ReLU (`hidden_layer`)."""
     layers, last = [], in_dim
     for width in hidden:
-        layers += [nn.Linear(last, width), nn.ReLU()]
+        layers += hidden_layer(nn.Linear(last, width), width, layer_norm)
         last = width
     layers.append(nn.Linear(last, out_dim))
     return nn.Sequential(*layers)
 
 
-class EnsembleLinear(nn.Module):
-    """`n` independent linear layers applied in one batched matmul: x [n, B, in] -> [n, B, out]."""
+def hidden_layer(linear, width, layer_norm):
+    """A hidden layer: `linear`, then (with `layer_norm`) a LayerNorm without affine parameters,
+    then ReLU.  Normalised critics keep their targets from running away when few updates fit
+    many transitions (Ball et al. 2023, RLPD); without affine parameters the norm adds none, so
+    one norm serves every member of an ensemble."""
+    return [linear, *([nn.LayerNorm(width, elementwise_affine=False)] if layer_norm else []), nn.ReLU()]
 
-    def __init__(self, n, in_dim, out_dim):
+
+class EnsembleLinear(nn.Module):
+    """`n` independent linear layers applied in one batched matmul: x [k, B, in] -> [k, B, out].
+
+    `members`: for each of the k inputs, which of the n layers it runs through (a network shared
+    by several inputs gets the gradient of each); None: input i through layer i (k = n)."""
+
+    def __init__(self, n, in_dim, out_dim, members=None):
         super().__init__()
         bound = 1.0 / math.sqrt(in_dim)  # nn.Linear's default initialisation
         self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
         self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
+        # not in the state dict: the layout's, rebuilt from the run's config
+        self.register_buffer("members", None if members is None else torch.as_tensor(members, dtype=torch.long),
+                             persistent=False)
 
     def forward(self, x):
-        return torch.baddbmm(self.bias, x, self.weight)
+        if self.members is None:
+            return torch.baddbmm(self.bias, x, self.weight)
+        return torch.baddbmm(self.bias[self.members], x, self.weight[self.members])
 
 
-def ensemble_mlp(n, in_dim, out_dim, hidden=(256, 256)):
-    """`n` independent ReLU MLPs of one shape run as one: x [n, B, in] -> [n, B, out].
+def ensemble_mlp(n, in_dim, out_dim, hidden=(256, 256), members=None, layer_norm=False):
+    """`n` independent ReLU MLPs of one shape run as one: x [k, B, in] -> [k, B, out], input i
+    through MLP ``members[i]`` (default: MLP i, k = n); `layer_norm` as `hidden_layer`'s.
 
     The actors of the `per-agent` layout are such an ensemble (one member per UAV,
     each input zero-padded to the widest): one batched matmul per layer instead
     of one small matmul per UAV, which halved SAC-CVAE's update time on 2 UAVs.
+    The `shared-jammers` layout runs every jammer's input through one member.
     """
     layers, last = [], in_dim
     for width in hidden:
-        layers += [EnsembleLinear(n, last, width), nn.ReLU()]
+        layers += hidden_layer(EnsembleLinear(n, last, width, members), width, layer_norm)
         last = width
-    layers.append(EnsembleLinear(n, last, out_dim))
+    layers.append(EnsembleLinear(n, last, out_dim, members))
     return nn.Sequential(*layers)
 
 
@@ -48,10 +67,10 @@ class QEnsemble(nn.Module):
     """`n` Q networks Q_i(s, a) fused into one ensemble: one pass evaluates them all
     (SAC and TD3: the twin Q, n = 2; DDPG: n = 1)."""
 
-    def __init__(self, state_dim, action_dim, hidden=(256, 256), n=2):
+    def __init__(self, state_dim, action_dim, hidden=(256, 256), n=2, layer_norm=False):
         super().__init__()
         self.n = n
-        self.net = ensemble_mlp(n, state_dim + action_dim, 1, hidden)
+        self.net = ensemble_mlp(n, state_dim + action_dim, 1, hidden, layer_norm=layer_norm)
 
     def forward(self, state, action):
         """[n, B] Q values of every network."""
@@ -70,10 +89,11 @@ class SquashedGaussian(nn.Module):
     the mode `scale * tanh(mean)` and None.
     """
 
-    def __init__(self, in_dim, out_dim, hidden=(256, 256), scale=1.0, n=1):
-        """`scale`: one number, or one per output dimension (SAC-CVAE's latents and residual)."""
+    def __init__(self, in_dim, out_dim, hidden=(256, 256), scale=1.0, n=1, members=None):
+        """`scale`: one number, or one per output dimension (SAC-CVAE's latents and residual);
+        `members` as `ensemble_mlp`'s."""
         super().__init__()
-        self.net = ensemble_mlp(n, in_dim, 2 * out_dim, hidden)
+        self.net = ensemble_mlp(n, in_dim, 2 * out_dim, hidden, members)
         if isinstance(scale, int | float):
             self.scale, self._log_scale = float(scale), math.log(scale)
         else:  # not in the state dict: it is the config's, and checkpoints predate it
@@ -100,10 +120,10 @@ class CVAE(nn.Module):
     The decoder's tanh keeps decoded actions inside the action box.
     """
 
-    def __init__(self, action_dim, condition_dim, latent_dim, hidden=(256, 256), n=1):
+    def __init__(self, action_dim, condition_dim, latent_dim, hidden=(256, 256), n=1, members=None):
         super().__init__()
-        self.encoder = ensemble_mlp(n, action_dim + condition_dim, 2 * latent_dim, hidden)
-        self.decoder = ensemble_mlp(n, latent_dim + condition_dim, action_dim, hidden)
+        self.encoder = ensemble_mlp(n, action_dim + condition_dim, 2 * latent_dim, hidden, members)
+        self.decoder = ensemble_mlp(n, latent_dim + condition_dim, action_dim, hidden, members)
 
     def encode(self, action, condition):
         mean, log_std = self.encoder(torch.cat([action, condition], dim=-1)).chunk(2, dim=-1)

@@ -76,16 +76,17 @@ class PPO(ActorCritic):
     def __init__(self, state_dim, actor_specs, config=None, device="cpu"):
         config = config or self.config_class()
         super().__init__(actor_specs, config)
-        n, a = len(self.actor_specs), self.member_action_dim
-        self.actor = ensemble_mlp(n, self.input_width, a, config.hidden)  # the means
-        self.log_std = nn.Parameter(torch.full((n, 1, a), config.initial_log_std))
+        n, a = self.n_networks, self.member_action_dim
+        self.actor = ensemble_mlp(n, self.input_width, a, config.hidden, self.members)  # the means
+        self.log_std = nn.Parameter(torch.full((n, 1, a), config.initial_log_std))  # per network
         self.value = mlp(state_dim, 1, config.hidden)
         self._finish(list(self.parameters()), device, config.lr)
 
     def _distribution(self, x):
         """The actors' Gaussians over their actions [n, B, a], from stacked inputs x [n, B, W]."""
         mean = self.actor(x)
-        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+        log_std = self.log_std if self.members is None else self.log_std[list(self.members)]
+        return torch.distributions.Normal(mean, log_std.exp().expand_as(mean))
 
     def _actors(self, x, deterministic=False):
         distribution = self._distribution(x)

@@ -29,7 +29,8 @@ class SACConfig:
 
     A config's `asdict` is hashed into its run's identity and saved in checkpoints and records,
     so SAC's stays the dict it was when one config served both algorithms: it holds SAC-CVAE's
-    fields too (SAC ignores them), and `use_cvae`.  `SACCVAEConfig` differs in that field only.
+    fields too (SAC ignores them), and `use_cvae`; a field added since has a ``legacy`` value,
+    left out of the identity at that value.  `SACCVAEConfig` differs in `use_cvae` and its own fields.
     """
 
     use_cvae: bool = False
@@ -70,6 +71,10 @@ class SACConfig:
     it.  2.5 is TD3+BC's (and the default of A2PO's class); A2PO's main.py runs it at 1.0."""
     zeta_star: float = 1.0
     """SAC-CVAE: the optimal advantage condition zeta* (paper: 1)."""
+    critic_layer_norm: bool = setting(False, legacy=False)
+    """Layer-normalise the hidden layers of the critics (V, the twin Q and SAC-CVAE's behaviour V;
+    RLPD's): beyond the paper, a lever for the multi-UAV scenarios (benchmarks/README.md,
+    "Learners that coordinate")."""
 
 
 @dataclass
@@ -137,9 +142,9 @@ class SAC(ActorCritic):
                              f"{self.config_class.use_cvae}), got a {type(config).__name__} with use_cvae {config.use_cvae}")
         super().__init__(actor_specs, config)
         self.state_dim = state_dim
-        self.value = mlp(state_dim, 1, config.hidden)
+        self.value = mlp(state_dim, 1, config.hidden, config.critic_layer_norm)
         self.value_target = copy.deepcopy(self.value).requires_grad_(False)
-        self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2)
+        self.q = QEnsemble(state_dim, self.action_dim, config.hidden, n=2, layer_norm=config.critic_layer_norm)
         sampled = self._build_policy()
         self.target_entropy = config.target_entropy_per_dim * len(self.actor_specs) * sampled
         self.log_alpha = nn.Parameter(torch.tensor(float(torch.log(torch.tensor(config.initial_alpha)))))
@@ -156,7 +161,7 @@ class SAC(ActorCritic):
     def _build_policy(self):
         """The actors, a ~ pi(. | x); returns the width per actor of what they sample (the target entropy's)."""
         self.actor = SquashedGaussian(self.input_width, self.member_action_dim, self.config.hidden,
-                                      n=len(self.actor_specs))
+                                      n=self.n_networks, members=self.members)
         return self.member_action_dim
 
     def _learners(self):
@@ -260,16 +265,17 @@ class SACCVAE(SAC):
     def _build_policy(self):
         """The CVAEs, then actors reading c = x || zeta (Eq. 25) that pick their latents (and, with
         a residual, r on [-1, 1]^a, scaled by `residual_range`); returns the width they sample."""
-        cfg, n, a = self.config, len(self.actor_specs), self.member_action_dim
+        cfg, a = self.config, self.member_action_dim
+        n = {"n": self.n_networks, "members": self.members}
         latent = cfg.latent_per_action * a
-        self.cvae = CVAE(a, self.input_width + 1, latent, cfg.cvae_hidden, n=n)
+        self.cvae = CVAE(a, self.input_width + 1, latent, cfg.cvae_hidden, **n)
         if cfg.zeta_value == "behaviour":
-            self.behaviour_value = mlp(self.state_dim, 1, cfg.hidden)
+            self.behaviour_value = mlp(self.state_dim, 1, cfg.hidden, cfg.critic_layer_norm)
         if cfg.residual == 0:
-            self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, n=n)
+            self.actor = SquashedGaussian(self.input_width + 1, latent, cfg.hidden, scale=cfg.latent_scale, **n)
             return latent
         scale = [cfg.latent_scale] * latent + [1.0] * a
-        self.actor = SquashedGaussian(self.input_width + 1, latent + a, cfg.hidden, scale=scale, n=n)
+        self.actor = SquashedGaussian(self.input_width + 1, latent + a, cfg.hidden, scale=scale, **n)
         return latent + a
 
     def _learners(self):

@@ -20,9 +20,10 @@ from ..errors import InvalidInput
 from ..validation import setting
 from .methods import LEARNERS
 
-ACTOR_LAYOUTS = ("per-agent", "joint")
+ACTOR_LAYOUTS = ("per-agent", "joint", "shared-jammers")
 """'per-agent': each UAV's actor reads its own observation (decentralised execution); 'joint':
-one actor reads the global state (the paper's)."""
+one actor reads the global state (the paper's); 'shared-jammers': per-agent, with one network
+for all jammers, each jammer's index one of its inputs (`marjam.learning.actors`)."""
 FINAL_POLICIES = ("best", "last")
 DEVICES = ("cpu", "cuda", "auto")
 NOT_A_GRID_KEY = None
@@ -70,7 +71,8 @@ class TrainConfig:
     """Seeds the copies (seed + i), the networks and the replay sampling."""
     actor: ActorLayout = train_setting("per-agent", grid="actors")
     """per-agent: each UAV's actor on its own observation; joint: one actor on the global state
-    (the paper's)."""
+    (the paper's); shared-jammers: per-agent, the jammers sharing one actor network that reads
+    each jammer's index too."""
     device: str = train_setting("cpu", grid=NOT_A_GRID_KEY, choices=DEVICES, evaluation_only=True)
     """Torch device; with --resume, where the run continues (a run trained on a GPU continues on a
     CPU machine, and back)."""

@@ -167,8 +167,12 @@ def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by
     sac, sac_cvae = (dataclasses.asdict(algorithm(name).config()) for name in ("sac", "sac-cvae"))
     assert list(sac) == [
         "use_cvae", "batch_size", "gamma", "hidden", "lr", "tau", "initial_alpha", "target_entropy_per_dim",
-        "cvae_hidden", "latent_per_action", "latent_scale", "cvae_updates", "kl_weight", "q_scale", "zeta_star"]
+        "cvae_hidden", "latent_per_action", "latent_scale", "cvae_updates", "kl_weight", "q_scale", "zeta_star",
+        "critic_layer_norm"]
     assert list(sac_cvae) == [*sac, *ADDED_SINCE] and sac["use_cvae"] is False
+    # a field added to SAC's config since (at its legacy value) is left out of the identity
+    sac = identity_dict(algorithm("sac").config())
+    assert list(sac) == list(dataclasses.asdict(algorithm("sac").config()))[:-1]
     # the update as it was (today's defaults): its identity dict is SAC's with use_cvae true, as before
     legacy = algorithm("sac-cvae").config(**ADDED_SINCE)
     assert legacy == algorithm("sac-cvae").config() and identity_dict(legacy) == {**sac, "use_cvae": True}
