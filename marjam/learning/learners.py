@@ -20,9 +20,16 @@ def normalise(normalisers, raw, device):
     return {k: normalisers[k](torch.as_tensor(v, device=device)) for k, v in raw.items()}
 
 
+WARMUP_NOISE = 0.3
+"""Std of the Gaussian noise on each entry of a heuristic warm-up action (`TrainConfig.warmup`), in
+action units of [-1, 1]: enough spread around the heuristic for the critics to compare actions
+near it [choice]."""
+
+
 class OffPolicyLearner:
-    """A replay buffer; uniform random actions for `learning_starts` env steps, then the agent's
-    exploring actions and `updates_per_step` updates per env step."""
+    """A replay buffer; warm-up actions for `learning_starts` env steps (uniform random, or the
+    heuristic's perturbed: `TrainConfig.warmup`), then the agent's exploring actions and
+    `updates_per_step` updates per env step."""
 
     def __init__(self, agent, normalisers, dims, config, env_steps=0):
         self.agent, self.normalisers, self.config = agent, normalisers, config
@@ -34,10 +41,19 @@ class OffPolicyLearner:
     def _updates_due(self, env_steps):
         return int(max(0, env_steps - self.config.learning_starts) * self.config.updates_per_step)
 
-    def explore(self, raw, env_steps):
-        if env_steps < self.config.learning_starts:
-            return self.rng.uniform(-1.0, 1.0, (len(raw["state"]), self.agent.action_dim))
+    def explore(self, raw, env_steps, demonstration=None):
+        """The joint actions [B, A] to take: during the warm-up uniform random ones, or, given a
+        `demonstration` [B, A] (the heuristic's), it perturbed by `WARMUP_NOISE` and clipped."""
+        if self.warming_up(env_steps):
+            shape = (len(raw["state"]), self.agent.action_dim)
+            if demonstration is None:
+                return self.rng.uniform(-1.0, 1.0, shape)
+            return np.clip(demonstration + WARMUP_NOISE * self.rng.standard_normal(shape), -1.0, 1.0)
         return self.agent.act(normalise(self.normalisers, raw, self.agent.device)).cpu().numpy()
+
+    def warming_up(self, env_steps):
+        """Whether the actions at `env_steps` are the warm-up's."""
+        return env_steps < self.config.learning_starts
 
     def record(self, raw, action, reward, stored_next, done):
         self.buffer.add(raw, action, reward, stored_next, done)
@@ -94,11 +110,14 @@ class OnPolicyLearner:
         self.length = max(1, agent.config.rollout_steps // config.envs)
         self.steps, self._pending, self._next_state = [], None, None
 
-    def explore(self, raw, env_steps):
+    def explore(self, raw, env_steps, demonstration=None):
         inputs = normalise(self.normalisers, raw, self.agent.device)
         sample, log_prob, value = self.agent.explore(inputs)
         self._pending = inputs, sample, log_prob, value
         return sample.clamp(-1.0, 1.0).cpu().numpy()
+
+    def warming_up(self, env_steps):
+        return False  # its own actions from the first rollout on
 
     def record(self, raw, action, reward, stored_next, done):
         inputs, sample, log_prob, value = self._pending

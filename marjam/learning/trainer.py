@@ -45,7 +45,7 @@ import torch
 from ..errors import BadFile, InvalidInput
 from ..evaluation import evaluate
 from ..files import read_json, read_tensors, write_tensors
-from ..policies import make_policy
+from ..policies import HeuristicPolicy, make_policy
 from ..runs.folder import (
     BEST_NAME,
     CHECKPOINT_NAME,
@@ -137,6 +137,8 @@ class Trainer:
         weights = sum(p.numel() * p.element_size() for p in self.agent.parameters())
         check_memory(self.buffer_bytes() + 4 * weights, self.config, self.device)  # weights, grads, Adam's two
         self.learner = make_learner(self.agent, self.normalisers, self.inputs.dims, self.config, self.env_steps)
+        self.demonstrator = HeuristicPolicy(self.scenario) if self.config.warmup == "heuristic" else None
+        """The warm-up's controller (`TrainConfig.warmup`), or None for random warm-up actions."""
         self.resume_note = None
         self.stats, self.wall_s, self.eval_s = {}, 0.0, 0.0
         self.best_evaluation = None
@@ -439,8 +441,11 @@ class Trainer:
         returns the next inputs."""
         for k, v in raw.items():
             self.normalisers[k].update(v)
-        action = self.learner.explore(raw, self.env_steps)
         sim = self.sim
+        demonstration = None
+        if self.demonstrator is not None and self.learner.warming_up(self.env_steps):
+            demonstration = self.demonstrator.act(sim.obs_alice, sim.obs_bobs, sim.state).reshape(self.config.envs, -1)
+        action = self.learner.explore(raw, self.env_steps, demonstration)
         result = sim.step(action.reshape(self.config.envs, -1, 4))
         done = result.truncated.copy()
         next_raw = self.inputs.batch(sim.obs_alice, sim.obs_bobs, sim.state)

@@ -17,7 +17,7 @@ from functools import cache
 from typing import Literal
 
 from ..errors import InvalidInput
-from ..validation import setting
+from ..validation import CROSS_CHECKS, setting
 from .methods import LEARNERS
 
 ACTOR_LAYOUTS = ("per-agent", "joint", "shared-jammers")
@@ -25,6 +25,7 @@ ACTOR_LAYOUTS = ("per-agent", "joint", "shared-jammers")
 one actor reads the global state (the paper's); 'shared-jammers': per-agent, with one network
 for all jammers, each jammer's index one of its inputs (`marjam.learning.actors`)."""
 FINAL_POLICIES = ("best", "last")
+WARMUPS = ("random", "heuristic")
 DEVICES = ("cpu", "cuda", "auto")
 NOT_A_GRID_KEY = None
 """A setting every run of an experiment shares (its ``train`` mapping), not one a grid varies."""
@@ -32,6 +33,7 @@ NOT_A_GRID_KEY = None
 AlgoName = Literal[LEARNERS]
 ActorLayout = Literal[ACTOR_LAYOUTS]
 FinalPolicy = Literal[FINAL_POLICIES]
+Warmup = Literal[WARMUPS]
 
 
 def train_setting(default, *, grid, flag=None, metavar=None, choices=None, evaluation_only=False, **checks):
@@ -95,6 +97,11 @@ class TrainConfig:
     protocol")."""
     learning_starts: int = train_setting(2_000, grid=NOT_A_GRID_KEY, metavar="N", ge=0)
     """Off-policy: env steps of uniform random actions before the first update."""
+    warmup: Warmup = train_setting("random", grid=NOT_A_GRID_KEY)
+    """Off-policy: the actions of those first env steps: random, uniform on [-1, 1]; heuristic, the
+    hand-written controller's (`marjam.policies.HeuristicPolicy`), each entry perturbed by Gaussian
+    noise (`marjam.learning.learners.WARMUP_NOISE`), so that the replay starts from a team that
+    already coordinates (beyond the paper; benchmarks/README.md, "Learners that coordinate")."""
     updates_per_step: float | None = train_setting(None, grid=NOT_A_GRID_KEY, metavar="U", gt=0, le=1000)
     """Off-policy: gradient updates per env step (default 1/8 of a batch of 256; one, as the paper,
     where the scenario's power budget binds: benchmarks/README.md, "Time to quality")."""
@@ -163,6 +170,15 @@ def field_help(cls=TrainConfig):
 
 
 TRAIN_FIELDS = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+
+def _warmup_problems(config):
+    """A heuristic warm-up is an off-policy learner's: PPO learns from its own rollouts only."""
+    if config.warmup != "random" and config.algo == "ppo":
+        yield "warmup", config.warmup, "ppo learns from its own rollouts, with no warm-up: leave it random"
+
+
+CROSS_CHECKS[TrainConfig] = _warmup_problems
 
 
 # --- the defaults that follow from the scenario and the algorithm ------------------

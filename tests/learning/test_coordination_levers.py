@@ -1,15 +1,19 @@
-"""The levers for coordinating many jammers: the shared-jammers actor layout and layer-normalised critics."""
+"""The levers for coordinating many jammers: the shared-jammers actor layout, layer-normalised critics and
+a heuristic warm-up."""
 
 import numpy as np
 import pytest
 import torch
 
 import marjam
+from marjam.errors import InvalidConfig
 from marjam.learning.actors import actor_specs
+from marjam.learning.learners import WARMUP_NOISE
 from marjam.learning.algorithms import ALGORITHMS, algorithm
 from marjam.learning.sac import SAC, SACConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
+from marjam.policies import HeuristicPolicy
 from marjam.validation import identity_dict
 
 AGENTS = ["alice", "bob_0", "bob_1", "bob_2"]
@@ -84,3 +88,30 @@ def test_layer_normalised_critics_do_not_see_the_scale_of_their_first_layer():
 def test_critics_without_layer_norm_keep_the_run_identity_they_had():
     assert "critic_layer_norm" not in identity_dict(SACConfig())
     assert identity_dict(SACConfig(critic_layer_norm=True))["critic_layer_norm"] is True
+
+
+def test_a_heuristic_warm_up_fills_the_replay_with_the_heuristics_actions_perturbed(tmp_path):
+    config = TrainConfig(algo="sac", warmup="heuristic", steps=64, envs=4, learning_starts=64, eval_every=64,
+                         eval_episodes=1, predictor=False)
+    trainer = Trainer("extended", config, algo_config=algorithm("sac").config(hidden=(16, 16)), out=tmp_path,
+                      progress=False)
+    heuristic = HeuristicPolicy(trainer.scenario)
+    demonstrated, taken = [], []
+    original = trainer.learner.explore
+
+    def spy(raw, env_steps, demonstration=None):
+        demonstrated.append(heuristic.act(trainer.sim.obs_alice, trainer.sim.obs_bobs, trainer.sim.state))
+        taken.append(original(raw, env_steps, demonstration))
+        return taken[-1]
+
+    trainer.learner.explore = spy
+    trainer.train()
+    offset = np.concatenate(taken) - np.concatenate(demonstrated).reshape(len(np.concatenate(taken)), -1)
+    inside = np.abs(np.concatenate(taken)) < 1  # clipping at the box edge shortens the noise
+    assert abs(offset[inside].std() - WARMUP_NOISE) < 0.05 and abs(offset[inside].mean()) < 0.05
+    np.testing.assert_array_equal(trainer.learner.buffer.action[:64].numpy(), np.concatenate(taken).astype(np.float32))
+
+
+def test_a_warm_up_is_refused_for_ppo():
+    with pytest.raises(InvalidConfig, match="warmup.*own rollouts"):
+        Trainer("approach", TrainConfig(algo="ppo", warmup="heuristic", steps=64), progress=False)

@@ -1,0 +1,15 @@
+# Issue 32's screen: what lets SAC coordinate three jammers against three Eves on extended.
+# The actor layouts, per-agent (today's default) against shared-jammers (one network for every
+# jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
+# seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
+#   marjam experiment experiments/screening/coordination-lstm.yaml
+# The grid of coordination.yaml with the LSTM predictor (SAC + LSTM): each Eve's estimated position
+# in every input, in place of its masked history.
+name: coordination-lstm
+scenarios: [extended]
+algorithms: [sac]
+budgets: [40000]
+seeds: [0, 1, 2]
+actors: [per-agent, shared-jammers]
+predictor: [true]
+train: {eval_episodes: 10, test_seed: 3000}

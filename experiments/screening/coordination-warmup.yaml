@@ -1,0 +1,14 @@
+# Issue 32's screen: what lets SAC coordinate three jammers against three Eves on extended.
+# The actor layouts, per-agent (today's default) against shared-jammers (one network for every
+# jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
+# seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
+#   marjam experiment experiments/screening/coordination-warmup.yaml
+# The grid of coordination.yaml with a heuristic warm-up: the first 6,400 env steps (two episodes
+# of each of the 32 copies) the heuristic's actions, perturbed, in place of uniform random ones.
+name: coordination-warmup
+scenarios: [extended]
+algorithms: [sac]
+budgets: [40000]
+seeds: [0, 1, 2]
+actors: [per-agent, shared-jammers]
+train: {eval_episodes: 10, test_seed: 3000, warmup: heuristic, learning_starts: 6400}
