@@ -3,7 +3,7 @@
 # jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
 # seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
 #   marjam experiment experiments/screening/coordination-layer-norm.yaml
-# The grid of coordination.yaml with layer-normalised critics (critic_layer_norm).
+# The grid of coordination-layouts.yaml with layer-normalised critics (critic_layer_norm).
 name: coordination-layer-norm
 scenarios: [extended]
 algorithms: [sac]

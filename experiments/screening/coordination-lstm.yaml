@@ -3,7 +3,7 @@
 # jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
 # seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
 #   marjam experiment experiments/screening/coordination-lstm.yaml
-# The grid of coordination.yaml with the LSTM predictor (SAC + LSTM): each Eve's estimated position
+# The grid of coordination-layouts.yaml with the LSTM predictor (SAC + LSTM): each Eve's estimated position
 # in every input, in place of its masked history.
 name: coordination-lstm
 scenarios: [extended]

@@ -3,7 +3,7 @@
 # jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
 # seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
 #   marjam experiment experiments/screening/coordination-warmup.yaml
-# The grid of coordination.yaml with a heuristic warm-up: the first 6,400 env steps (two episodes
+# The grid of coordination-layouts.yaml with a heuristic warm-up: the first 6,400 env steps (two episodes
 # of each of the 32 copies) the heuristic's actions, perturbed, in place of uniform random ones.
 name: coordination-warmup
 scenarios: [extended]

@@ -206,11 +206,14 @@ def bound_runs(todo, max_iterations=None, cache=None):
 
 def runs_to_bound(results):
     """The runs the report bounds: each scenario's default point with jamming on (every method
-    compared in Figs. 4-5, each at its largest budget), those with stored episodes."""
-    chosen = []
+    compared in Figs. 4-5, each at its largest budget) and the predictor's ablations there (SAC +
+    LSTM, SAC-CVAE without it), those with stored episodes, each once."""
+    chosen = {}
     for scenario in scenarios_of(results):
-        chosen += [r for r in default_point(results, scenario, True) if (r.folder / "episodes").is_dir()]
-    return chosen
+        for predictor in (None, True, False):
+            chosen.update((r.folder, r) for r in default_point(results, scenario, True, predictor)
+                          if (r.folder / "episodes").is_dir())
+    return list(chosen.values())
 
 
 def compute_upper_bounds(results, workers=None, progress=True, max_iterations=None, cache=None):

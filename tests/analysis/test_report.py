@@ -548,3 +548,17 @@ def test_the_gap_table_shows_best_over_warm_starts_bounds_with_a_percentage_and_
     (row,) = upper_bound_rows(load_results(results))  # hover's bound is the old solver's: no row
     assert (row["method"], row["seeds"], row["bound_reward_mean"]) == ("Heuristic", 2, 250.0)
     assert row["percent_of_bound_mean"] == pytest.approx(50.0)  # (40% + 60%) / 2
+
+
+def test_the_report_bounds_the_predictors_ablations_beside_the_default_point_and_nothing_else(tmp_path):
+    from marjam.analysis.report import runs_to_bound
+
+    results = tmp_path / "results"
+    runs = {"sac": Run("extended", "sac", True, None, 1000, 0), "sac + lstm": Run("extended", "sac", True, None, 1000, 0,
+                                                                               predictor=True),
+            "joint": Run("extended", "sac", True, None, 1000, 0, actor="joint"),
+            "heuristic": Run("extended", "heuristic", True, None, 0, 0)}
+    for name, run in runs.items():
+        (_write_run(results, run, {"total_reward": 1.0}) / "episodes").mkdir()
+    bounded = sorted((r.run.predictor, r.run.actor, r.run.algo) for r in runs_to_bound(load_results(results)))
+    assert bounded == [(False, "per-agent", "heuristic"), (False, "per-agent", "sac"), (True, "per-agent", "sac")]

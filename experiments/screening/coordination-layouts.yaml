@@ -2,9 +2,9 @@
 # The actor layouts, per-agent (today's default) against shared-jammers (one network for every
 # jammer, its index an input), 3 training seeds at 40,000 env steps, judged on the screening
 # seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
-#   marjam experiment experiments/screening/coordination.yaml
-# coordination-layer-norm.yaml is the same grid with layer-normalised critics.
-name: coordination
+#   marjam experiment experiments/screening/coordination-layouts.yaml
+# coordination-lstm.yaml, -warmup.yaml and -layer-norm.yaml vary it one lever each.
+name: coordination-layouts
 scenarios: [extended]
 algorithms: [sac]
 budgets: [40000]
