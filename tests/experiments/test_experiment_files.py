@@ -4,6 +4,7 @@ before anything runs, duplicates refused, and the results folder checked before 
 
 import os
 import re
+from pathlib import Path
 from dataclasses import asdict
 
 import pytest
@@ -299,3 +300,21 @@ def test_the_estimate_is_the_rates_time_times_what_runs_took_over_it(monkeypatch
         experiments.RATE_SHORTFALL * 400_000 / method("sac").train_rate + 0.04)
     monkeypatch.setattr(experiments, "RATE_SHORTFALL", 1.0)
     assert experiments.estimated_seconds(plan, experiment.train) == pytest.approx(400_000 / 712 + 0.04)
+
+
+SHIPPED = Path(__file__).resolve().parents[2] / "experiments"
+
+
+@pytest.mark.parametrize("path", sorted(SHIPPED.glob("*.yaml")) + sorted((SHIPPED / "screening").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_experiment_file_loads_and_screens_never_on_the_test_seeds(path):
+    experiment = load_experiment(path)
+    assert experiment.plans
+    if path.parent.name == "screening":  # judged on the screening seeds 3000-3009, never the test seeds
+        assert experiment.train.get("test_seed") == 3000
+
+
+@pytest.mark.parametrize("path", sorted((SHIPPED / "configs").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_training_config_file_loads(path):
+    train, algo_config = load_training_config(path)
+    assert train or algo_config
