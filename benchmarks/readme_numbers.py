@@ -26,6 +26,9 @@ QUOTED = {
     "extended": ("README.md", "The multi-UAV scenario", "SAC on extended beside the four floors",
                  "marjam train extended --algo sac --steps 20000 --compare-with random,hover,heuristic,greedy"
                  " --out {out}/extended"),
+    "extended-coordinating": ("README.md", "The multi-UAV scenario", "SAC that coordinates, beside the four floors",
+                              "marjam train extended --algo sac --predictor --config experiments/configs/sac-coordinating.yaml"
+                              " --steps 120000 --compare-with random,hover,heuristic,greedy --out {out}/extended-coordinating"),
     "floors": ("docs/training.md", "The methods", "heuristic, hover, random, greedy on the test seeds",
                "for p in heuristic hover random greedy; do marjam run approach --policy $p; done"),
     "budget-floors": ("docs/training.md", "Pacing a budget that binds", "the floors on the validation seeds",
