@@ -206,12 +206,13 @@ def bound_runs(todo, max_iterations=None, cache=None):
 
 def runs_to_bound(results):
     """The runs the report bounds: each scenario's default point with jamming on (every method
-    compared in Figs. 4-5, each at its largest budget) and the predictor's ablations there (SAC +
-    LSTM, SAC-CVAE without it), those with stored episodes, each once."""
+    compared in Figs. 4-5, each at its largest budget), the predictor's ablations there (SAC +
+    LSTM, SAC-CVAE without it) and the variants of other settings (layer-normalised critics, say),
+    those with stored episodes, each once."""
     chosen = {}
     for scenario in scenarios_of(results):
         for predictor in (None, True, False):
-            chosen.update((r.folder, r) for r in default_point(results, scenario, True, predictor)
+            chosen.update((r.folder, r) for r in default_point(results, scenario, True, predictor, variants=True)
                           if (r.folder / "episodes").is_dir())
     return list(chosen.values())
 

@@ -366,18 +366,20 @@ def default_weights(results, scenario):
     return max(set(pool), key=pool.count)
 
 
-def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent", steps=None):
+def default_point(results, scenario, jamming=True, predictor=None, actor="per-agent", steps=None, variants=False):
     """The scenario's runs at its default point: the scenario's own reward weights, the
     predictor asked (default None: each algorithm's own default, the LSTM for SAC-CVAE only),
     the actor layout asked (default per-agent), the default discount, and the training budget
     asked (default None: each method's own largest, so that every learner is read where its
     curve has gone furthest, as the claims' "upon convergence" asks: PPO's on-policy runs need
-    many more env steps to flatten than SAC-CVAE's), planners beside them; jamming as asked."""
+    many more env steps to flatten than SAC-CVAE's), planners beside them; jamming as asked.
+    `variants`: also the runs whose experiment changed other settings (`_name_variants`), each
+    such method at its own largest budget."""
     weights = default_weights(results, scenario)
     pick = [r for r in results if scenario_name(r.run) == scenario and (r.w_secrecy, r.w_energy) == weights
             and r.run.jamming == jamming]
     trained = [r for r in pick if r.run.trained and r.run.actor == actor and r.run.gamma is None
-               and r.run.budget_share is None and not r.variant
+               and r.run.budget_share is None and (variants or not r.variant)
                and (not r.run.predictor_ablated if predictor is None else r.run.predictor == predictor)]
     largest = {}
     for r in trained:

@@ -550,15 +550,20 @@ def test_the_gap_table_shows_best_over_warm_starts_bounds_with_a_percentage_and_
     assert row["percent_of_bound_mean"] == pytest.approx(50.0)  # (40% + 60%) / 2
 
 
-def test_the_report_bounds_the_predictors_ablations_beside_the_default_point_and_nothing_else(tmp_path):
+def test_the_report_bounds_the_predictors_ablations_and_variants_beside_the_default_point_and_nothing_else(tmp_path):
     from marjam.analysis.report import runs_to_bound
 
     results = tmp_path / "results"
-    runs = {"sac": Run("extended", "sac", True, None, 1000, 0), "sac + lstm": Run("extended", "sac", True, None, 1000, 0,
-                                                                               predictor=True),
-            "joint": Run("extended", "sac", True, None, 1000, 0, actor="joint"),
-            "heuristic": Run("extended", "heuristic", True, None, 0, 0)}
-    for name, run in runs.items():
-        (_write_run(results, run, {"total_reward": 1.0}) / "episodes").mkdir()
-    bounded = sorted((r.run.predictor, r.run.actor, r.run.algo) for r in runs_to_bound(load_results(results)))
-    assert bounded == [(False, "per-agent", "heuristic"), (False, "per-agent", "sac"), (True, "per-agent", "sac")]
+    sac, lstm = Run("extended", "sac", True, None, 1000, 0), Run("extended", "sac", True, None, 1000, 0, predictor=True)
+    _write_run(results, sac, {"total_reward": 1.0}, folder_name="sac")
+    _write_run(results, lstm, {"total_reward": 1.0}, folder_name="sac + lstm")
+    _write_run(results, lstm, {"total_reward": 2.0}, folder_name="sac + lstm, normalised critics",
+               algo_config={"critic_layer_norm": True})
+    _write_run(results, Run("extended", "sac", True, None, 1000, 0, actor="joint"), {"total_reward": 1.0},
+               folder_name="joint")
+    _write_run(results, Run("extended", "sac", True, None, 500, 0), {"total_reward": 1.0}, folder_name="smaller budget")
+    _write_run(results, Run("extended", "heuristic", True, None, 0, 0), {"total_reward": 1.0}, folder_name="heuristic")
+    for folder in results.iterdir():
+        (folder / "episodes").mkdir()
+    bounded = sorted(r.folder.name for r in runs_to_bound(load_results(results)))
+    assert bounded == ["heuristic", "sac", "sac + lstm", "sac + lstm, normalised critics"]
