@@ -135,7 +135,9 @@ READING = {
               "the hypervolume against the scenario's shared reference point (pareto.md). The energy axis is "
               "zoomed on the data (the label says where it starts).",
     "upper_bound": "Total reward of each run's first evaluation episode with fading off and the Eve and vessel "
-                   "tracks known: the policy's own (blue) and the offline optimum warm-started from it (red). "
+                   "tracks known: the policy's own (blue) and the offline upper bound (red), the best optimum over warm "
+                   "starts from the heuristic's, greedy's, hover's, random policies' and every method's own "
+                   "trajectories, one number for every method of the episode. "
                    + _SEEDS,
     "layouts": "Total reward and total secrecy rate (clipped) of each algorithm run with per-agent actors "
                "(decentralised: each UAV acts on its own observation) and with one joint actor (centralised: "
@@ -677,7 +679,7 @@ def pareto_figure(results, out, rows):
             colour = OURS_COLOUR if row["method"] == "SAC-CVAE" else CURVE_COLOURS[k % len(CURVE_COLOURS)]
             points = [(m.value("total_energy_j") * KJ_PER_J, m.value("total_secrecy_rate"))
                       for m in results if scenario_name(m.run) == scenario and m.method == row["method"]
-                      and m.run.jamming]
+                      and m.run.jamming and m.run.steps == row["steps"]]
             front = [(p["total_energy_j"] * KJ_PER_J, p["total_secrecy_rate"]) for p in row["front"]]
             ax.plot(*zip(*front), marker="o", markersize=7, color=colour,
                     label=f"{row['method']}: HV {row['hypervolume']:,.0f} (bit/s/Hz) J")

@@ -130,27 +130,32 @@ def summary_markdown(rows):
 
 
 def pareto_rows(results):
-    """Per scenario and trained-with-jamming method run at two or more weightings: its Pareto
-    front (secrecy up, energy down) over the weightings' seed means, and the hypervolume
-    against a reference point shared by every method of the scenario."""
+    """Per scenario and trained-with-jamming method run at two or more weightings at one budget:
+    its Pareto front (secrecy up, energy down) over the weightings' seed means at that budget (the
+    one with the most weightings, the largest of those: a front never joins budgets, as Fig. 10
+    does not), and the hypervolume against a reference point shared by every method of the scenario."""
     from .pareto import hypervolume, pareto_front, reference_point
 
     points = {}
     for (scenario, method, w1, w2, steps), members in groups(results).items():
         secrecy = float(np.mean([m.value("total_secrecy_rate") for m in members]))
         energy = float(np.mean([m.value("total_energy_j") for m in members]))
-        points.setdefault(scenario, {}).setdefault(method, {})[(w1, w2)] = (secrecy, energy)
+        points.setdefault(scenario, {}).setdefault(method, {}).setdefault(steps, {})[(w1, w2)] = (secrecy, energy)
     rows = []
     for scenario, methods in points.items():
-        swept = {m: p for m, p in methods.items() if len(p) >= 2}
+        swept = {}
+        for method, budgets in methods.items():
+            steps = max(budgets, key=lambda b: (len(budgets[b]), b))
+            if len(budgets[steps]) >= 2:
+                swept[method] = steps, budgets[steps]
         if not swept:
             continue
-        everything = np.array([xy for p in swept.values() for xy in p.values()])
+        everything = np.array([xy for _, p in swept.values() for xy in p.values()])
         reference = reference_point(everything)
-        for method, by_weight in swept.items():
+        for method, (steps, by_weight) in swept.items():
             xy = np.array(list(by_weight.values()))
             front = pareto_front(xy)
-            rows.append({"scenario": scenario, "method": method, "weightings": len(xy),
+            rows.append({"scenario": scenario, "method": method, "steps": steps, "weightings": len(xy),
                          "front": [{"w_secrecy": w[0], "total_secrecy_rate": float(s), "total_energy_j": float(e)}
                                    for w, (s, e) in by_weight.items() if any(np.all(f == (s, e)) for f in front)],
                          "hypervolume": hypervolume(xy, reference),
@@ -499,14 +504,15 @@ def summary_lines(report):
 
 
 def pareto_markdown(rows):
-    lines = [[r["scenario"], r["method"], r["weightings"],
+    lines = [[r["scenario"], r["method"], f"{r['steps']:,}" if r["steps"] else "not trained", r["weightings"],
               ", ".join(f"w1 {p['w_secrecy']:g}: {p['total_secrecy_rate']:.1f} bit/s/Hz at {p['total_energy_j']:,.0f} J"
                         for p in r["front"]),
               f"{r['hypervolume']:,.1f}"] for r in rows]
     reference = {r["scenario"]: (r["reference_secrecy"], r["reference_energy_j"]) for r in rows}
     note = "; ".join(f"{s}: ({x:.1f} bit/s/Hz, {y:,.0f} J)" for s, (x, y) in reference.items())
     return (f"Hypervolume in (bit/s/Hz) x J, dominated by the front and bounded by the reference point ({note}).\n\n"
-            + table(["scenario", "method", "weightings", "Pareto front", "hypervolume"], lines, "markdown"))
+            + table(["scenario", "method", "budget (env steps)", "weightings", "Pareto front", "hypervolume"], lines,
+                    "markdown"))
 
 
 def upper_bound_markdown(rows):

@@ -115,8 +115,10 @@ def test_pareto_rows_share_a_reference_point_per_scenario(tmp_path):
                    {"total_secrecy_rate": secrecy, "total_energy_j": energy})
     _write_run(tmp_path, Run("approach", "ddpg", True, (0.4, 0.6), 100, 0),
                {"total_secrecy_rate": 30.0, "total_energy_j": 300.0})  # one weighting: no front
+    _write_run(tmp_path, Run("approach", "sac", True, (0.8, 0.2), 1000, 0),  # a longer run of one weighting:
+               {"total_secrecy_rate": 90.0, "total_energy_j": 50.0})           # not joined to the others' front
     (row,) = pareto_rows(load_results(tmp_path))
-    assert row["method"] == "SAC" and row["reference_energy_j"] == pytest.approx(220.0)
+    assert row["method"] == "SAC" and row["steps"] == 100 and row["reference_energy_j"] == pytest.approx(220.0)
     assert row["hypervolume"] == pytest.approx(10 * 120 + 20 * 20 - 10 * 20)
     assert [p["w_secrecy"] for p in row["front"]] == [0.4, 0.8]
 
