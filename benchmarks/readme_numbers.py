@@ -23,9 +23,6 @@ from pathlib import Path
 QUOTED = {
     "main-job": ("README.md", "marjam", "the main job's table and training time, under the set-up commands",
                  "marjam train approach --steps 10000 --out {out}/main-job"),
-    "extended": ("README.md", "The multi-UAV scenario", "SAC on extended beside the four floors",
-                 "marjam train extended --algo sac --steps 20000 --compare-with random,hover,heuristic,greedy"
-                 " --out {out}/extended"),
     "extended-coordinating": ("README.md", "The multi-UAV scenario", "SAC that coordinates, beside the four floors",
                               "marjam train extended --algo sac --predictor --config experiments/configs/sac-coordinating.yaml"
                               " --steps 120000 --compare-with random,hover,heuristic,greedy --out {out}/extended-coordinating"),

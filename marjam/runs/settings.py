@@ -96,7 +96,7 @@ class TrainConfig:
     """First seed of the final evaluation (the test seeds 1000-1009 of docs/MODEL.md, "Evaluation
     protocol")."""
     learning_starts: int = train_setting(2_000, grid=NOT_A_GRID_KEY, metavar="N", ge=0)
-    """Off-policy: env steps of uniform random actions before the first update."""
+    """Off-policy: env steps of warm-up actions (`warmup`: uniform random by default) before the first update."""
     warmup: Warmup = train_setting("random", grid=NOT_A_GRID_KEY)
     """Off-policy: the actions of those first env steps: random, uniform on [-1, 1]; heuristic, the
     hand-written controller's (`marjam.policies.HeuristicPolicy`), each entry perturbed by Gaussian

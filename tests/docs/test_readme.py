@@ -87,8 +87,10 @@ def commands(code):
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
-    """An empty folder holding only the main job's run folder, `runs/approach-sac-cvae-seed0`."""
+    """A folder holding only the main job's run folder, `runs/approach-sac-cvae-seed0`, and the shipped
+    `experiments/` (the commands name its files, as from a checkout)."""
     root = tmp_path_factory.mktemp("readme")
+    (root / "experiments").symlink_to(ROOT / "experiments", target_is_directory=True)
     run(["marjam", "train", "approach", "--steps", "64", "--envs", "4", "--eval-every", "64", "--no-compare"], root)
     assert (root / "runs" / "approach-sac-cvae-seed0" / "checkpoint.pt").is_file()
     return root
