@@ -38,6 +38,7 @@ layouts                        decentralised (per-agent) against centralised (jo
 """
 
 import math
+import textwrap
 from collections import defaultdict
 
 import matplotlib
@@ -134,11 +135,11 @@ READING = {
               "(large markers: means over seeds, joined along its Pareto front; faint dots: single seeds). HV: "
               "the hypervolume against the scenario's shared reference point (pareto.md). The energy axis is "
               "zoomed on the data (the label says where it starts).",
-    "upper_bound": "Total reward of each run's first evaluation episode with fading off and the Eve and vessel "
-                   "tracks known: the policy's own (blue) and the offline upper bound (red), the best optimum over warm "
-                   "starts from the heuristic's, greedy's, hover's, random policies' and every method's own "
-                   "trajectories, one number for every method of the episode. "
-                   + _SEEDS,
+    "upper_bound": "Each method's total reward on its runs' first evaluation episode, with fading off and the Eve "
+                   "and vessel tracks known, as a percentage of that episode's offline upper bound (dashed: 100%): "
+                   "the best optimum over warm starts from the heuristic's, greedy's, hover's, random policies' "
+                   "and every method's own trajectories, one number for every method of the episode. Bars: mean "
+                   "over seeds; whiskers: 95% t interval; black dots: single seeds; the number by a bar is its mean.",
     "layouts": "Total reward and total secrecy rate (clipped) of each algorithm run with per-agent actors "
                "(decentralised: each UAV acts on its own observation) and with one joint actor (centralised: "
                "on the global state), at the default point otherwise. " + _SEEDS,
@@ -701,31 +702,47 @@ def pareto_figure(results, out, rows):
 
 
 def upper_bound_gap(results, out):
-    """The gap figure: each method's policy beside the offline upper bound of its episodes."""
+    """The gap figure: each method's share of the offline upper bound of its episodes, one panel per
+    scenario, one horizontal bar per method and budget (as the gap table's rows)."""
     bounded = [r for r in results if best_over_starts(r.upper_bound)]
     if not bounded:
         raise NoData("needs runs with an upper_bound.json of the best-over-warm-starts bound "
                      "(marjam.analysis.upper_bound; marjam report computes them)")
     scenarios = scenarios_of(bounded)
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(6.5 * len(scenarios), 5.0), squeeze=False)
+    rows = {scenario: [] for scenario in scenarios}
+    for (scenario, method, _, _, steps), members in groups(bounded).items():
+        rows[scenario].append((method + (f", {steps:,} env steps" if steps else ""), members))
+    heights = [len(rows[s]) for s in scenarios]
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(10.0, 0.3 * sum(heights) + 1.1 * len(scenarios)),
+                             gridspec_kw={"height_ratios": heights}, squeeze=False)
     notes = []
-    for ax, scenario in zip(axes[0], scenarios):
-        methods = _by_method([r for r in bounded if scenario_name(r.run) == scenario])
-        x = np.arange(len(methods))
-        for k, (key, name, colour) in enumerate((("policy", "policy", "tab:blue"), ("bound", "upper bound", "tab:red"))):
-            value = (lambda r: r.upper_bound["start"]["total_reward"]) if key == "policy" else \
-                (lambda r: r.upper_bound["total_reward"])
-            _bars(ax, [m for m, _ in methods], [runs for _, runs in methods], "total_reward", colour,
-                  value=value, x=x + (k - 0.5) * 0.38, width=0.38, label=name, ticks=False)
-        ax.set_xticks(x, [m for m, _ in methods], rotation=30, ha="right", fontsize=8)
-        ax.set_ylabel("total reward, fading off, tracks known")
-        ax.set_title(f"{scenario}: gap to the offline upper bound", fontsize=10)
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    for ax, scenario in zip(axes[:, 0], scenarios):
+        labels = [textwrap.shorten(name, 70, placeholder=" ...") for name, _ in rows[scenario]]
+        values = [[100.0 * r.upper_bound["start"]["total_reward"] / r.upper_bound["total_reward"] for r in runs]
+                  for _, runs in rows[scenario]]
+        intervals = [plotted_interval(v, "percent_of_bound") for v in values]
+        y = np.arange(len(labels))
+        ax.barh(y, [i[0] for i in intervals], 0.7, xerr=_yerr(intervals), capsize=3, color="tab:blue",
+                edgecolor="black", linewidth=0.6, error_kw={"linewidth": 1.0})
+        for k, (v, (mean, _, high)) in enumerate(zip(values, intervals)):
+            ax.scatter(v, np.full(len(v), k), s=8, color="black", zorder=3)
+            ax.annotate(f"{mean:.0f}%", (max(high, max(v), 0.0), k), xytext=(4, 0), textcoords="offset points",
+                        va="center", fontsize=7)
+        ax.axvline(100.0, color="tab:red", linestyle="--", linewidth=1.2)
+        ax.axvline(0.0, color="black", linewidth=0.6)
+        ax.set_yticks(y, labels, fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlim(min(0.0, min(min(v) for v in values) - 5.0), 112.0)
+        ax.grid(axis="x", alpha=0.3)
+        bounds = [r.upper_bound["total_reward"] for _, runs in rows[scenario] for r in runs]
+        bound = f"{min(bounds):.1f}" if max(bounds) - min(bounds) < 0.05 else f"{min(bounds):.1f} to {max(bounds):.1f}"
+        ax.set_title(f"{scenario}: share of the upper bound ({bound} total reward; dashed: 100%)", fontsize=10)
         at_point = dict.fromkeys(r.method for r in default_point(results, scenario, True))  # in table order
-        unbounded = [m for m in at_point if m not in dict(methods)]
+        unbounded = [m for m in at_point if m not in {r.method for _, runs in rows[scenario] for r in runs}]
         if unbounded:
             notes.append(f"{scenario}: no bar for {', '.join(unbounded)}: no upper bound computed for its runs.")
-        notes += [f"{scenario}: {n}" for n in _seed_notes(methods)]
+        notes += [f"{scenario}: {n}" for n in _seed_notes(rows[scenario])]
+    axes[-1, 0].set_xlabel("total reward as % of the bound (first test episode, fading off, tracks known)")
     return [(_save(fig, out / "upper_bound.png"), notes)]
 
 

@@ -569,3 +569,18 @@ def test_the_report_bounds_the_predictors_ablations_and_variants_beside_the_defa
         (folder / "episodes").mkdir()
     bounded = sorted(r.folder.name for r in runs_to_bound(load_results(results)))
     assert bounded == ["heuristic", "sac", "sac + lstm", "sac + lstm, normalised critics"]
+
+
+def test_the_gap_figure_draws_each_methods_share_of_the_bound_and_names_the_methods_without_one(tmp_path):
+    from marjam.analysis.figures import upper_bound_gap
+
+    results = tmp_path / "results"
+    for seed in (0, 1):
+        folder = _write_run(results, Run("approach", "heuristic", True, None, 0, seed), {"total_reward": 100.0})
+        write_json(folder / "upper_bound.json", {"total_reward": 250.0, "gap": 150.0, "start": {"total_reward": 100.0},
+                                                 "warm_starts": {"heuristic": 250.0},
+                                                 "solver_version": BOUND_SOLVER_VERSION})
+    _write_run(results, Run("approach", "hover", True, None, 0, 0), {"total_reward": 36.0})
+    ((path, notes),) = upper_bound_gap(load_results(results), tmp_path / "figures")
+    assert path.is_file() and path.stat().st_size > 0
+    assert any("no bar for Hover" in n for n in notes)
