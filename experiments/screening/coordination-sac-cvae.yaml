@@ -1,0 +1,10 @@
+# Issue 32's screen, on SAC-CVAE (which has the LSTM by default) on extended: its defaults, the
+# baseline of coordination-sac-cvae-layer-norm.yaml.  40,000 env steps, judged on the screening
+# seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
+#   marjam experiment experiments/screening/coordination-sac-cvae.yaml
+name: coordination-sac-cvae
+scenarios: [extended]
+algorithms: [sac-cvae]
+budgets: [40000]
+seeds: [0]
+train: {eval_episodes: 10, test_seed: 3000}
