@@ -111,13 +111,11 @@ class OnPolicyLearner:
         self.steps, self._pending, self._next_state = [], None, None
 
     def explore(self, raw, env_steps, demonstration=None):
+        """Its own sampled actions, always (no warm-up: `TrainConfig.warmup` is refused for it)."""
         inputs = normalise(self.normalisers, raw, self.agent.device)
         sample, log_prob, value = self.agent.explore(inputs)
         self._pending = inputs, sample, log_prob, value
         return sample.clamp(-1.0, 1.0).cpu().numpy()
-
-    def warming_up(self, env_steps):
-        return False  # its own actions from the first rollout on
 
     def record(self, raw, action, reward, stored_next, done):
         inputs, sample, log_prob, value = self._pending
