@@ -199,11 +199,12 @@ def bound_runs(todo, max_iterations=None, cache=None):
 
     torch.set_num_threads(1)
     episodes = [load_episodes(Path(folder) / "episodes")[0] for folder, _ in todo]
-    bounds = upper_bounds(run_scenario(todo[0][1]), episodes, max_iterations or DEFAULT_MAX_ITERATIONS,
-                          cache=cache)
+    max_iterations = max_iterations or DEFAULT_MAX_ITERATIONS
+    bounds = upper_bounds(run_scenario(todo[0][1]), episodes, max_iterations, cache=cache)
     out = []
     for (folder, _), episode, bound in zip(todo, episodes, bounds):
-        record = bound.to_dict() | {"episode_seed": episode.seed, "solver_version": BOUND_SOLVER_VERSION}
+        record = bound.to_dict() | {"episode_seed": episode.seed, "max_iterations": max_iterations,
+                                    "solver_version": BOUND_SOLVER_VERSION}
         write_json(Path(folder) / UPPER_BOUND_FILE, record)  # checksummed, atomic
         out.append(record)
     return out
@@ -255,14 +256,25 @@ def compute_upper_bounds(results, workers=None, progress=True, max_iterations=No
                     for r, bound in zip(futures[future], future.result()):
                         r.upper_bound = bound
                     bar.update(len(futures[future]))
-    _share_the_best_bound([r for r in chosen if best_over_starts(r.upper_bound)])
+    _share_the_best_bound([r for r in chosen if best_over_starts(r.upper_bound)], max_iterations)
 
 
-def _share_the_best_bound(runs):
-    """Runs whose episodes share a key take the highest bound among them (rewriting their files)."""
+def _share_the_best_bound(runs, max_iterations=None):
+    """Runs whose episodes share a key take the highest bound among them (rewriting their files).
+    Each key is the episode's `episode_key` as computed now, so that a bound kept under an older
+    form of the key (before `KEY_RESOLUTION_M`) joins its episode's group; a record without its
+    ``max_iterations`` was made at `max_iterations` (default the solver's)."""
+    from ..episodes import load_episodes
+    from ..experiments import run_scenario
+    from .upper_bound import DEFAULT_MAX_ITERATIONS, episode_key
+
     best = {}
     for r in runs:
-        key = r.upper_bound["key"]
+        limit = r.upper_bound.get("max_iterations", max_iterations or DEFAULT_MAX_ITERATIONS)
+        key = episode_key(run_scenario(r.run), load_episodes(r.folder / "episodes")[0], limit)
+        if key != r.upper_bound["key"]:
+            r.upper_bound = {**r.upper_bound, "key": key}
+            write_json(r.folder / UPPER_BOUND_FILE, r.upper_bound)
         if key not in best or r.upper_bound["total_reward"] > best[key]["total_reward"]:
             best[key] = r.upper_bound
     for r in runs:

@@ -74,7 +74,7 @@ and the threads' evaluations are made together in one batched torch call
 same way.  From round `RACE_FROM_ROUND` on, a start more than `RACE_MARGIN`
 behind its episode's best is dropped.  `cache`, a folder, keeps each episode's
 bound by `episode_key` (the scenario's content, the Eve and MU tracks and the
-UAVs' starts), with the trajectories it has started from: another method's
+UAVs' starts, to `KEY_RESOLUTION_M`), with the trajectories it has started from: another method's
 episode of the same seed is then only searched from its own trajectory, and
 the higher of the two is every method's bound.  `marjam report` keeps its
 bounds in ``report/upper_bounds/``.
@@ -121,7 +121,7 @@ from ..sim.kernel import Params, pack_parameters
 from ..sim.layout import uav_names, world_bounds
 from .results import BOUND_SOLVER_VERSION
 
-__all__ = ["FEASIBILITY_TOLERANCE", "UpperBound", "actions_for", "constraint_violations", "deterministic_objective",
+__all__ = ["FEASIBILITY_TOLERANCE", "KEY_RESOLUTION_M", "UpperBound", "actions_for", "constraint_violations", "deterministic_objective",
            "episode_key", "planner_episodes", "upper_bound", "upper_bounds", "warm_starts"]
 
 FEASIBILITY_TOLERANCE = 1e-6
@@ -723,14 +723,21 @@ def _fingerprint(positions_m, powers_w):
     return digest.hexdigest()
 
 
-def _tracks_digest(array):
-    return hashlib.sha256(np.ascontiguousarray(array, dtype=np.float64).tobytes()).hexdigest()
+KEY_RESOLUTION_M = 1e-6
+"""Tracks are rounded to this (1 µm) in `episode_key`: one episode recorded by two versions of the
+code can differ in the last bit (the vessel's height, 0 against 5.6e-17 m, on `extended`), which
+must not make two bounds of one problem."""
+
+
+def _tracks_digest(array_m):
+    rounded = np.round(np.asarray(array_m, dtype=np.float64) / KEY_RESOLUTION_M) + 0.0  # + 0.0: no -0.0
+    return hashlib.sha256(np.ascontiguousarray(rounded).tobytes()).hexdigest()
 
 
 def episode_key(scenario, episode, max_iterations=DEFAULT_MAX_ITERATIONS):
     """The identity of an episode's bound: the scenario's content, the recorded Eve and MU
-    tracks, the UAVs' start positions, the iteration limit and the solver's `CACHE_VERSION`;
-    not the UAV trajectory the episode's policy flew, so every method's episode of one seed
+    tracks, the UAVs' start positions (each to `KEY_RESOLUTION_M`), the iteration limit and the
+    solver's `CACHE_VERSION`; not the UAV trajectory the episode's policy flew, so every method's episode of one seed
     shares it (hex)."""
     return content_digest({"scenario": load_scenario(scenario).to_dict(), "eve_m": _tracks_digest(episode.eve_pos[1:]),
                            "mu_m": _tracks_digest(episode.mu_pos[1:]), "start_m": _tracks_digest(episode.uav_pos[0]),

@@ -552,6 +552,30 @@ def test_the_gap_table_shows_best_over_warm_starts_bounds_with_a_percentage_and_
     assert row["percent_of_bound_mean"] == pytest.approx(50.0)  # (40% + 60%) / 2
 
 
+def test_runs_of_one_episode_share_its_best_bound_even_under_an_older_form_of_its_key(tmp_path):
+    from conftest import recorded_episode
+
+    from marjam.analysis.report import compute_upper_bounds
+    from marjam.analysis.upper_bound import episode_key
+    from marjam.episodes import save_episode
+    from marjam.policies import HoverPolicy
+
+    results, scenario = tmp_path / "results", load_scenario("approach")
+    episode = recorded_episode(scenario, HoverPolicy(scenario), 1000)
+    key = episode_key(scenario, episode)
+    for name, bound, stored_key in (("heuristic", 239.4, "an older form of the key"), ("greedy", 240.1, key)):
+        folder = _write_run(results, Run("approach", name, True, None, 0, 0), {"total_reward": 100.0})
+        save_episode(episode, folder / "episodes")
+        write_json(folder / "upper_bound.json", {"total_reward": bound, "gap": bound - 100.0, "key": stored_key,
+                                                 "start": {"total_reward": 100.0}, "iterations": 0,
+                                                 "solver_version": BOUND_SOLVER_VERSION})
+    runs = load_results(results)
+    compute_upper_bounds(runs, progress=False)
+    assert [(r.upper_bound["key"], r.upper_bound["total_reward"]) for r in runs] == [(key, 240.1)] * 2
+    again = {r.folder.name.split("-")[1]: r.upper_bound for r in load_results(results)}  # rewritten on disk
+    assert again["heuristic"]["key"] == key and again["heuristic"]["total_reward"] == 240.1
+
+
 def test_the_report_bounds_the_predictors_ablations_and_variants_beside_the_default_point_and_nothing_else(tmp_path):
     from marjam.analysis.report import runs_to_bound
 

@@ -304,6 +304,18 @@ def test_the_bound_of_an_episode_does_not_depend_on_whose_trajectory_came_with_i
         assert again.iterations == 0 and again.total_reward == second.total_reward
 
 
+def test_an_episode_key_ignores_the_last_bit_of_a_track_but_not_a_millimetre(scenario, hover_episode):
+    # one episode recorded by two versions of the code: the vessel's height 0 against 5.6e-17 m
+    def changed(name, by):
+        return dc.replace(hover_episode, arrays={**hover_episode.arrays, name: hover_episode.arrays[name] + by})
+
+    noisy = changed("mu_pos", np.array([0.0, 0.0, 5.551115123125783e-17]))
+    assert not np.array_equal(noisy.mu_pos, hover_episode.mu_pos)
+    assert episode_key(scenario, noisy) == episode_key(scenario, hover_episode)
+    moved = changed("eve_pos", 1e-3)
+    assert episode_key(scenario, moved) != episode_key(scenario, hover_episode)
+
+
 def test_a_cached_bound_is_kept_apart_by_scenario_content(scenario, hover_episode, tmp_path):
     heavier = replace_in(scenario, **{"reward.w_secrecy": 0.9, "reward.w_energy": 0.1})
     assert episode_key(scenario, hover_episode) != episode_key(heavier, hover_episode)
