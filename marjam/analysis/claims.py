@@ -2,8 +2,9 @@
 
 Each claim is tested at a scenario's default point (`marjam.analysis.results.default_point`) with
 every learner it compares read at one training budget, which its evidence names: of the budgets
-SAC-CVAE was trained at, the one where the most of them have runs, the largest of those (a pair
-that shares no budget is not compared: "not decided"); planners beside them.  Over seeds:
+SAC-CVAE was trained at, the one where the most of them have enough seeds to decide, then the
+most have runs, the largest of those (a pair that shares no budget is not compared: "not
+decided"); planners beside them.  Over seeds:
 a method's value is its mean over seeds, and "A above B" is the rule of docs/MODEL.md,
 "Evaluation protocol", applied to the seed values (A's mean exceeds B's by more than 10% of
 |B's mean| and by more than two standard errors of the difference).  The paper's claims (Section VI):
@@ -117,17 +118,21 @@ def _above(scenario, claim, ours, theirs, metric, evidence, budget, value=None):
 def _at_one_budget(results, scenario, jamming, algos):
     """(budget, {algo: its runs there}, [algos not run there]): the trained `algos` read at one
     training budget, never each at its own: of the budgets SAC-CVAE was trained at, the one where
-    the most of them have runs, the largest of those; planners beside them as they are.  (None,
-    {}, algos) where SAC-CVAE has no run."""
+    the most of them have the MIN_SEEDS seeds a decision needs, then the most have runs at all,
+    the largest of those (so a longer run still training, with fewer seeds, does not turn a
+    decided row into an undecided one); planners beside them as they are.  (None, {}, algos)
+    where SAC-CVAE has no run."""
     budgets = sorted({r.run.steps for r in results if r.run.trained and r.run.algo == OURS
                       and scenario_name(r.run) == scenario and r.run.jamming == jamming}, reverse=True)
-    best = None
+    best, best_rank = None, None
     for budget in budgets:
         point = _point(results, scenario, jamming, steps=budget)
         runs = {algo: [r for r in point if r.run.algo == algo] for algo in algos}
         runs = {algo: members for algo, members in runs.items() if members}
-        if OURS in runs and (best is None or len(runs) > len(best[1])):
-            best = budget, runs
+        decidable = sum(len({r.run.seed for r in members}) >= MIN_SEEDS for members in runs.values())
+        rank = decidable, len(runs)
+        if OURS in runs and (best is None or rank > best_rank):
+            best, best_rank = (budget, runs), rank
     if best is None:
         return None, {}, list(algos)
     return best[0], best[1], [algo for algo in algos if algo not in best[1]]

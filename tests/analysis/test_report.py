@@ -316,6 +316,30 @@ def test_figures_read_each_learner_at_its_largest_budget_and_the_claims_at_one_b
     assert {ax.get_xscale() for ax in drawn[path.name].axes} == {"log"}  # 6x apart: the short curves not squeezed
 
 
+def test_a_claim_reads_the_budget_where_its_learners_have_the_seeds_to_decide(tmp_path):
+    """A longer budget where one learner has only 2 seeds so far (its other runs still training)
+    does not pull the claim there and leave it undecided: it stays at the budget where both have
+    MIN_SEEDS seeds, and moves to the longer one once both do."""
+    from marjam.analysis.claims import check_claims
+
+    _paper_grid(tmp_path)
+
+    def against_sac():
+        return {c["claim"]: c for c in check_claims(load_results(tmp_path))}["SAC-CVAE above SAC in total secrecy"]
+
+    for seed in range(3):
+        _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 60_000, seed),
+                   {"total_secrecy_rate": 500.0 + seed}, curve=[1.0, 2.0])
+    for seed in range(2):
+        _write_run(tmp_path, Run("approach", "sac", True, None, 60_000, seed),
+                   {"total_secrecy_rate": 900.0 + seed}, curve=[1.0, 2.0])
+    row = against_sac()
+    assert row["decided"] and row["evidence"] == "100.0 vs 50.0 bit/s/Hz (at 10,000 env steps)"
+    _write_run(tmp_path, Run("approach", "sac", True, None, 60_000, 2), {"total_secrecy_rate": 902.0}, curve=[1.0, 2.0])
+    row = against_sac()
+    assert row["decided"] and not row["holds"] and row["evidence"] == "501.0 vs 901.0 bit/s/Hz (at 60,000 env steps)"
+
+
 @pytest.mark.parametrize("seeds, steps, why", [(2, 10_000, "2 seeds, needs 3"),
                                                (3, 256, "256 env steps of training, needs 5,000"),
                                                (3, 10_000, "")])
