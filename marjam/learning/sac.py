@@ -12,6 +12,7 @@ actor layout each UAV's CVAE reads its own observation too, with the condition c
 """
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -95,6 +96,10 @@ class SACCVAEConfig(SACConfig):
     learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
     steps) alpha can fall only from 0.1 to 0.024 and the latent entropy never leaves its maximum;
     3e-3 lets it reach its target within a run (benchmarks/README.md, "SAC-CVAE's actor")."""
+    alpha_min: float = setting(0.0, ge=0, lt=1, legacy=0.0)
+    """A floor under the temperature (beyond the paper): log alpha is clamped at log(alpha_min)
+    after each step.  With `alpha_lr` the probes peaked early and declined once alpha fell below
+    about 0.005 (benchmarks/README.md, "SAC-CVAE's actor"); 0: no floor."""
     regulariser: Literal["sum", "mean"] = setting("sum", legacy="sum")
     """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
     mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
@@ -158,6 +163,10 @@ class SAC(ActorCritic):
         """The temperature's own learning rate, or None for the networks' (SAC: `lr`'s)."""
         return None
 
+    def _temperature_floor(self):
+        """The least alpha may fall to (SAC: 0, none)."""
+        return 0.0
+
     def _build_policy(self):
         """The actors, a ~ pi(. | x); returns the width per actor of what they sample (the target entropy's)."""
         self.actor = SquashedGaussian(self.input_width, self.member_action_dim, self.config.hidden,
@@ -206,6 +215,10 @@ class SAC(ActorCritic):
         self.optimizer.zero_grad(set_to_none=True)
         (value_loss + q_loss + alpha_loss + sum(losses.values())).backward()
         self.optimizer.step()
+        floor = self._temperature_floor()
+        if floor:
+            with torch.no_grad():
+                self.log_alpha.clamp_(min=math.log(floor))
         soft_update(self.value_target, self.value, cfg.tau)
         self.updates += 1
         stats.update(value_loss=value_loss.item(), q_loss=q_loss.item(), actor_loss=losses["actor_loss"].item(),
@@ -284,6 +297,9 @@ class SACCVAE(SAC):
 
     def _temperature_lr(self):
         return self.config.alpha_lr
+
+    def _temperature_floor(self):
+        return self.config.alpha_min
 
     @property
     def cvae_updates(self):

@@ -42,7 +42,23 @@ def test_the_temperature_moves_at_its_own_learning_rate():
         assert abs(sac_cvae.log_alpha.item() - before) == pytest.approx(step, rel=1e-3)
 
 
-def test_lambda_is_taken_on_the_q_less_the_entropy_bonus_the_soft_critic_carries():
+def test_the_temperature_falls_no_lower_than_its_floor():
+    """From 0.1 at a learning rate of 0.1 the temperature falls (the entropy is far above its
+    target) past 0.05 within 20 updates; with the floor at 0.05 it stops there."""
+    alphas = {}
+    for floor in (0.0, 0.05):
+        sac_cvae = agent(alpha_lr=0.1, alpha_min=floor)
+        trace = []
+        for seed in range(20):
+            sac_cvae.update(random_batch(seed=seed))
+            trace.append(sac_cvae.alpha.item())
+        alphas[floor] = trace
+    assert alphas[0.0][-1] < 0.02 and alphas[0.0] == sorted(alphas[0.0], reverse=True)
+    assert min(alphas[0.05]) == pytest.approx(0.05, rel=1e-6) and alphas[0.05][-1] == pytest.approx(0.05, rel=1e-6)
+    assert alphas[0.05][0] == pytest.approx(alphas[0.0][0])  # above the floor the two agree
+
+
+
     for without in (True, False):
         sac_cvae = agent(lambda_without_bonus=without, initial_alpha=0.5)
         _, q_new, log_prob, stats, _ = policy_terms(sac_cvae)
