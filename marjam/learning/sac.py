@@ -108,6 +108,11 @@ class SACCVAEConfig(SACConfig):
     """lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q carries taken out
     (gamma alpha H / (1 - gamma), H the batch's latent entropy), as A2PO's critic has none;
     False: on the soft Q, which makes lambda about 5x smaller while alpha is large."""
+    q_normalised: bool = setting(True, legacy=True)
+    """lambda = q_scale / mean |Q| (A2PO's, TD3+BC's), or False: lambda = q_scale, fixed (beyond
+    the paper).  Online, mean |Q| grows with the value's level (about r / (1 - gamma)) while the Q
+    gradient on the action does not, so lambda fell from 2.1 to 0.24 over a 40,000-step run and
+    the Q term's pull on the actors with it (benchmarks/README.md, "SAC-CVAE's actor")."""
     cvae_fraction: float | None = setting(None, gt=0, le=1, legacy=None)
     """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
     that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
@@ -364,7 +369,8 @@ class SACCVAE(SAC):
         # with lambda = q_scale / mean |Q| (A2PO), on the Q less the entropy bonus the soft critic
         # adds: sum_k gamma^k alpha H = gamma alpha H / (1 - gamma) at the batch's entropy H
         bonus = cfg.gamma * alpha * -log_prob.mean().detach() / (1 - cfg.gamma) if cfg.lambda_without_bonus else 0.0
-        scale = cfg.q_scale / (q_new - bonus).abs().mean().detach().clamp_min(1e-6)
+        scale = cfg.q_scale / (q_new - bonus).abs().mean().detach().clamp_min(1e-6) if cfg.q_normalised \
+            else torch.tensor(cfg.q_scale)
         squared = (action - conditioned_action) ** 2
         regulariser = squared.mean(-1) if cfg.regulariser == "mean" else squared.sum(-1)
         terms = {"q": -scale * q_new, "regulariser": regulariser, "entropy": alpha * log_prob}

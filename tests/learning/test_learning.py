@@ -158,7 +158,8 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
     assert all(torch.equal(b, p) for b, p in zip(frozen, agent.cvae.parameters()))
 
 
-ADDED_SINCE = {"alpha_lr": None, "alpha_min": 0.0, "regulariser": "sum", "lambda_without_bonus": False, "cvae_fraction": None,
+ADDED_SINCE = {"alpha_lr": None, "alpha_min": 0.0, "regulariser": "sum", "lambda_without_bonus": False,
+               "q_normalised": True, "cvae_fraction": None,
                "zeta_value": "policy", "residual": 0.0}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
 
 

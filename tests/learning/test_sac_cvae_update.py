@@ -58,13 +58,18 @@ def test_the_temperature_falls_no_lower_than_its_floor():
     assert alphas[0.05][0] == pytest.approx(alphas[0.0][0])  # above the floor the two agree
 
 
-
+def test_lambda_is_taken_on_the_q_less_the_entropy_bonus_the_soft_critic_carries():
     for without in (True, False):
         sac_cvae = agent(lambda_without_bonus=without, initial_alpha=0.5)
         _, q_new, log_prob, stats, _ = policy_terms(sac_cvae)
         gamma, alpha = sac_cvae.config.gamma, 0.5
         bonus = gamma * alpha * -log_prob.detach().mean() / (1 - gamma) if without else 0.0
         assert stats["q_weight"] == pytest.approx(2.5 / float((q_new.detach() - bonus).abs().mean()), rel=1e-5)
+
+
+def test_lambda_is_q_scale_itself_where_the_q_is_not_normalised():
+    normalised, fixed = (policy_terms(agent(q_normalised=n, q_scale=1.5))[3]["q_weight"] for n in (True, False))
+    assert fixed == pytest.approx(1.5) and normalised != pytest.approx(1.5)
 
 
 def test_the_cvae_trains_for_its_fraction_of_the_planned_updates_then_is_frozen():

@@ -1,0 +1,12 @@
+# Issue 31's screen, the third candidate: update-behaviour-floor.yaml's configuration with lambda
+# fixed at 1 (experiments/configs/sac-cvae-fixed-lambda.yaml), beside update-27b71ef.yaml (today's
+# defaults): 5 training seeds on approach and retreat at the claims budget, judged on the
+# screening seeds 3000-3009 (test_seed) and the validation seeds, never the test seeds.
+#   marjam experiment experiments/screening/update-fixed-lambda.yaml
+name: update-fixed-lambda
+config: experiments/configs/sac-cvae-fixed-lambda.yaml
+scenarios: [approach, retreat]
+algorithms: [sac-cvae]
+budgets: [40000]
+seeds: [0, 1, 2, 3, 4]
+train: {eval_episodes: 10, test_seed: 3000}
