@@ -167,11 +167,11 @@ def test_records_written_before_checksums_still_read_with_a_warning(tmp_path):
 
 def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
     """records.py restore lays out the migrated records under ./results/NAME; the experiment then
-    counts every recorded run finished (87 of results.yaml's 99; 261 of claims.yaml's 271, its
-    10 runs at 400,000 env steps still to train; all of budget.yaml's, tuned.yaml's,
+    counts every recorded run finished (87 of results.yaml's 99; 263 of claims.yaml's 271, its
+    8 runs at 400,000 env steps still to train; all of budget.yaml's, tuned.yaml's,
     weights.yaml's, the coordination files' and large.yaml's) and would train only the rest (not
     run here)."""
-    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 261, 271), ("tuned", 5, 5),
+    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 263, 271), ("tuned", 5, 5),
                                   ("weights", 18, 18), ("coordination", 5, 5), ("coordination-normalised", 5, 5),
                                   ("large", 50, 50)):
         subprocess.run([sys.executable, str(ROOT / "experiments" / "records.py"), "restore", name], cwd=tmp_path,
