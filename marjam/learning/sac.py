@@ -98,8 +98,7 @@ class SACCVAEConfig(SACConfig):
     3e-3 lets it reach its target within a run (benchmarks/README.md, "SAC-CVAE's actor")."""
     alpha_min: float = setting(0.0, ge=0, lt=1, legacy=0.0)
     """A floor under the temperature (beyond the paper): log alpha is clamped at log(alpha_min)
-    after each step.  With `alpha_lr` the probes peaked early and declined once alpha fell below
-    about 0.005 (benchmarks/README.md, "SAC-CVAE's actor"); 0: no floor."""
+    after each step; 0: no floor.  Why, and what it measured: docs/MODEL.md, "Algorithms"."""
     regulariser: Literal["sum", "mean"] = setting("sum", legacy="sum")
     """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
     mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
@@ -110,9 +109,8 @@ class SACCVAEConfig(SACConfig):
     False: on the soft Q, which makes lambda about 5x smaller while alpha is large."""
     q_normalised: bool = setting(True, legacy=True)
     """lambda = q_scale / mean |Q| (A2PO's, TD3+BC's), or False: lambda = q_scale, fixed (beyond
-    the paper).  Online, mean |Q| grows with the value's level (about r / (1 - gamma)) while the Q
-    gradient on the action does not, so lambda fell from 2.1 to 0.24 over a 40,000-step run and
-    the Q term's pull on the actors with it (benchmarks/README.md, "SAC-CVAE's actor")."""
+    the paper): online, mean |Q| grows with the value's level while the Q gradient on the action
+    does not.  What it measured: docs/MODEL.md, "Algorithms"."""
     cvae_fraction: float | None = setting(None, gt=0, le=1, legacy=None)
     """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
     that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
@@ -370,7 +368,7 @@ class SACCVAE(SAC):
         # adds: sum_k gamma^k alpha H = gamma alpha H / (1 - gamma) at the batch's entropy H
         bonus = cfg.gamma * alpha * -log_prob.mean().detach() / (1 - cfg.gamma) if cfg.lambda_without_bonus else 0.0
         scale = cfg.q_scale / (q_new - bonus).abs().mean().detach().clamp_min(1e-6) if cfg.q_normalised \
-            else torch.tensor(cfg.q_scale)
+            else cfg.q_scale
         squared = (action - conditioned_action) ** 2
         regulariser = squared.mean(-1) if cfg.regulariser == "mean" else squared.sum(-1)
         terms = {"q": -scale * q_new, "regulariser": regulariser, "entropy": alpha * log_prob}
