@@ -4,8 +4,8 @@ before anything runs, duplicates refused, and the results folder checked before 
 
 import os
 import re
-from pathlib import Path
 from dataclasses import asdict
+from pathlib import Path
 
 import pytest
 
@@ -287,6 +287,8 @@ def test_the_estimate_scales_with_budget_replay_samples_and_scenario_size():
     experiment, _ = plans(scenarios=("approach", "extended"), algorithms=("sac-cvae", "greedy"))
     line = estimate_line(experiment, experiment.plans, 2)
     assert line.startswith("estimate: about ") and "for the 4 runs left" in line and "on 2 workers" in line
+    one = estimate_line(experiment, experiment.plans[:1], 1)
+    assert "for the 1 run left" in one and "on 1 worker (" in one
 
 
 def test_the_estimate_is_the_rates_time_times_what_runs_took_over_it(monkeypatch):
