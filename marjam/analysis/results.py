@@ -128,21 +128,31 @@ def changed_settings(run, saved, scenario):
                if k not in EVALUATION_ONLY and (k not in train or _canonical(v) != _canonical(train[k]))}
     if known:
         defaults = dataclasses.asdict(algo_config_for(run.algo))
-        # a field the run's config predates meant its legacy value, which may not be today's default
-        own = {**legacy_values(algorithm(run.algo).agent_class.config_class), **(saved.get("algo_config") or {})}
+        # a field the run's config predates meant its legacy value, which may not be today's default;
+        # a record naming no config at all (marjam writes one for every trained run) tells nothing
+        # from today's defaults
+        saved_config = saved.get("algo_config")
+        own = defaults if not saved_config else \
+            {**legacy_values(algorithm(run.algo).agent_class.config_class), **saved_config}
         changed.update({k: v for k, v in own.items()
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
                         and not (k == "gamma" and run.gamma is not None)})
-        # the named configurations: the fields added to the algorithm since (at what they meant
-        # before: the update as it was), and each preset
+        # the named configurations: each preset, then the update as it was (the fields added to
+        # the algorithm since, at what they meant before); a preset holding that update (the
+        # paper's) is named by the preset alone.  The defaults that moved with the update
+        # (`moved_defaults`) are what it ran: named beside it where a run differs from them
         values = {**train, **(saved.get("train") or {}), **own}
-        configurations = [("update", LEGACY_UPDATE, legacy_values(algorithm(run.algo).agent_class.config_class))]
-        configurations += [("preset", name, {**preset.train, **preset.algorithm.get(run.algo, {})})
-                           for name, preset in PRESETS.items()]
-        for key, name, fields in configurations:
+        config_class = algorithm(run.algo).agent_class.config_class
+        configurations = [("preset", name, {**preset.train, **preset.algorithm.get(run.algo, {})}, {})
+                          for name, preset in PRESETS.items()]
+        configurations += [("update", LEGACY_UPDATE, legacy_values(config_class),
+                            getattr(config_class, "moved_defaults", {}))]
+        for key, name, fields, moved in configurations:
             if any(k in changed for k in fields) and all(_canonical(values.get(k)) == _canonical(v)
                                                          for k, v in fields.items()):
-                changed = {key: name, **{k: v for k, v in changed.items() if k not in fields}}
+                rest = {k: v for k, v in changed.items() if k not in fields and k not in moved}
+                rest.update({k: values[k] for k, v in moved.items() if _canonical(values.get(k)) != _canonical(v)})
+                changed = {key: name, **rest}
     return changed
 
 

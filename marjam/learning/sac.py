@@ -14,7 +14,7 @@ actor layout each UAV's CVAE reads its own observation too, with the condition c
 import copy
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import torch
 from torch import nn
@@ -60,16 +60,16 @@ class SACConfig:
     latent_scale: float = setting(2.0, gt=0)
     """SAC-CVAE: the actor's latents are squashed onto [-latent_scale, latent_scale] (most of N(0, 1))."""
     cvae_updates: int = setting(50_000, ge=0)
-    """SAC-CVAE: K, the CVAE is trained for the first K updates, then frozen (Algorithm 2); ours:
-    the length of the standard 50,000-step run (frozen after 10,000, it fell back, measured)."""
+    """SAC-CVAE: K of Algorithm 2 (`SACCVAEConfig.cvae_updates`, whose default is 475); SAC's
+    config keeps 50,000, the value SAC-CVAE's update of 27b71ef ran, for its identity."""
     kl_weight: float = setting(0.1, ge=0)
     """SAC-CVAE: iota, the KL weight of J_C, on J_C's sums over the action and latent dimensions.
     Ours: 1.0 collapsed the posterior online (the decoder ignored the latent, leaving the actor no
     say: no learning in 20,000 steps, measured); 0.1 keeps the latent informative.  A2PO's 1.0 is
     on per-dimension means, which is 0.5 in this summed convention: the 1.0 rejected was twice it."""
     q_scale: float = setting(2.5, ge=0)
-    """SAC-CVAE: lambda = q_scale / mean |Q| scales the Q term of the refined J_pi, as A2PO scales
-    it.  2.5 is TD3+BC's (and the default of A2PO's class); A2PO's main.py runs it at 1.0."""
+    """SAC-CVAE: lambda's scale in the refined J_pi (`SACCVAEConfig.q_scale`, whose default is 1);
+    SAC's config keeps 2.5, the value SAC-CVAE's update of 27b71ef ran, for its identity."""
     zeta_star: float = 1.0
     """SAC-CVAE: the optimal advantage condition zeta* (paper: 1)."""
     critic_layer_norm: bool = setting(False, legacy=False)
@@ -84,38 +84,53 @@ class SACCVAEConfig(SACConfig):
     fields below, added since runs were first saved: each has the ``legacy`` value that a config
     saved before it meant, so SAC's config, and every run made before, are what they were.
 
-    The first four are the update as the paper describes it, with its actor learning
-    (docs/MODEL.md, "Algorithms"; ``experiments/configs/sac-cvae-learning-actor.yaml`` sets them);
-    the last two go beyond the paper.  Their defaults are the update of 27b71ef, where the actor
-    contributes nothing: over 5 seeds on approach and retreat the learning actor is not above it
-    (below in the mean on approach, level on retreat; benchmarks/README.md, "SAC-CVAE's actor")."""
+    The defaults are the update with the CVAE frozen early (docs/MODEL.md, "Algorithms"): the
+    temperature at its own rate with a floor, the regulariser's mean, zeta against a behaviour
+    value, lambda fixed at 1 and the CVAE frozen after 475 updates.  Over 5 seeds it
+    is above the update of 27b71ef (the fields' legacy values with `moved_defaults`, where the
+    actor contributed nothing) on approach and retreat by the evaluation protocol's rule
+    (benchmarks/README.md, "SAC-CVAE's actor").  The ``paper`` preset runs the update of 27b71ef."""
 
+    moved_defaults: ClassVar[dict] = {"q_scale": 2.5, "cvae_updates": 50_000}
+    """Fields `SACConfig` had before these were added whose default moved with them, at what the
+    update of 27b71ef ran: with the fields' legacy values, that update (`marjam.runs.settings`'s
+    ``paper`` preset, the report's "SAC-CVAE (update of 27b71ef)")."""
     use_cvae: bool = True
-    alpha_lr: float | None = setting(None, gt=0, le=1, legacy=None)
+    cvae_updates: int = setting(475, ge=0)
+    """K of Algorithm 2: the CVAE trains for the first K updates, then is frozen.  Trained on the
+    buffer its own decoder fills, the CVAE's latent stops carrying information (its KL falls from
+    3-4 nats to 0) and the actor loses its say; 475 updates (about 5,800 env steps at the fast
+    pace) is where the screens' curves peaked.  A count, not a fraction of the run, since the
+    collapse runs in updates: a 400,000-step run frozen at 10% of its updates froze after it
+    (docs/MODEL.md, "Algorithms").  The update of 27b71ef ran 50,000, which no claims run reached."""
+    q_scale: float = setting(1.0, ge=0)
+    """lambda's scale in the refined J_pi: lambda = q_scale where `q_normalised` is false (1: the
+    Q term at SAC's own weight), q_scale / mean |Q| where it is true (A2PO's main.py runs 1.0;
+    the update of 27b71ef ran 2.5, TD3+BC's and the default of A2PO's class)."""
+    alpha_lr: float | None = setting(3e-3, gt=0, le=1, legacy=None)
     """Adam learning rate of the temperature; None: `lr`'s.  Adam moves log alpha by about its
     learning rate per update, so at `lr` (3e-4) and the fast pace (4,750 updates in 40,000 env
     steps) alpha can fall only from 0.1 to 0.024 and the latent entropy never leaves its maximum;
     3e-3 lets it reach its target within a run (benchmarks/README.md, "SAC-CVAE's actor")."""
-    alpha_min: float = setting(0.0, ge=0, lt=1, legacy=0.0)
+    alpha_min: float = setting(0.01, ge=0, lt=1, legacy=0.0)
     """A floor under the temperature (beyond the paper): log alpha is clamped at log(alpha_min)
     after each step; 0: no floor.  Why, and what it measured: docs/MODEL.md, "Algorithms"."""
-    regulariser: Literal["sum", "mean"] = setting("sum", legacy="sum")
+    regulariser: Literal["sum", "mean"] = setting("mean", legacy="sum")
     """How ||a - a_zeta||^2 of the refined J_pi reduces over the joint action: "mean" (A2PO's
     mse), so its weight does not grow with the number of UAVs; "sum" (8 terms on approach, 16 on
     extended) outweighs the Q term several times over (benchmarks/README.md, "SAC-CVAE's actor")."""
-    lambda_without_bonus: bool = setting(False, legacy=False)
-    """lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q carries taken out
-    (gamma alpha H / (1 - gamma), H the batch's latent entropy), as A2PO's critic has none;
-    False: on the soft Q, which makes lambda about 5x smaller while alpha is large."""
-    q_normalised: bool = setting(True, legacy=True)
+    lambda_without_bonus: bool = setting(True, legacy=False)
+    """Where `q_normalised`: lambda = q_scale / mean |Q| with the latent-entropy bonus the soft Q
+    carries taken out (gamma alpha H / (1 - gamma), H the batch's latent entropy), as A2PO's
+    critic has none; False: on the soft Q, which makes lambda about 5x smaller while alpha is large."""
+    q_normalised: bool = setting(False, legacy=True)
     """lambda = q_scale / mean |Q| (A2PO's, TD3+BC's), or False: lambda = q_scale, fixed (beyond
     the paper): online, mean |Q| grows with the value's level while the Q gradient on the action
     does not.  What it measured: docs/MODEL.md, "Algorithms"."""
     cvae_fraction: float | None = setting(None, gt=0, le=1, legacy=None)
-    """K as a fraction of the run's updates (the trainer tells the agent how many it plans), so
-    that Algorithm 2's freeze happens in every run (A2PO, offline, freezes at 20%); None: K is
-    `cvae_updates` (50,000), which no run at the claims' budgets reaches."""
-    zeta_value: Literal["policy", "behaviour"] = setting("policy", legacy="policy")
+    """K as a fraction of the run's updates (the trainer tells the agent how many it plans; A2PO,
+    offline, freezes at 20%); None: K is `cvae_updates`."""
+    zeta_value: Literal["policy", "behaviour"] = setting("behaviour", legacy="policy")
     """The V of zeta = tanh(Q(s, a) - V(s)): "policy", the soft V of J_V (the paper's; it carries
     the entropy bonus, so zeta sits near -0.9 while alpha is large), or "behaviour", a second V
     head regressed on the buffer's TD targets (A2PO's), so that zeta is the buffer action's

@@ -235,19 +235,28 @@ class Preset:
 
 
 _PAPER_OFF_POLICY = {"batch_size": 128}
+_PAPER_SAC_CVAE_UPDATE = {"alpha_lr": None, "alpha_min": 0.0, "regulariser": "sum", "lambda_without_bonus": False,
+                          "q_normalised": True, "cvae_fraction": None, "zeta_value": "policy", "residual": 0.0,
+                          "q_scale": 2.5, "cvae_updates": 50_000}
+"""SAC-CVAE's update as the paper prints it, which is the update of 27b71ef: one learning rate,
+||a - a_zeta||^2 summed, zeta and lambda on the soft critics, K = 50,000 updates
+(`marjam.SACCVAEConfig`'s legacy values and `moved_defaults`; this module stays torch-free, so a
+test holds the two equal)."""
 
 PRESETS = {
     "paper": Preset(
-        "the paper's settings: one update of batch 128 per env step, 8 copies, the last policy",
+        "the paper's settings: one update of batch 128 per env step, 8 copies, the last policy, "
+        "SAC-CVAE's update as printed",
         train={"envs": 8, "updates_per_step": 1.0, "final_policy": "last"},
-        algorithm={"sac-cvae": {**_PAPER_OFF_POLICY, "lr": 3e-4}, "sac": {**_PAPER_OFF_POLICY, "lr": 3e-4},
-                   "ddpg": {**_PAPER_OFF_POLICY, "lr": 1e-3}, "td3": {**_PAPER_OFF_POLICY, "lr": 1e-3},
-                   "ppo": {}}),
+        algorithm={"sac-cvae": {**_PAPER_OFF_POLICY, "lr": 3e-4, **_PAPER_SAC_CVAE_UPDATE},
+                   "sac": {**_PAPER_OFF_POLICY, "lr": 3e-4}, "ddpg": {**_PAPER_OFF_POLICY, "lr": 1e-3},
+                   "td3": {**_PAPER_OFF_POLICY, "lr": 1e-3}, "ppo": {}}),
 }
 """The defaults are this project's fast trainer (docs/MODEL.md, "Algorithms", lets them depart from
 the paper's settings where a benchmark shows they reach quality sooner); ``paper`` keeps the
 paper's protocol reproducible exactly: one update of batch 128 per env step over 8 copies, each
-algorithm's learning rate as the paper's settings had it, and the policy training stopped at."""
+algorithm's learning rate as the paper's settings had it, the policy training stopped at, and
+SAC-CVAE's update as the paper prints it (whose actor adds nothing: docs/MODEL.md, "Algorithms")."""
 
 
 def preset(name):

@@ -482,27 +482,31 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
                             {"algo_config": {**defaults, "gamma": 0.97}}, approach) == {}  # a grid's discount is its own axis
 
 
-def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path, monkeypatch):
-    """Once SAC-CVAE's defaults are the learning actor's, a run.json saved before its config gained
-    the update's fields (without them, or with them all at their legacy values) is "SAC-CVAE (update
-    of 27b71ef)", even with no run at today's defaults beside it: its rows are not today's method's."""
-    import marjam.learning.algorithms as algorithms
+def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path):
+    """SAC-CVAE's defaults moved on from the update of 27b71ef: a run.json saved before its config
+    gained the update's fields (without them, or with them all at their legacy values, q_scale at
+    its old 2.5) is "SAC-CVAE (update of 27b71ef)", even with no run at today's defaults beside it:
+    its rows are not today's method's, and a run at today's defaults is "SAC-CVAE"."""
     from marjam.analysis.results import changed_settings
-    from marjam.learning.sac import SACConfig
+    from marjam.learning.sac import SACCVAEConfig, SACConfig
     from marjam.validation import legacy_values
 
-    learning = {"alpha_lr": 3e-3, "regulariser": "mean", "lambda_without_bonus": True, "cvae_fraction": 0.8}
-    real = algorithms.algo_config_for
-    monkeypatch.setattr(algorithms, "algo_config_for", lambda algo, changes=None, gamma=None: real(
-        algo, {**(learning if algo == "sac-cvae" else {}), **(changes or {})}, gamma))
     old = {**dataclasses.asdict(SACConfig()), "use_cvae": True}  # the dict every SAC-CVAE run saved then
-    legacy = legacy_values(type(real("sac-cvae")))
+    legacy = legacy_values(SACCVAEConfig)
     approach = load_scenario("approach")
     run = Run("approach", "sac-cvae", True, None, 100, 0)
     assert changed_settings(run, {"algo_config": old}, approach) == {"update": "of 27b71ef"}
     assert changed_settings(run, {"algo_config": {**old, **legacy, "lr": 0.001}}, approach) == \
         {"update": "of 27b71ef", "lr": 0.001}
-    today = {**old, **legacy, **learning}
+    today = dataclasses.asdict(SACCVAEConfig())
+    moved = {k: v for k, v in legacy.items() if v != today[k]}  # the update's fields that moved
+    assert set(moved) == {"alpha_lr", "alpha_min", "regulariser", "lambda_without_bonus", "q_normalised",
+                          "zeta_value"}
+    # the update of 27b71ef ran q_scale 2.5: a run of it at another is named by both, even at today's 1
+    assert changed_settings(run, {"algo_config": {**old, "q_scale": 1.0}}, approach) == \
+        {"update": "of 27b71ef", "q_scale": 1.0}
+    assert changed_settings(run, {"algo_config": {**old, "q_scale": 2.0}}, approach) == \
+        {"update": "of 27b71ef", "q_scale": 2.0}
     assert changed_settings(run, {"algo_config": today}, approach) == {}
     assert changed_settings(run, {"algo_config": {**today, "regulariser": "sum"}}, approach) == {"regulariser": "sum"}
     for seed in range(2):
@@ -510,8 +514,9 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
                    train={"eval_episodes": 10}, algo_config=old)
     rows = {row["method"]: row for row in summary_rows(load_results(tmp_path))}
     assert set(rows) == {"SAC-CVAE (update of 27b71ef)"} and rows["SAC-CVAE (update of 27b71ef)"]["seeds"] == 2
-    monkeypatch.undo()  # at today's defaults (the update of 27b71ef) they are SAC-CVAE
-    assert {row["method"] for row in summary_rows(load_results(tmp_path))} == {"SAC-CVAE"}
+    _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, 5), {"total_reward": 10.0},
+               train={"eval_episodes": 10}, algo_config=today)
+    assert {row["method"] for row in summary_rows(load_results(tmp_path))} == {"SAC-CVAE (update of 27b71ef)", "SAC-CVAE"}
 
 
 def test_paper_preset_runs_are_named_so_alone_and_left_out_of_the_claims(tmp_path):
@@ -520,11 +525,12 @@ def test_paper_preset_runs_are_named_so_alone_and_left_out_of_the_claims(tmp_pat
     about the defaults, read none of them."""
     from marjam.analysis.claims import check_claims
     from marjam.learning.algorithms import algo_config_for
+    from marjam.runs.settings import PRESETS
 
     paper = {"envs": 8, "updates_per_step": 1.0, "final_policy": "last", "eval_episodes": 10}
     for seed in range(3):
         for algo, secrecy in (("sac-cvae", 300.0), ("sac", 100.0)):
-            config = dataclasses.asdict(algo_config_for(algo, {"batch_size": 128}))
+            config = dataclasses.asdict(algo_config_for(algo, PRESETS["paper"].algorithm[algo]))
             _write_run(tmp_path, Run("approach", algo, True, None, 10_000, seed), {"total_secrecy_rate": secrecy},
                        folder_name=f"paper-{algo}-{seed}", train=paper, algo_config=config)
             _write_run(tmp_path, Run("approach", algo, True, None, 40_000, seed), {"total_secrecy_rate": 50.0},

@@ -17,7 +17,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from marjam.analysis.results import load_results
+from marjam.analysis.results import LEGACY_UPDATE, load_results
 from marjam.cli import main
 from marjam.evaluation import METRICS
 from marjam.experiments import (
@@ -167,12 +167,12 @@ def test_records_written_before_checksums_still_read_with_a_warning(tmp_path):
 
 def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
     """records.py restore lays out the migrated records under ./results/NAME; the experiment then
-    counts every recorded run finished (87 of results.yaml's 99; 263 of claims.yaml's 271, its
-    8 runs at 400,000 env steps still to train; all of budget.yaml's, tuned.yaml's,
-    weights.yaml's, the coordination files' and large.yaml's) and would train only the rest (not
-    run here)."""
-    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 263, 271), ("tuned", 5, 5),
-                                  ("weights", 18, 18), ("coordination", 5, 5), ("coordination-normalised", 5, 5),
+    counts every recorded run finished (87 of results.yaml's 99; 213 of claims.yaml's 271, whose
+    SAC-CVAE runs train anew at today's defaults; 12 of weights.yaml's 18 and none of tuned.yaml's
+    5, for the same reason; all of budget.yaml's, the coordination files' and large.yaml's) and
+    would train only the rest (not run here)."""
+    for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("claims", 213, 271), ("tuned", 0, 5),
+                                  ("weights", 12, 18), ("coordination", 5, 5), ("coordination-normalised", 5, 5),
                                   ("large", 50, 50)):
         subprocess.run([sys.executable, str(ROOT / "experiments" / "records.py"), "restore", name], cwd=tmp_path,
                        check=True, capture_output=True)
@@ -184,10 +184,11 @@ def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
             for plan in done:
                 assert read_run_record(out / plan.folder, plan)["identity"] == plan.identity
         assert (len(done), len(experiment.plans)) == (finished, total)
-        if name == "claims":  # what is left is the paper-budget grid, nothing else
-            assert {(p.run.steps, p.run.algo) for p in experiment.plans if p not in done} <= {
-                (400_000, "sac-cvae"), (400_000, "sac")}
-        assert sorted(p.name for p in out.iterdir()) == sorted(plan.folder for plan in done)
+        # the other records are SAC-CVAE's runs at its update of 27b71ef (its defaults when they
+        # trained), which the report reads under that name: today's defaults train anew
+        older = {r.folder.name: r for r in load_results(out)}
+        for folder in {p.name for p in out.iterdir()} - {plan.folder for plan in done}:
+            assert older[folder].run.algo == "sac-cvae" and older[folder].settings.get("update") == LEGACY_UPDATE
 
 
 # --- killing and interrupting a running experiment -----------------------------------

@@ -19,6 +19,7 @@ from marjam.learning.ppo import PPO, PPOConfig, generalised_advantages
 from marjam.learning.sac import SAC, SACCVAE, SACConfig, SACCVAEConfig
 from marjam.learning.trained import DecentralisedPolicy, load_trained
 from marjam.learning.trainer import LearnedPolicy, TrainConfig, Trainer
+from marjam.runs.settings import PRESETS
 from marjam.validation import identity_dict, setting
 
 TINY = dict(steps=96, envs=4, learning_starts=48, eval_every=96, eval_episodes=2, predictor=False,
@@ -49,7 +50,7 @@ def test_a_tiny_budget_trains_without_error_and_losses_stay_finite(scenario, alg
     train_stats = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[-1])["train"]
     losses = {k: v for k, v in train_stats.items() if k.endswith("loss")}
     assert losses and finite(losses)
-    if algo == "sac-cvae":  # the trainer tells the agent the updates it plans; K (50,000) is not reached
+    if algo == "sac-cvae":  # the trainer tells the agent the updates it plans; K (475) is not reached
         assert trainer.agent.planned_updates == 48 and "cvae_loss" in losses
     assert (tmp_path / "checkpoint.pt").is_file()
     assert load_trained(tmp_path).agent.config == trainer.algo_config
@@ -141,7 +142,7 @@ def test_one_update_changes_every_learner_and_moves_the_target_by_its_soft_updat
 
 
 def test_sac_cvae_reports_the_batchs_mean_advantage_condition_and_its_regulariser():
-    agent, batch = small_agent(SACCVAE), random_batch()
+    agent, batch = small_agent(SACCVAE, zeta_value="policy"), random_batch()  # the paper's zeta, on the soft V
     with torch.no_grad():  # zeta = tanh(min Q(s, a) - V(s)) (Eq. 26) before the update moves the critics
         zeta = torch.tanh(agent.q(batch["state"], batch["action"]).min(0).values - agent.value(batch["state"]).squeeze(-1))
     stats = agent.update(batch)
@@ -174,11 +175,14 @@ def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by
     # a field added to SAC's config since (at its legacy value) is left out of the identity
     sac = identity_dict(algorithm("sac").config())
     assert list(sac) == list(dataclasses.asdict(algorithm("sac").config()))[:-1]
-    # the update as it was (today's defaults): its identity dict is SAC's with use_cvae true, as before
-    legacy = algorithm("sac-cvae").config(**ADDED_SINCE)
-    assert legacy == algorithm("sac-cvae").config() and identity_dict(legacy) == {**sac, "use_cvae": True}
-    learning = algorithm("sac-cvae").config(alpha_lr=3e-3, regulariser="mean")
-    assert set(identity_dict(learning)) == set(sac) | {"alpha_lr", "regulariser"}
+    # the update as it was (the paper preset's): its identity dict is SAC's with use_cvae true, as before
+    legacy = algorithm("sac-cvae").config(**ADDED_SINCE, **SACCVAEConfig.moved_defaults)
+    assert identity_dict(legacy) == {**sac, "use_cvae": True}
+    assert {**ADDED_SINCE, **SACCVAEConfig.moved_defaults}.items() <= PRESETS["paper"].algorithm["sac-cvae"].items()
+    # today's defaults: the update with the CVAE frozen early, every field it moved in its identity
+    today = identity_dict(algorithm("sac-cvae").config())
+    assert set(today) == set(sac) | set(ADDED_SINCE) - {"residual", "cvae_fraction"}
+    assert (today["q_scale"], today["cvae_updates"]) == (1.0, 475)
     # a config saved before the fields existed reads back as the update it ran, whatever the defaults
     saved = {**sac, "use_cvae": True}
     assert config_from_dict(SACCVAEConfig, saved, saved=True) == legacy

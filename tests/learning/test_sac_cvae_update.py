@@ -60,7 +60,7 @@ def test_the_temperature_falls_no_lower_than_its_floor():
 
 def test_lambda_is_taken_on_the_q_less_the_entropy_bonus_the_soft_critic_carries():
     for without in (True, False):
-        sac_cvae = agent(lambda_without_bonus=without, initial_alpha=0.5)
+        sac_cvae = agent(lambda_without_bonus=without, initial_alpha=0.5, q_normalised=True, q_scale=2.5)
         _, q_new, log_prob, stats, _ = policy_terms(sac_cvae)
         gamma, alpha = sac_cvae.config.gamma, 0.5
         bonus = gamma * alpha * -log_prob.detach().mean() / (1 - gamma) if without else 0.0
@@ -74,7 +74,7 @@ def test_lambda_is_q_scale_itself_where_the_q_is_not_normalised():
 
 def test_the_cvae_trains_for_its_fraction_of_the_planned_updates_then_is_frozen():
     sac_cvae = agent(cvae_fraction=0.5)
-    assert sac_cvae.cvae_updates == 50_000  # outside a run nothing is planned: K is cvae_updates
+    assert sac_cvae.cvae_updates == 475  # outside a run nothing is planned: K is cvae_updates
     sac_cvae.planned_updates = 4
     assert sac_cvae.cvae_updates == 2
     trained = []
@@ -129,4 +129,4 @@ def test_a_behaviour_value_head_regresses_on_the_td_targets_and_gives_zeta():
         q = sac_cvae.q(batch["state"], batch["action"]).min(0).values
         expected = torch.tanh(q - sac_cvae.behaviour_value(batch["state"]).squeeze(-1))
     assert torch.allclose(extras["zeta"].squeeze(-1), expected)
-    assert not hasattr(agent(), "behaviour_value")  # the paper's zeta: no second head
+    assert not hasattr(agent(zeta_value="policy"), "behaviour_value")  # the paper's zeta: no second head
