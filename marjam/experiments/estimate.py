@@ -46,6 +46,7 @@ def estimated_cpu_seconds(experiment, plans):
 def estimate_line(experiment, plans, workers, cpu_s=None):
     """One line: the CPU-hours of `plans` (the runs left) and the wall-clock on `workers` workers."""
     cpu_s = estimated_cpu_seconds(experiment, plans) if cpu_s is None else cpu_s
-    return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} run{'s' if len(plans) != 1 else ''} left, so about "
-            f"{cpu_s / 3600 / workers:,.1f} hours on {workers} worker{'s' if workers != 1 else ''} (from what runs took on a 2-core "
+    runs, on = ("run" if len(plans) == 1 else "runs"), ("worker" if workers == 1 else "workers")
+    return (f"estimate: about {cpu_s / 3600:,.1f} CPU-hours for the {len(plans)} {runs} left, so about "
+            f"{cpu_s / 3600 / workers:,.1f} hours on {workers} {on} (from what runs took on a 2-core "
             "machine at the defaults; a faster machine takes less)")

@@ -86,10 +86,9 @@ class SACCVAEConfig(SACConfig):
 
     The defaults are the update with the CVAE frozen early (docs/MODEL.md, "Algorithms"): the
     temperature at its own rate with a floor, the regulariser's mean, zeta against a behaviour
-    value, lambda fixed at 1 and the CVAE frozen after 475 updates.  Over 5 seeds it
-    is above the update of 27b71ef (the fields' legacy values with `moved_defaults`, where the
-    actor contributed nothing) on approach and retreat by the evaluation protocol's rule
-    (benchmarks/README.md, "SAC-CVAE's actor").  The ``paper`` preset runs the update of 27b71ef."""
+    value, lambda fixed at 1 and the CVAE frozen after 475 updates, chosen over the update of
+    27b71ef (the fields' legacy values with `moved_defaults`) by the evaluation protocol's rule
+    (docs/MODEL.md, "Algorithms").  The ``paper`` preset runs the update of 27b71ef."""
 
     moved_defaults: ClassVar[dict] = {"q_scale": 2.5, "cvae_updates": 50_000}
     """Fields `SACConfig` had before these were added whose default moved with them, at what the
@@ -98,11 +97,10 @@ class SACCVAEConfig(SACConfig):
     use_cvae: bool = True
     cvae_updates: int = setting(475, ge=0)
     """K of Algorithm 2: the CVAE trains for the first K updates, then is frozen.  Trained on the
-    buffer its own decoder fills, the CVAE's latent stops carrying information (its KL falls from
-    3-4 nats to 0) and the actor loses its say; 475 updates (about 5,800 env steps at the fast
-    pace) is where the screens' curves peaked.  A count, not a fraction of the run, since the
-    collapse runs in updates: a 400,000-step run frozen at 10% of its updates froze after it
-    (docs/MODEL.md, "Algorithms").  The update of 27b71ef ran 50,000, which no claims run reached."""
+    buffer its own decoder fills, the CVAE's latent stops carrying information and the actor
+    loses its say, so it is frozen while the latent still does; a count, not a fraction of the
+    run, since that collapse runs in updates.  What it measured: docs/MODEL.md, "Algorithms".
+    The update of 27b71ef ran 50,000."""
     q_scale: float = setting(1.0, ge=0)
     """lambda's scale in the refined J_pi: lambda = q_scale where `q_normalised` is false (1: the
     Q term at SAC's own weight), q_scale / mean |Q| where it is true (A2PO's main.py runs 1.0;
