@@ -22,10 +22,12 @@ arguments, and a tuple inside a tuple is not one it can take.
 """
 
 import hashlib
+import os
 import types
 from pathlib import Path
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -38,6 +40,14 @@ from ..physics.channels import (
     u2v_path_loss_db,
 )
 from ..physics.energy import propulsion_power_w, slot_energy_j
+
+# numba's OpenMP layer (its first choice where TBB is absent) sets the OpenMP thread count of the
+# thread that launches it, which is torch's too (MKL runs on the same runtime): after one threaded
+# step, such as the predictor's window collection, a trainer asked for one torch thread ran its
+# updates on two, and beside another busy process on 2 cores they ran some 40 times slower.
+# numba's own work queue leaves OpenMP alone; a user's NUMBA_THREADING_LAYER still wins.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
 from ..physics.eves import (
     PATTERN_CODES,
     STATIC,

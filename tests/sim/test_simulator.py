@@ -1,6 +1,9 @@
 """The batched simulator and the slot step of docs/MODEL.md, "One step, in order", seen through the environment."""
 
 import dataclasses as dc
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -369,3 +372,20 @@ def test_the_threaded_and_serial_kernels_step_the_same_numbers(scenario):
         a, b = threaded.step(action), serial.step(action)
         for field in ("obs_alice", "obs_bobs", "state", "reward", "final_state"):
             assert np.array_equal(getattr(a, field), getattr(b, field)), field
+
+
+def test_a_threaded_step_leaves_torch_on_the_threads_it_was_given():
+    """numba's OpenMP layer set the OpenMP thread count torch's MKL reads: a trainer on one torch
+    thread ran its updates on two after the predictor's threaded window collection.  In a fresh
+    process, so that numba's layer is chosen here, with two numba threads even on one core."""
+    script = ("import numpy as np, torch\n"
+              "torch.set_num_threads(1)\n"
+              "torch.get_num_threads()\n"  # as the predictor's fitting asks: the OpenMP state is then set up
+              "import marjam\n"
+              "sim = marjam.BatchedSimulator('approach', 64, seed=0, parallel=True)\n"
+              "sim.reset()\n"
+              "sim.step(np.zeros((64, sim.n_uavs, 4)))\n"
+              "print(torch.get_num_threads())\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"} | {"NUMBA_NUM_THREADS": "2"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-1] == "1"
