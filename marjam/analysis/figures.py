@@ -37,6 +37,7 @@ layouts                        decentralised (per-agent) against centralised (jo
 ============================== ==================================================================
 """
 
+import dataclasses
 import math
 import textwrap
 from collections import defaultdict
@@ -104,7 +105,8 @@ _SEEDS = ("Bars: mean over seeds; whiskers: 95% t interval, cut at 0 where the q
 READING = {
     "fig03": "Total secrecy rate with the jammers on (clipped per slot, as the reward counts it: never below 0) "
              "and off (unclipped, as the paper plots it: below 0 where an Eve hears Alice better than the vessel "
-             "does), for each algorithm run both ways at the default point. " + _SEEDS,
+             "does), for each method run both ways at the default point, its jamming runs at its non-jamming "
+             "runs' budget. " + _SEEDS,
     "fig04_05": "Left: total secrecy rate (clipped per slot: never below 0) of every method at the default point. "
                 "Right: total propulsion energy, as points, since its axis is zoomed on the data (the label says "
                 "where it starts): the methods differ by a few percent of it. " + _SEEDS,
@@ -123,7 +125,8 @@ READING = {
              "methods are shifted sideways a little so that their whiskers do not overlap. The energy axis is "
              "zoomed on the data (the label says where it starts).",
     "fig11": "The minimum over Eves of the total secrecy rate, unclipped, with the jammers on and off, for each "
-             "algorithm run both ways at the default point of a scenario with several Eves. " + _SEEDS,
+             "method run both ways at the default point of a scenario with several Eves, its jamming runs at its "
+             "non-jamming runs' budget. " + _SEEDS,
     "ablation": "Total reward and total secrecy rate (clipped) of SAC and SAC-CVAE, each with and without the "
                 "LSTM predictor (the names the tables give them), at the default point otherwise. " + _SEEDS,
     "predictor_error": "Distance between the Eve's estimated and true positions at the slots where the LSTM "
@@ -206,9 +209,14 @@ def _axis_start(value, unit):
 
 def _by_method(results):
     """[(method, [results])] in first-met order."""
+    return _by_method_key(results, lambda r: r.method)
+
+
+def _by_method_key(results, key):
+    """[(key(result), [results])] in first-met order."""
     out = defaultdict(list)
     for r in results:
-        out[r.method].append(r)
+        out[key(r)].append(r)
     return list(out.items())
 
 
@@ -360,6 +368,24 @@ def _save(fig, path, layout=True):
     return path
 
 
+def _jamming_twin(result):
+    """The method a non-jamming run is with the jammers on: "SAC-CVAE (update of 27b71ef)" for
+    "SAC-CVAE, non-jamming (update of 27b71ef)", so that each is paired with its own settings."""
+    return dataclasses.replace(result, run=dataclasses.replace(result.run, jamming=True)).method
+
+
+def jamming_pairs(results, scenario):
+    """[(method, jamming runs, non-jamming runs)] at `scenario`'s default point: each method run
+    both ways, its jamming runs read at its non-jamming runs' budget (the same env steps both
+    ways, whatever longer runs the method has with jamming on)."""
+    pairs = []
+    for twin, off in _by_method_key(default_point(results, scenario, False), _jamming_twin):
+        on = [r for r in default_point(results, scenario, True, steps=off[0].run.steps) if r.method == twin]
+        if on:
+            pairs.append((twin, on, off))
+    return pairs
+
+
 def jamming_vs_nonjamming(results, out, multi_eve=False):
     """Fig. 3 (single-Eve scenarios: jamming's total secrecy, non-jamming's unclipped) or
     Fig. 11 (several Eves: the minimum over Eves of the unclipped total secrecy, both)."""
@@ -368,35 +394,37 @@ def jamming_vs_nonjamming(results, out, multi_eve=False):
         runs = [r for r in results if scenario_name(r.run) == scenario]
         if (runs[0].n_eves > 1) != multi_eve:
             continue
-        jam, nojam = default_point(results, scenario, True), default_point(results, scenario, False)
-        algos = [a for a in dict.fromkeys(r.run.algo for r in nojam) if any(r.run.algo == a for r in jam)]
-        if algos:
-            panels.append((scenario, algos, jam, nojam))
-            notes += [f"{scenario}: {note}" for note in
-                      _steps_notes([r for r in jam + nojam if r.run.algo in algos])]
-            one_way = [method_label(a) for a in dict.fromkeys(r.run.algo for r in jam)
-                       if a not in algos and a in PAPER_METHODS]
+        pairs = jamming_pairs(results, scenario)
+        if pairs:
+            panels.append((scenario, pairs))
+            budgets = sorted({r.run.steps for _, on, _ in pairs for r in on if r.run.trained})
+            if budgets:
+                notes.append(f"{scenario}: each method with jamming on and off at one budget, its non-jamming "
+                             f"runs' ({' or '.join(f'{b:,}' for b in budgets)} env steps).")
+            paired = {r.run.algo for _, on, _ in pairs for r in on}
+            one_way = [method_label(a) for a in dict.fromkeys(r.run.algo for r in default_point(results, scenario, True))
+                       if a not in paired and a in PAPER_METHODS]
             if one_way:
                 notes.append(f"{scenario}: {', '.join(one_way)} not shown: run with jamming only.")
     if not panels:
         raise NoData(f"needs a {'multi' if multi_eve else 'single'}-Eve scenario run with jamming on and off "
                      "for the same algorithm")
-    width = sum(max(4.5, 2.2 + 1.6 * len(algos)) for _, algos, _, _ in panels)
+    width = sum(max(4.5, 2.2 + 1.6 * len(pairs)) for _, pairs in panels)
     fig, axes = plt.subplots(1, len(panels), figsize=(width + 0.5, 4.6), squeeze=False)
-    for ax, (scenario, algos, jam, nojam) in zip(axes[0], panels):
+    for ax, (scenario, pairs) in zip(axes[0], panels):
         width = 0.38
-        for k, (runs, name, colour) in enumerate(((jam, "jamming", "tab:blue"), (nojam, "non-jamming", "tab:grey"))):
+        names = [twin for twin, _, _ in pairs]
+        for k, (name, colour) in enumerate((("jamming", "tab:blue"), ("non-jamming", "tab:grey"))):
             metric = ("min_total_secrecy_rate_unclipped" if multi_eve
                       else "total_secrecy_rate" if name == "jamming" else "total_secrecy_rate_unclipped")
-            members = [[r for r in runs if r.run.algo == a] for a in algos]
+            members = [pair[1 + k] for pair in pairs]
             clipped = "" if multi_eve else " (clipped)" if name == "jamming" else " (unclipped)"
-            _bars(ax, algos, members, metric, colour, x=np.arange(len(algos)) + (k - 0.5) * width, width=width,
+            _bars(ax, names, members, metric, colour, x=np.arange(len(pairs)) + (k - 0.5) * width, width=width,
                   label=name + clipped, ticks=False)
-            names = [method_label(a) for a in algos]
             notes += [f"{scenario}, {name}: {n}" for n in
                       _seed_notes(list(zip(names, members))) + _cut_notes(names, members, metric)]
-        ax.set_xticks(np.arange(len(algos)), [method_label(a) for a in algos], fontsize=8)
-        ax.set_xlim(-0.7, len(algos) - 0.3)
+        ax.set_xticks(np.arange(len(pairs)), [textwrap.fill(n, 22) for n in names], fontsize=8)
+        ax.set_xlim(-0.7, len(pairs) - 0.3)
         ax.set_ylabel("min total secrecy rate over Eves, unclipped (bit/s/Hz)" if multi_eve
                       else "total secrecy rate (bit/s/Hz)")
         ax.set_title(scenario)

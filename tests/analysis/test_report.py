@@ -519,6 +519,35 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
     assert {row["method"] for row in summary_rows(load_results(tmp_path))} == {"SAC-CVAE (update of 27b71ef)", "SAC-CVAE"}
 
 
+def test_jamming_is_paired_with_non_jamming_method_by_method_at_the_non_jamming_budget(tmp_path, drawn):
+    """Figs. 3 and 11 pair each non-jamming method with its own settings' jamming runs (today's
+    defaults with today's, the update of 27b71ef with its own), read at the non-jamming runs'
+    budget even where the jamming method ran longer: never one bar pooling both updates."""
+    from marjam.analysis.figures import jamming_pairs, jamming_vs_nonjamming
+    from marjam.learning.sac import SACCVAEConfig, SACConfig
+
+    old = {**dataclasses.asdict(SACConfig()), "use_cvae": True}
+    today = dataclasses.asdict(SACCVAEConfig())
+    for seed in range(3):
+        for config, secrecy in ((today, 300.0), (old, 200.0)):
+            for jamming, steps in ((True, 100), (False, 100), (True, 400)):
+                run = Run("approach", "sac-cvae", jamming, None, steps, seed)
+                _write_run(tmp_path, run, {"total_secrecy_rate": secrecy + steps + seed,
+                                           "total_secrecy_rate_unclipped": -secrecy},
+                           folder_name=f"{run.name}-{secrecy:g}", train={"eval_episodes": 10}, algo_config=config)
+    results = load_results(tmp_path)
+    pairs = {twin: (on, off) for twin, on, off in jamming_pairs(results, "approach")}
+    assert set(pairs) == {"SAC-CVAE", "SAC-CVAE (update of 27b71ef)"}
+    for twin, secrecy in (("SAC-CVAE", 300.0), ("SAC-CVAE (update of 27b71ef)", 200.0)):
+        on, off = pairs[twin]
+        assert sorted(r.value("total_secrecy_rate") for r in on) == [secrecy + 100 + s for s in range(3)]
+        assert {r.run.steps for r in on + off} == {100} and {r.value("total_secrecy_rate_unclipped") for r in off} == {-secrecy}
+    [(path, notes)] = jamming_vs_nonjamming(results, tmp_path)
+    assert "approach: each method with jamming on and off at one budget, its non-jamming runs' (100 env steps)." in notes
+    labels = [t.get_text() for t in drawn[path.name].axes[0].get_xticklabels()]
+    assert sorted(label.replace("\n", " ") for label in labels) == ["SAC-CVAE", "SAC-CVAE (update of 27b71ef)"]
+
+
 def test_paper_preset_runs_are_named_so_alone_and_left_out_of_the_claims(tmp_path):
     """Runs at the paper preset's settings are "SAC (paper preset)" even with no default run beside
     them (a budget of their own), so no row pools them with the defaults' and the claims, which are
