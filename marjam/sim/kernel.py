@@ -44,8 +44,9 @@ from ..physics.energy import propulsion_power_w, slot_energy_j
 # numba's OpenMP layer (its first choice where TBB is absent) sets the OpenMP thread count of the
 # thread that launches it, which is torch's too (MKL runs on the same runtime): after one threaded
 # step, such as the predictor's window collection, a trainer asked for one torch thread ran its
-# updates on two, and beside another busy process on 2 cores they ran some 40 times slower.
-# numba's own work queue leaves OpenMP alone; a user's NUMBA_THREADING_LAYER still wins.
+# updates on two, many times slower beside another busy process (benchmarks/README.md,
+# "Environment throughput"). numba's own work queue leaves OpenMP alone; a user's
+# NUMBA_THREADING_LAYER still wins.
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 from ..physics.eves import (
