@@ -1,6 +1,7 @@
 """Shared scenario builders: small, hand-checkable variants of the shipped scenarios."""
 
 import dataclasses as dc
+import os
 
 import pytest
 
@@ -55,6 +56,13 @@ def spec3_geometry(jamming=True):
     return dc.replace(s, alice=dc.replace(s.alice, start=(150.0, 200.0, 60.0)),
                       bobs=(dc.replace(s.bobs[0], start=(250.0, 450.0, 60.0)),),
                       eves=(dc.replace(s.eves[0], pattern="static"),))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_pytests_temp(tmp_path_factory):
+    """Stable-Baselines3 makes an empty log folder in the system's temp dir at every `learn`
+    unless SB3_LOGDIR names one: the tests' (and their example subprocesses') go in pytest's."""
+    os.environ.setdefault("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
 
 
 @pytest.fixture
