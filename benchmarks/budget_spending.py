@@ -82,6 +82,8 @@ def main(argv=None):
     parser.add_argument("--parts", type=int, default=10, help="parts the episode is cut into (default 10)")
     parser.add_argument("--plot", type=Path, help="also draw each UAV's power spent by slot to this image")
     args = parser.parse_args(argv)
+    if args.episodes < 1 or args.parts < 1:
+        parser.error("--episodes and --parts must be at least 1")
     subjects = {}
     if args.runs:
         from marjam.learning.trained import LearnedPolicy, load_trained
@@ -91,12 +93,17 @@ def main(argv=None):
             subjects[Path(run).name] = (trained.scenario, LearnedPolicy(trained.agent, trained.inputs(trained.scenario),
                                                                          trained.normalisers))
     for name in filter(None, args.policy.split(",")):
-        policy, scenario = make_policy(name, load_scenario(args.scenario), seed=0)
+        try:
+            policy, scenario = make_policy(name, load_scenario(args.scenario), seed=0)
+        except (KeyError, ValueError) as exc:
+            parser.error(f"--policy {name}: {exc}")
         subjects[name] = (scenario, policy)
     if not subjects:
         parser.error("name a RUN or a --policy")
     results, total = {}, None
     for name, (scenario, policy) in subjects.items():
+        if args.parts > scenario.time.slots:
+            parser.error(f"--parts {args.parts}: more parts than the episode's {scenario.time.slots} slots")
         results[name] = spending(scenario, policy, args.episodes, args.seed, args.parts)
         total = scenario.constraints.p_total_mw
     print(f"mean transmit power per {100 // args.parts}% of the episode (mW), and the budget left half-way; "

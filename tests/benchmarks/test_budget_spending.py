@@ -45,3 +45,12 @@ def test_the_script_prints_a_row_per_uav_and_draws_the_spending(tmp_path, capsys
     assert "| hover, alice | 4.0 | 4.0 | 4.0 | 4.0 | 200 |" in out
     assert "| hover, MU-rate violations (slots) | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 in all |" in out
     assert (tmp_path / "s.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, words", [(["--parts", "0"], "at least 1"),
+                                         (["--parts", "101", "--episodes", "1"], "more parts than the episode's 100 slots"),
+                                         (["--policy", "nosuch"], "unknown policy 'nosuch'")])
+def test_bad_arguments_exit_2_and_say_what_is_wrong(argv, words, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        budget_spending.main(argv)
+    assert exit_.value.code == 2 and words in capsys.readouterr().err
