@@ -58,7 +58,7 @@ def one(subject_name, scenario, steps, seed):
     from marjam.learning.trainer import Trainer
 
     started = time.time()
-    config, algo_config = time_to_quality.marjam_settings(SUBJECTS[subject_name], seed)
+    config, algo_config = time_to_quality.marjam_settings(SUBJECTS[subject_name], seed, scenario)
     config = dataclasses.replace(config, steps=steps, eval_every=EVAL_EVERY)
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer(scenario, config, algo_config=algo_config, out=Path(folder) / "run", progress=False)

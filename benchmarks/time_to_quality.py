@@ -153,24 +153,27 @@ class _Curve:
         return self.reason == "reached" or time.time() - self.started >= self.cap_s
 
 
-def marjam_settings(subject, seed):
-    """(TrainConfig, the algorithm's config) of a marjam subject: the defaults, then its preset,
-    then its own fields."""
+def marjam_settings(subject, seed, scenario):
+    """(TrainConfig, the algorithm's config) of a marjam subject on `scenario` (a name or a
+    `Scenario`, whose budget may move the default discount): the defaults, then its preset, then its
+    own fields."""
     from marjam.learning.algorithms import algo_config_for
+    from marjam.scenario import load_scenario
     from marjam.runs.settings import preset
     from marjam.learning.trainer import TrainConfig
 
     chosen = preset(subject.preset)
     config = TrainConfig(**{**chosen.train, **subject.train, "algo": subject.algo, "steps": 10 ** 9, "seed": seed,
                             "eval_every": subject.eval_every})
-    return config, algo_config_for(subject.algo, {**chosen.algorithm.get(subject.algo, {}), **subject.algorithm})
+    return config, algo_config_for(subject.algo, {**chosen.algorithm.get(subject.algo, {}), **subject.algorithm},
+                                   scenario=load_scenario(scenario))
 
 
 def _run_marjam(subject, scenario, seed, curve, folder):
     from marjam.learning.callbacks import Callback
     from marjam.learning.trainer import Trainer
 
-    config, algo_config = marjam_settings(subject, seed)
+    config, algo_config = marjam_settings(subject, seed, scenario)
 
     class Watch(Callback):
         """Adds each evaluation to the curve; ends the run once it is done (reached, or out of time)."""

@@ -358,7 +358,7 @@ class Tuning:
         config = TrainConfig(algo=self.algo, steps=self.budget, seed=self.seed, eval_every=self.eval_every,
                              test_seed=TrainConfig.eval_seed, **train)
         return Trainer(self.scenario, config, out=folder, progress=False,
-                       algo_config=algo_config_for(self.algo, fields))
+                       algo_config=algo_config_for(self.algo, fields, scenario=self.scenario))
 
     def _after_trial(self, study, trial, bar):
         from optuna.trial import TrialState

@@ -11,5 +11,5 @@ scenarios: [budget]
 algorithms: [sac-cvae]
 gammas: [0.97]
 budgets: [50000]
-seeds: [0, 1]
+seeds: [0, 1, 2]
 train: {envs: 8, eval_every: 2000, eval_episodes: 10, test_seed: 3000}

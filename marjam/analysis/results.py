@@ -127,7 +127,7 @@ def changed_settings(run, saved, scenario):
     changed = {k: v for k, v in (saved.get("train") or {}).items()
                if k not in EVALUATION_ONLY and (k not in train or _canonical(v) != _canonical(train[k]))}
     if known:
-        defaults = dataclasses.asdict(algo_config_for(run.algo))
+        defaults = dataclasses.asdict(algo_config_for(run.algo, scenario=scenario))
         # a field the run's config predates meant its legacy value, which may not be today's default;
         # a record naming no config at all (marjam writes one for every trained run) tells nothing
         # from today's defaults

@@ -163,7 +163,7 @@ def _train_locked(args, stack):
             clear_folder(out)
         check_output_dir(out, "run folder")
         trainer = Trainer(scenario, config, out=out, algo_config=algo_config_for(config.algo, chosen.algorithm.get(config.algo),
-                                                                            gamma=args.gamma))
+                                                                            gamma=args.gamma, scenario=scenario))
         resolved = trainer.config
         print(f"training {resolved.algo} on {scenario.name}{'' if scenario.jamming else ' without jamming'} for "
               f"{resolved.steps:,} env steps (LSTM predictor {'on' if resolved.predictor else 'off'}, gamma "
@@ -210,8 +210,9 @@ def add_train(subparsers):
     add_setting_flags(p)
     add_scenario_changes(p)
     p.add_argument("--gamma", type=discount, default=None, metavar="G",
-                   help="discount factor, overriding the algorithm's (default: the paper's 0.9, on every "
-                        "scenario: a longer one was screened for budgets that bind and lost, docs/training.md)")
+                   help="discount factor, overriding the algorithm's (default: the paper's 0.9; for sac-cvae 0.97 "
+                        "where the scenario's budget binds, where 0.9 spent it early: docs/training.md, "
+                        "'Pacing a budget that binds')")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/SCENARIO-ALGO-seedS, the scenario "
                                                 "name made path-safe)")
     p.add_argument("--resume", action="store_true",

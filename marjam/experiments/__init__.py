@@ -19,7 +19,7 @@ An experiment file (YAML) names the grid; every key but ``name`` has a default:
     seeds: [0, 1]
     predictor: [null]                    # null: the algorithm's default (on for SAC-CVAE only); true or
                                          # false: an ablation (SAC + LSTM, SAC-CVAE without it)
-    gammas: [null]                       # null: the algorithm's discount (the paper's 0.9); else in (0, 1)
+    gammas: [null]                       # null: the algorithm's (0.9; sac-cvae 0.97 where the budget binds)
     budget_share: [null]                 # null: the fair-share input where the budget binds; true, false
     actors: [per-agent]                  # per-agent: decentralised execution; joint: one centralised actor;
                                          # shared-jammers: per-agent, one network for every jammer

@@ -139,17 +139,18 @@ class _Planner:
                 raise ExperimentError(f"{self.source}: {where[2]}: {shown(list(weights))}: {exc}") from None
         return self.scenarios[key]
 
-    def config(self, run):
+    def config(self, run, scenario):
         from ..learning.algorithms import algo_config_for
 
         if not run.trained:
             return None
         if run.algo in EXTERNAL:
             return self.external_config(run)
-        key = (run.algo, run.gamma)
+        key = (run.algo, run.gamma, scenario.budget_binds)  # where the budget binds the default discount may move
         if key not in self.configs:
             try:
-                self.configs[key] = algo_config_for(run.algo, self.algo_config.get(run.algo), gamma=run.gamma)
+                self.configs[key] = algo_config_for(run.algo, self.algo_config.get(run.algo), gamma=run.gamma,
+                                                    scenario=scenario)
             except InvalidConfig as exc:
                 raise ExperimentError(f"{self.source}: algo_config.{run.algo} (gamma {run.gamma}): {exc}") from None
         return self.configs[key]
@@ -174,7 +175,7 @@ class _Planner:
 
     def plan(self, run, where):
         scenario = self.scenario(run.scenario, run.weights, run.jamming, where)
-        config = self.config(run)
+        config = self.config(run, scenario)
         entry = f"{where[0]} {shown(run.scenario)}"
         return PlannedRun(run, run_identity(run, scenario, self.train, config), scenario, config, entry)
 

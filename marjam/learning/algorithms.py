@@ -14,6 +14,7 @@ ppo         `PPO` (ppo)       on-policy, clipped surrogate, GAE
 from dataclasses import dataclass
 
 from ..errors import InvalidConfig
+from ..runs.settings import discount_default
 from ..validation import legacy_values, parse_config
 from .ddpg import DDPG, TD3
 from .ppo import PPO
@@ -50,10 +51,14 @@ def algorithm(name):
     return ALGORITHMS[name]
 
 
-def algo_config_for(algo, changes=None, gamma=None):
+def algo_config_for(algo, changes=None, gamma=None, scenario=None):
     """The algorithm's typed config as a run resolves it: its defaults, then `changes` (a preset's,
-    an experiment file's or a config file's fields), then `gamma` (``--gamma``, a grid's ``gammas``)."""
+    an experiment file's or a config file's fields), then `gamma` (``--gamma``, a grid's ``gammas``).
+    `scenario`, the one it trains on, may move the default discount where neither sets one
+    (`marjam.runs.settings.discount_default`); None: the algorithm's own."""
     fields = dict(changes or {})
+    if gamma is None and "gamma" not in fields and scenario is not None:
+        gamma = discount_default(algo, scenario)
     if gamma is not None:
         fields["gamma"] = gamma
     return algorithm(algo).config(**fields)

@@ -102,7 +102,7 @@ class Trainer:
             self.scenario = load_scenario(scenario)
             config = parse_config(TrainConfig, asdict(config or TrainConfig()), "training config")
             self.config = config = resolve_train_config(config, self.scenario)
-            self.algo_config = algo_config or algo_config_for(config.algo)
+            self.algo_config = algo_config or algo_config_for(config.algo, scenario=self.scenario)
             if config.buffer_size is None:
                 self.config = config = self._fitted_buffer(config, progress)
             check_memory(self.buffer_bytes(), config, resolve_device(config.device))  # before the predictor's fitting

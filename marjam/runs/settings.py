@@ -195,6 +195,20 @@ def pace(scenario):
     return PACE[bool(scenario.budget_binds)]
 
 
+DISCOUNT_WHERE_BUDGET_BINDS = {"sac-cvae": 0.97}
+"""{algorithm: its default discount where the scenario's budget binds}; elsewhere, and for the
+other algorithms, each algorithm's own (the paper's 0.9).  SAC-CVAE's actor follows Q's gradient,
+and at 0.9 a rate penalty 60 slots ahead weighs 0.002 of one now: it spent Alice's budget early
+and ended below hover, where 0.97 paced it on three training seeds (docs/training.md, "Pacing a
+budget that binds").  No screen measured the baselines at 0.97, so theirs stays 0.9 [choice]."""
+
+
+def discount_default(algo, scenario):
+    """The discount a run of `algo` on `scenario` takes when nothing sets one
+    (`DISCOUNT_WHERE_BUDGET_BINDS`), or None for the algorithm's own."""
+    return DISCOUNT_WHERE_BUDGET_BINDS.get(algo) if scenario.budget_binds else None
+
+
 def predictor_default(algo):
     """The LSTM predictor's default for `algo`: on for SAC-CVAE only, whose contribution it is
     (paper V-C); a baseline with it is an ablation."""
@@ -246,9 +260,9 @@ test holds the two equal)."""
 PRESETS = {
     "paper": Preset(
         "the paper's settings: one update of batch 128 per env step, 8 copies, the last policy, "
-        "SAC-CVAE's update as printed",
+        "SAC-CVAE's update as printed, at the paper's discount 0.9",
         train={"envs": 8, "updates_per_step": 1.0, "final_policy": "last"},
-        algorithm={"sac-cvae": {**_PAPER_OFF_POLICY, "lr": 3e-4, **_PAPER_SAC_CVAE_UPDATE},
+        algorithm={"sac-cvae": {**_PAPER_OFF_POLICY, "lr": 3e-4, "gamma": 0.9, **_PAPER_SAC_CVAE_UPDATE},
                    "sac": {**_PAPER_OFF_POLICY, "lr": 3e-4}, "ddpg": {**_PAPER_OFF_POLICY, "lr": 1e-3},
                    "td3": {**_PAPER_OFF_POLICY, "lr": 1e-3}, "ppo": {}}),
 }
@@ -268,6 +282,6 @@ def preset(name):
     return PRESETS[name]
 
 
-__all__ = ["ACTOR_LAYOUTS", "NOT_A_GRID_KEY", "PACE", "PRESETS", "Preset", "TrainConfig", "evaluation_only_fields",
-           "field_help", "flag", "grid_fields", "pace", "predictor_default", "preset", "resolve_train_config",
+__all__ = ["ACTOR_LAYOUTS", "DISCOUNT_WHERE_BUDGET_BINDS", "NOT_A_GRID_KEY", "PACE", "PRESETS", "Preset", "TrainConfig", "evaluation_only_fields",
+           "discount_default", "field_help", "flag", "grid_fields", "pace", "predictor_default", "preset", "resolve_train_config",
            "train_fields", "train_setting"]

@@ -480,6 +480,17 @@ def test_runs_at_one_grid_point_with_other_settings_are_another_method_never_poo
     assert changed_settings(run, {"train": {"envs": 32}}, budget) == {"envs": 32}
     assert changed_settings(Run("approach", "sac", True, None, 100, 0, gamma=0.97),
                             {"algo_config": {**defaults, "gamma": 0.97}}, approach) == {}  # a grid's discount is its own axis
+    # where the budget binds SAC-CVAE's default discount is 0.97: a run at it changed nothing, one at
+    # the paper's 0.9 changed it, and the paper preset's runs there are named by the preset alone
+    from marjam.runs.settings import PRESETS
+
+    on_budget = Run("budget", "sac-cvae", True, None, 100, 0)
+    own = dataclasses.asdict(algo_config_for("sac-cvae", scenario=budget))
+    assert changed_settings(on_budget, {"algo_config": own}, budget) == {}
+    assert changed_settings(on_budget, {"algo_config": {**own, "gamma": 0.9}}, budget) == {"gamma": 0.9}
+    paper = PRESETS["paper"]
+    assert changed_settings(on_budget, {"train": paper.train, "algo_config": dataclasses.asdict(
+        algo_config_for("sac-cvae", paper.algorithm["sac-cvae"], scenario=budget))}, budget) == {"preset": "paper"}
 
 
 def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_beside_todays(tmp_path):

@@ -45,9 +45,9 @@ def test_the_env_steps_at_a_threshold_and_the_runs_speed_come_from_its_curve():
 
 
 def test_a_subjects_own_fields_go_over_its_preset_and_the_defaults():
-    defaults, defaults_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae"], 3)
-    paper, paper_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-paper"], 3)
-    candidate, candidate_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-b128"], 3)
+    defaults, defaults_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae"], 3, "approach")
+    paper, paper_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-paper"], 3, "approach")
+    candidate, candidate_algo = ttq.marjam_settings(ttq.SUBJECTS["sac-cvae-b128"], 3, "approach")
     assert (defaults.updates_per_step, defaults.envs, defaults_algo.batch_size) == (None, None, 256)  # the pace's
     assert (paper.updates_per_step, paper.envs, paper_algo.batch_size, paper_algo.lr) == (1.0, 8, 128, 3e-4)
     # the candidate: the paper's update, the defaults' copies

@@ -192,6 +192,19 @@ def test_the_identity_hashes_the_whole_configuration_but_the_scenarios_spelling(
     assert planner.algo_config is None and planner.folder.startswith("approach-hover-seed0-")
 
 
+def test_where_the_budget_binds_sac_cvae_plans_its_own_discount_and_what_a_file_sets_wins():
+    # the runs of one file on two scenarios: the default discount follows the scenario each plays
+    plans = experiment_from_dict({"name": "x", "scenarios": ["approach", "budget"], "algorithms": ["sac-cvae", "sac"],
+                                  "budgets": [100]}, "exp.yaml").plans
+    assert {(p.run.scenario, p.run.algo): p.algo_config.gamma for p in plans} == {
+        ("approach", "sac-cvae"): 0.9, ("approach", "sac"): 0.9, ("budget", "sac-cvae"): 0.97, ("budget", "sac"): 0.9}
+    assert all("-g" not in p.folder for p in plans)  # a default, not a grid's discount
+    pinned = {"name": "x", "scenarios": ["budget"], "algorithms": ["sac-cvae"], "budgets": [100]}
+    for change, gamma in (({"algo_config": {"sac-cvae": {"gamma": 0.9}}}, 0.9), ({"gammas": [0.95]}, 0.95),
+                          ({"preset": "paper"}, 0.9)):
+        assert experiment_from_dict({**pinned, **change}, "exp.yaml").plans[0].algo_config.gamma == gamma
+
+
 @pytest.mark.parametrize("stem", ["my scenario", "..hidden", "a;rm -rf", "ünïcode", "...", "x/../../y"])
 def test_run_folders_are_path_safe_whatever_the_scenario_file_is_called(tmp_path, stem):
     path = tmp_path / f"{stem}.yaml"

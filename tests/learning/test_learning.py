@@ -384,7 +384,7 @@ def test_a_joint_actor_cannot_act_decentralised(tmp_path):
 # --- defaults that follow from the algorithm and the scenario ------------------------------------
 
 
-def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_binds():
+def test_the_lstm_is_sac_cvaes_and_pacing_levers_and_discount_move_only_where_the_budget_binds():
     from marjam.learning.algorithms import algo_config_for
     from marjam.runs.settings import resolve_train_config
 
@@ -396,13 +396,21 @@ def test_the_lstm_is_sac_cvaes_and_pacing_levers_turn_on_only_where_the_budget_b
         assert (config.envs, config.updates_per_step) == (32, 0.125)  # the fast pace where it cannot bind
         paced = resolve_train_config(TrainConfig(algo=algo), budget)
         assert (paced.envs, paced.updates_per_step) == (8, 1.0)  # the paper's pace
-        assert algo_config_for(algo).gamma == 0.9  # the paper's everywhere: a longer one lost the screen
+        assert algo_config_for(algo, scenario=approach).gamma == 0.9  # the paper's where the budget cannot bind
+        # where it binds SAC-CVAE's actor sees further (it paced the budget); the others keep the paper's
+        assert algo_config_for(algo, scenario=budget).gamma == (0.97 if algo == "sac-cvae" else 0.9)
     # what a user sets wins: a flag, an experiment's algo_config, --gamma last
     assert not resolve_train_config(TrainConfig(algo="sac-cvae", predictor=False, budget_share=False), budget).budget_share
     mine = resolve_train_config(TrainConfig(envs=16, updates_per_step=0.25), budget)
     assert (mine.envs, mine.updates_per_step) == (16, 0.25)
     assert algo_config_for("sac", {"gamma": 0.95}).gamma == 0.95
     assert algo_config_for("sac", {"gamma": 0.95}, gamma=0.8).gamma == 0.8
+    assert algo_config_for("sac-cvae", {"gamma": 0.95}, scenario=budget).gamma == 0.95
+    assert algo_config_for("sac-cvae", gamma=0.8, scenario=budget).gamma == 0.8
+    from marjam.runs.settings import PRESETS
+
+    paper = PRESETS["paper"].algorithm["sac-cvae"]
+    assert algo_config_for("sac-cvae", paper, scenario=budget).gamma == 0.9  # the paper's protocol, exactly
 
 
 def test_the_fair_share_input_is_the_budget_left_per_slot_left_over_p_max():
