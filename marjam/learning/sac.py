@@ -42,7 +42,8 @@ class SACConfig:
     """Minibatch size (the paper: 128, its preset `marjam.runs.settings`; 256 with 1/8 of an
     update per env step reached quality sooner, measured)."""
     gamma: float = setting(0.9, gt=0, lt=1)
-    """Discount factor (paper)."""
+    """Discount factor (paper).  Where the scenario's budget binds a run of SAC-CVAE that sets none
+    takes 0.97 instead (`marjam.runs.settings.DISCOUNT_WHERE_BUDGET_BINDS`)."""
     hidden: tuple[int, ...] = setting((256, 256), nonempty=True, ge=1, le=8192)
     """Hidden layers of the actors and critics: two ReLU layers (paper); widths ours."""
     lr: float = setting(3e-4, gt=0, le=1)
