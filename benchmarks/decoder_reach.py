@@ -97,21 +97,32 @@ class DecoderView:
                                steps, starts)
 
 
-class _Measured(Policy):
-    """The reference, acting as itself, with the decoder's range measured at every slot."""
+class _OnDecoder(Policy):
+    """The reference acting, with its action and the decoder's condition at hand for each slot."""
 
-    def __init__(self, reference, view):
-        self.reference, self.view = reference, view
-        self.name = reference.name
-        self.outside, self.distance, self.span = [], [], []
+    def __init__(self, reference, view, name):
+        self.reference, self.view, self.name = reference, view, name
 
     def bind(self, simulator):
         self.reference.bind(simulator)
 
-    def act(self, obs_alice, obs_bobs, state):
+    def _step(self, obs_alice, obs_bobs, state):
+        """(the reference's action, it as a joint-action tensor [B, dim], the condition c*)."""
         action = self.reference.act(obs_alice, obs_bobs, state)
         target = torch.as_tensor(action.reshape(len(obs_alice), -1), dtype=torch.float32)
-        low, high = self.view.ranges(self.view.condition(obs_alice, obs_bobs, state))
+        return action, target, self.view.condition(obs_alice, obs_bobs, state)
+
+
+class _Measured(_OnDecoder):
+    """The reference, acting as itself, with the decoder's range measured at every slot."""
+
+    def __init__(self, reference, view):
+        super().__init__(reference, view, reference.name)
+        self.outside, self.distance, self.span = [], [], []
+
+    def act(self, obs_alice, obs_bobs, state):
+        action, target, condition = self._step(obs_alice, obs_bobs, state)
+        low, high = self.view.ranges(condition)
         beyond = torch.maximum(low - target, target - high).clamp(min=0.0)
         self.outside.append((beyond > TOLERANCE).numpy())
         self.distance.append(beyond.numpy())
@@ -119,32 +130,27 @@ class _Measured(Policy):
         return action
 
 
-class Projected(Policy):
+class Projected(_OnDecoder):
     """The reference with each action replaced by the nearest one the decoder reaches."""
 
     def __init__(self, reference, view):
-        self.reference, self.view = reference, view
-        self.name = f"{reference.name}, projected onto the decoder"
-
-    def bind(self, simulator):
-        self.reference.bind(simulator)
+        super().__init__(reference, view, f"{reference.name}, projected onto the decoder")
 
     def act(self, obs_alice, obs_bobs, state):
-        action = self.reference.act(obs_alice, obs_bobs, state)
-        target = torch.as_tensor(action.reshape(len(obs_alice), -1), dtype=torch.float32)
-        nearest = self.view.nearest(self.view.condition(obs_alice, obs_bobs, state), target)
-        return nearest.numpy().astype(np.float64).reshape(action.shape)
+        action, target, condition = self._step(obs_alice, obs_bobs, state)
+        return self.view.nearest(condition, target).numpy().astype(np.float64).reshape(action.shape)
 
 
 def reach(view, reference, episodes=10, seed=2000):
     """{'outside': [dim] share of slots where the reference acts outside the decoder's range (by more
     than TOLERANCE), 'distance': [dim] mean distance outside it, 'span': [dim] the range's mean
-    width, 'reward': the reference's mean total reward}, over `episodes` episodes from `seed`."""
+    width, 'reward': the reference's total reward (mean, std, min, max)}, over `episodes` episodes
+    from `seed`."""
     measured = _Measured(reference, view)
     result = evaluate(view.scenario, measured, episodes=episodes, seed=seed, progress=False)
     outside, distance, span = (np.concatenate(v) for v in (measured.outside, measured.distance, measured.span))
     return {"outside": outside.mean(0), "distance": distance.mean(0), "span": span.mean(0),
-            "reward": result["metrics"]["total_reward"]["mean"]}
+            "reward": result["metrics"]["total_reward"]}
 
 
 def _reference(name, scenario):
@@ -184,12 +190,13 @@ def main(argv=None):
         print(f"| {view.inputs.agents[i // 4]}, {DIMENSIONS[i % 4]} | {100 * outside:.1f}% | {distance:.3f} | {span:.3f} |")
     if args.projected:
         print("\n| policy | total reward |\n|---|---:|")
-        subjects = [reference, Projected(reference, view),
-                    LearnedPolicy(trained.agent, view.inputs, trained.normalisers, name=Path(args.run).name)]
-        for policy in subjects:
+        scores = {reference.name: result["reward"]}  # measured above: the reference acted as itself
+        for policy in (Projected(reference, view),
+                       LearnedPolicy(trained.agent, view.inputs, trained.normalisers, name=Path(args.run).name)):
             scored = evaluate(trained.scenario, policy, episodes=args.episodes, seed=args.seed, progress=False)
-            metric = scored["metrics"]["total_reward"]
-            print(f"| {policy.name} | {metric['mean']:.1f} ± {metric['std']:.1f} |")
+            scores[policy.name] = scored["metrics"]["total_reward"]
+        for name, metric in scores.items():
+            print(f"| {name} | {metric['mean']:.1f} ± {metric['std']:.1f} |")
 
 
 if __name__ == "__main__":

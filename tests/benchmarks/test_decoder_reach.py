@@ -12,6 +12,7 @@ from marjam.learning.algorithms import algo_config_for
 from marjam.learning.trained import load_trained
 from marjam.learning.trainer import TrainConfig, Trainer
 from marjam.policies import Policy
+from marjam.sim.simulator import BatchedSimulator
 
 ROOT = Path(__file__).parents[2]
 spec = importlib.util.spec_from_file_location("decoder_reach", ROOT / "benchmarks" / "decoder_reach.py")
@@ -71,8 +72,6 @@ def test_the_projected_reference_plays_the_nearest_action_the_decoder_reaches(ha
 
 
 def _first_observations(view):
-    from marjam.sim.simulator import BatchedSimulator
-
     return BatchedSimulator(view.scenario, num_envs=2, seed=2000, autoreset=False).reset()
 
 
