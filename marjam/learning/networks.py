@@ -129,8 +129,9 @@ class CVAE(nn.Module):
         mean, log_std = self.encoder(torch.cat([action, condition], dim=-1)).chunk(2, dim=-1)
         return mean, log_std.clamp(-4.0, 15.0)
 
-    def decode(self, latent, condition):
-        return torch.tanh(self.decoder(torch.cat([latent, condition], dim=-1)))
+    def decode(self, latent, condition, shift=0.0):
+        """The decoded action; `shift` is added inside the tanh (a residual in pre-tanh space)."""
+        return torch.tanh(self.decoder(torch.cat([latent, condition], dim=-1)) + shift)
 
     def terms(self, action, condition):
         """The two terms of J_C (Eq. 27), each summed over the members and a mean over the batch:

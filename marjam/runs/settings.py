@@ -251,7 +251,7 @@ class Preset:
 _PAPER_OFF_POLICY = {"batch_size": 128}
 _PAPER_SAC_CVAE_UPDATE = {"alpha_lr": None, "alpha_min": 0.0, "regulariser": "sum", "lambda_without_bonus": False,
                           "q_normalised": True, "cvae_fraction": None, "zeta_value": "policy", "residual": 0.0,
-                          "q_scale": 2.5, "cvae_updates": 50_000}
+                          "residual_space": "action", "q_scale": 2.5, "cvae_updates": 50_000}
 """SAC-CVAE's update as the paper prints it, which is the update of 27b71ef: one learning rate,
 ||a - a_zeta||^2 summed, zeta and lambda on the soft critics, K = 50,000 updates
 (`marjam.SACCVAEConfig`'s legacy values and `moved_defaults`; this module stays torch-free, so a

@@ -161,7 +161,8 @@ def test_the_cvae_is_frozen_after_its_first_k_updates():
 
 ADDED_SINCE = {"alpha_lr": None, "alpha_min": 0.0, "regulariser": "sum", "lambda_without_bonus": False,
                "q_normalised": True, "cvae_fraction": None,
-               "zeta_value": "policy", "residual": 0.0}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
+               "zeta_value": "policy", "residual": 0.0,
+               "residual_space": "action"}  # SAC-CVAE's fields since 27b71ef, at what a config saved before them meant
 
 
 def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by_the_class():
@@ -181,7 +182,7 @@ def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by
     assert {**ADDED_SINCE, **SACCVAEConfig.moved_defaults}.items() <= PRESETS["paper"].algorithm["sac-cvae"].items()
     # today's defaults: the update with the CVAE frozen early, every field it moved in its identity
     today = identity_dict(algorithm("sac-cvae").config())
-    assert set(today) == set(sac) | set(ADDED_SINCE) - {"residual", "cvae_fraction"}
+    assert set(today) == set(sac) | set(ADDED_SINCE) - {"residual", "cvae_fraction", "residual_space"}
     assert (today["q_scale"], today["cvae_updates"]) == (1.0, 475)
     # a config saved before the fields existed reads back as the update it ran, whatever the defaults
     saved = {**sac, "use_cvae": True}

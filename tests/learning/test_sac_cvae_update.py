@@ -108,6 +108,32 @@ def test_the_residual_moves_the_decoded_action_by_at_most_its_range_which_grows_
         torch.zeros(2, 16, 8), sac_cvae._condition(x, torch.ones(x.shape[1], 1))))  # switched off: no residual
 
 
+def test_a_pre_tanh_residual_moves_the_action_inside_the_decoders_tanh_and_never_onto_a_bound():
+    # each actor's last entry (a UAV's power) decoded near its lower bound, p = -1 (power 0)
+    spaces = {space: agent(residual=0.3, residual_space=space, cvae_updates=0) for space in ("action", "pre-tanh")}
+    x = spaces["action"].stack_inputs(random_batch(seed=5))
+    acted = {}
+    for space, sac_cvae in spaces.items():
+        with torch.no_grad():
+            sac_cvae.cvae.decoder[-1].bias[..., -1] = -3.0  # tanh(-3) = -0.995
+            sac_cvae.cvae.decoder[-1].weight[..., -1] = 0.0
+        assert math.isclose(sac_cvae.residual_range, 0.3)  # K = 0: the full range from the start
+        torch.manual_seed(2)
+        acted[space], _ = sac_cvae._actors(x)
+    torch.manual_seed(2)
+    sac_cvae = spaces["pre-tanh"]
+    condition = sac_cvae._condition(x, torch.ones(x.shape[1], 1))
+    sample, _ = sac_cvae.actor(condition)
+    pre_tanh = sac_cvae.cvae.decoder(torch.cat([sample[..., :8], condition], dim=-1))
+    assert torch.allclose(acted["pre-tanh"], torch.tanh(pre_tanh + 0.3 * sample[..., 8:]))
+    power = {space: a[..., -1] for space, a in acted.items()}
+    pushed_down = 0.3 * sample[..., -1] < -0.01  # residuals past the 0.005 left above p = -1
+    assert pushed_down.any()
+    assert (power["action"][pushed_down] == -1.0).all()  # clipped: the UAV silent
+    assert (power["pre-tanh"] > -1.0).all()  # a factor on the power left, never none
+    assert torch.allclose(power["pre-tanh"] + 1, (1 + math.tanh(-3.0)) * torch.exp(0.6 * sample[..., -1]), rtol=0.02)
+
+
 def test_without_a_residual_the_actor_picks_latents_only_on_their_scale():
     sac_cvae = agent()
     assert sac_cvae.target_entropy == -2 * 8 and sac_cvae.actor.scale == 2.0
