@@ -118,7 +118,7 @@ class _Measured(_OnDecoder):
 
     def __init__(self, reference, view):
         super().__init__(reference, view, reference.name)
-        self.outside, self.distance, self.span = [], [], []
+        self.outside, self.distance, self.low, self.high = [], [], [], []
 
     def act(self, obs_alice, obs_bobs, state):
         action, target, condition = self._step(obs_alice, obs_bobs, state)
@@ -126,7 +126,8 @@ class _Measured(_OnDecoder):
         beyond = torch.maximum(low - target, target - high).clamp(min=0.0)
         self.outside.append((beyond > TOLERANCE).numpy())
         self.distance.append(beyond.numpy())
-        self.span.append((high - low).numpy())
+        self.low.append(low.numpy())
+        self.high.append(high.numpy())
         return action
 
 
@@ -143,14 +144,15 @@ class Projected(_OnDecoder):
 
 def reach(view, reference, episodes=10, seed=2000):
     """{'outside': [dim] share of slots where the reference acts outside the decoder's range (by more
-    than TOLERANCE), 'distance': [dim] mean distance outside it, 'span': [dim] the range's mean
-    width, 'reward': the reference's total reward (mean, std, min, max)}, over `episodes` episodes
-    from `seed`."""
+    than TOLERANCE), 'distance': [dim] mean distance outside it, 'low', 'high', 'span': [dim] the
+    range's mean lowest and highest entry and mean width, 'reward': the reference's total reward
+    (mean, std, min, max)}, over `episodes` episodes from `seed`."""
     measured = _Measured(reference, view)
     result = evaluate(view.scenario, measured, episodes=episodes, seed=seed, progress=False)
-    outside, distance, span = (np.concatenate(v) for v in (measured.outside, measured.distance, measured.span))
-    return {"outside": outside.mean(0), "distance": distance.mean(0), "span": span.mean(0),
-            "reward": result["metrics"]["total_reward"]}
+    outside, distance, low, high = (np.concatenate(v) for v in (measured.outside, measured.distance,
+                                                                 measured.low, measured.high))
+    return {"outside": outside.mean(0), "distance": distance.mean(0), "low": low.mean(0), "high": high.mean(0),
+            "span": (high - low).mean(0), "reward": result["metrics"]["total_reward"]}
 
 
 def _reference(name, scenario):
@@ -184,10 +186,13 @@ def main(argv=None):
     result = reach(view, reference, args.episodes, args.seed)
     print(f"{trained.scenario.name}: {reference.name}'s actions against {Path(args.run).name}'s decoder "
           f"at c*, {args.episodes} episodes from seed {args.seed}")
-    print("\n| UAV, entry | slots outside the decoder's range | mean distance outside | the range's mean width |")
-    print("|---|---:|---:|---:|")
-    for i, (outside, distance, span) in enumerate(zip(result["outside"], result["distance"], result["span"])):
-        print(f"| {view.inputs.agents[i // 4]}, {DIMENSIONS[i % 4]} | {100 * outside:.1f}% | {distance:.3f} | {span:.3f} |")
+    print("\n| UAV, entry | slots outside the decoder's range | mean distance outside | the range's mean width "
+          "| its mean lowest and highest |")
+    print("|---|---:|---:|---:|---:|")
+    for i, row in enumerate(zip(*(result[k] for k in ("outside", "distance", "span", "low", "high")))):
+        outside, distance, span, low, high = row
+        print(f"| {view.inputs.agents[i // 4]}, {DIMENSIONS[i % 4]} | {100 * outside:.1f}% | {distance:.3f} | {span:.3f} "
+              f"| {low:+.3f} to {high:+.3f} |")
     if args.projected:
         print("\n| policy | total reward |\n|---|---:|")
         scores = {reference.name: result["reward"]}  # measured above: the reference acted as itself

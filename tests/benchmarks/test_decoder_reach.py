@@ -58,6 +58,8 @@ def test_actions_beyond_the_decoders_reach_count_in_every_slot_by_their_distance
     np.testing.assert_allclose(beyond["outside"], 1.0)
     np.testing.assert_allclose(beyond["distance"], 0.9 - HALF_REACH, atol=0.02)
     np.testing.assert_allclose(beyond["span"], 2 * HALF_REACH, atol=0.02)
+    np.testing.assert_allclose(beyond["low"], -HALF_REACH, atol=0.02)
+    np.testing.assert_allclose(beyond["high"], HALF_REACH, atol=0.02)
     within = decoder_reach.reach(half_view, Constant(-0.3), episodes=2, seed=2000)
     np.testing.assert_allclose(within["outside"], 0.0)
     np.testing.assert_allclose(within["distance"], 0.0, atol=0.02)
