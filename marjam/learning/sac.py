@@ -143,9 +143,9 @@ class SACCVAEConfig(SACConfig):
     """Where the residual is added: "action", to the decoded action, clipped to [-1, 1] (BCQ's);
     "pre-tanh", inside the decoder's tanh, a = tanh(u + phi r) with u the decoder's pre-tanh
     output, so that near a bound it moves the action by a factor, not a step, and never onto the
-    bound.  The total reward falls off a cliff at a jammer's power 0 (p = -1) right beside its
-    best power (about p = -0.95): in action units the residual clips the jammer silent
-    (benchmarks/README.md, "The residual actor on today's defaults")."""
+    bound.  The total reward falls off a cliff at a jammer's power 0 (p = -1), right beside its
+    best power, and in action units the residual clips the jammer silent (docs/MODEL.md,
+    "Algorithms"; measured in benchmarks/README.md, "Why the residual silenced the jammer")."""
 
 
 def _fixed_use_cvae(config):
@@ -356,13 +356,13 @@ class SACCVAE(SAC):
         if decoder_only:
             return self.cvae.decode(c.new_zeros(*c.shape[:2], width), c), None
         sample, log_prob = self.actor(c, deterministic)
+        latent, residual = sample[..., :width], self.residual_range * sample[..., width:]
         if self.config.residual == 0:
-            return self.cvae.decode(sample[..., :width], c), log_prob
-        residual = self.residual_range * sample[..., width:]
+            return self.cvae.decode(latent, c), log_prob
         if self.config.residual_space == "pre-tanh":  # a = tanh(u + phi r)
-            return self.cvae.decode(sample[..., :width], c, shift=residual), log_prob
+            return self.cvae.decode(latent, c, shift=residual), log_prob
         # a = clip(decoded + phi r, -1, 1): BCQ's perturbation
-        return (self.cvae.decode(sample[..., :width], c) + residual).clamp(-1.0, 1.0), log_prob
+        return (self.cvae.decode(latent, c) + residual).clamp(-1.0, 1.0), log_prob
 
     # --- learning -------------------------------------------------------------
     def _policy_losses(self, batch, x, value, q_buffer, alpha, q_target=None):
