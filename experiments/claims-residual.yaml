@@ -1,10 +1,10 @@
 # Issue 31: claims.yaml's SAC-CVAE runs with the pre-tanh residual at 0.7 (residual: 0.7,
-# residual_space: pre-tanh), the option the screens made the candidate default: level with the
-# defaults on approach at 40,000 env steps, while on extended a residual large enough to reach the
-# jammers' best power lifted SAC-CVAE far above them (experiments/screening/residual-pre-tanh-mid.yaml,
-# extended-residual-pre-tanh.yaml; benchmarks/README.md, "A residual that reaches the jammers' best
-# power"). The same grid points, seeds and settings as claims.yaml's SAC-CVAE runs, so the report
-# sets each beside the defaults' under a name of its own; the choice of default is made on the
+# residual_space: pre-tanh), the better default by the screens: level with the defaults on
+# approach and retreat at 40,000 env steps, above them on extended, where it reaches the jammers'
+# best power (experiments/screening/residual-pre-tanh-mid.yaml; benchmarks/README.md, "A residual
+# that reaches the jammers' best power"). The same grid points, seeds and settings as claims.yaml's
+# SAC-CVAE runs, so these are the runs of the new defaults; the report sets each beside the
+# defaults' under a name of its own until the default moves. The choice was made on the
 # screening seeds and the validation curves (metrics.jsonl), never on these runs' test-seed
 # evaluations. Extended's 120,000-step runs first, where the gap to the heuristic is. Its finished
 # runs are kept in experiments/records/claims-residual/ (`python experiments/records.py restore
