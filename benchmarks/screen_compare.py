@@ -60,11 +60,11 @@ def verdict(a, b, metric):
         return "above"
     if not why_not_above(b, a, metric):
         return "below"
-    lead_a = a["metrics"][metric]["mean"] - b["metrics"][metric]["mean"]
-    if lead_a == 0:
+    lead = a["metrics"][metric]["mean"] - b["metrics"][metric]["mean"]
+    if lead == 0:
         return "level (equal means)"
-    leader = "its" if lead_a > 0 else "the other's"
-    return f"level ({leader} lead is {why_not_above(a, b, metric) if lead_a > 0 else why_not_above(b, a, metric)})"
+    leader, (first, second) = ("its", (a, b)) if lead > 0 else ("the other's", (b, a))
+    return f"level ({leader} lead is {why_not_above(first, second, metric)})"
 
 
 def main(argv=None):
