@@ -6,7 +6,8 @@
 # SAC-CVAE runs, so these are the runs of the new defaults; the report sets each beside the
 # defaults' under a name of its own until the default moves. The choice was made on the
 # screening seeds and the validation curves (metrics.jsonl), never on these runs' test-seed
-# evaluations. Extended's 120,000-step runs first, where the gap to the heuristic is. Its finished
+# evaluations. Extended's 120,000-step runs first, where the gap to the heuristic is, then the
+# 400,000-step runs, where the goal against SAC is decided. Its finished
 # runs are kept in experiments/records/claims-residual/ (`python experiments/records.py restore
 # claims-residual` to resume).
 #   marjam experiment experiments/claims-residual.yaml && marjam report results/claims results/claims-residual
@@ -19,6 +20,6 @@ seeds: [0, 1, 2, 3, 4]
 train: {eval_episodes: 10}
 grids:
   - {}
-  - {scenarios: [approach, retreat, extended, random_walk], budgets: [40000]}
   - {scenarios: [approach, retreat], budgets: [400000]}
+  - {scenarios: [approach, retreat, extended, random_walk], budgets: [40000]}
   - {scenarios: [approach, retreat, extended, random_walk], budgets: [40000], jamming: [false]}   # the non-jamming approach
