@@ -8,6 +8,6 @@ name: budget-defaults-gamma-0.9
 scenarios: [budget]
 algorithms: [sac-cvae]
 train: {envs: 8, eval_every: 2000, eval_episodes: 10}
-algo_config: {sac-cvae: {gamma: 0.9}}
+algo_config: {sac-cvae: {gamma: 0.9, residual: 0.0, residual_space: action}}  # as it ran: no residual, the default through eeaa927
 budgets: [50000]
 seeds: [0]

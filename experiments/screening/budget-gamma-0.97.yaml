@@ -13,3 +13,4 @@ gammas: [0.97]
 budgets: [50000]
 seeds: [0, 1, 2]
 train: {envs: 8, eval_every: 2000, eval_episodes: 10, test_seed: 3000}
+algo_config: {sac-cvae: {residual: 0.0, residual_space: action}}  # as it ran: no residual, the default through eeaa927

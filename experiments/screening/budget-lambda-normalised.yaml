@@ -12,4 +12,4 @@ budgets: [50000]
 seeds: [0]
 train: {envs: 8, eval_every: 2000, eval_episodes: 10, test_seed: 3000}
 # the discount it ran at, the paper's 0.9: SAC-CVAE's default where the budget binds was 0.9 then (0.97 now)
-algo_config: {sac-cvae: {gamma: 0.9}}
+algo_config: {sac-cvae: {gamma: 0.9, residual: 0.0, residual_space: action}}  # as it ran: no residual, the default through eeaa927

@@ -11,3 +11,4 @@ algorithms: [sac-cvae]
 budgets: [40000]
 seeds: [0, 1, 2, 3, 4]
 train: {eval_episodes: 10, test_seed: 3000}
+algo_config: {sac-cvae: {residual: 0.0, residual_space: action}}  # as it ran: no residual, the default through eeaa927

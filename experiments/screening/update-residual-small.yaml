@@ -7,7 +7,7 @@
 # on the screening seeds 3000-3009.
 #   marjam experiment experiments/screening/update-residual-small.yaml
 name: update-residual-small
-algo_config: {sac-cvae: {residual: 0.1}}
+algo_config: {sac-cvae: {residual: 0.1, residual_space: action}}  # as it ran: in action units, the default through eeaa927
 scenarios: [approach, retreat]
 algorithms: [sac-cvae]
 budgets: [40000]

@@ -7,7 +7,7 @@
 # claims budget, judged on the screening seeds 3000-3009 (test_seed), never the test seeds.
 #   marjam experiment experiments/screening/update-residual.yaml
 name: update-residual
-algo_config: {sac-cvae: {residual: 0.3}}
+algo_config: {sac-cvae: {residual: 0.3, residual_space: action}}  # as it ran: in action units, the default through eeaa927
 scenarios: [approach, retreat]
 algorithms: [sac-cvae]
 budgets: [40000]

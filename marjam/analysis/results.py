@@ -138,8 +138,9 @@ def changed_settings(run, saved, scenario):
                         if k in defaults and _canonical(v) != _canonical(defaults[k])  # tuples read back as lists
                         and not (k == "gamma" and run.gamma is not None)})
         # the named configurations: each preset, then the update as it was (the fields added to
-        # the algorithm since, at what they meant before); a preset holding that update (the
-        # paper's) is named by the preset alone.  The defaults that moved with the update
+        # the algorithm since, at what they meant before), then each later commit's defaults
+        # (`earlier_defaults`); a preset holding an update (the paper's) is named by the preset
+        # alone, and the first match takes its fields.  The defaults that moved with the update
         # (`moved_defaults`) are what it ran: named beside it where a run differs from them
         values = {**train, **(saved.get("train") or {}), **own}
         config_class = algorithm(run.algo).agent_class.config_class
@@ -147,6 +148,8 @@ def changed_settings(run, saved, scenario):
                           for name, preset in PRESETS.items()]
         configurations += [("update", LEGACY_UPDATE, legacy_values(config_class),
                             getattr(config_class, "moved_defaults", {}))]
+        configurations += [("update", f"of {commit}", fields, {})
+                           for commit, fields in getattr(config_class, "earlier_defaults", {}).items()]
         for key, name, fields, moved in configurations:
             if any(k in changed for k in fields) and all(_canonical(values.get(k)) == _canonical(v)
                                                          for k, v in fields.items()):
@@ -160,8 +163,9 @@ LEGACY_UPDATE = "of 27b71ef"
 NAMED = {"update": "update {}", "preset": "{} preset"}
 """The settings a run is always named by, alone at its grid point or not: a preset's ("SAC-CVAE
 (preset paper)") and, once an algorithm's defaults have moved on, the fields its config has gained
-since, all at what they meant before ("SAC-CVAE (update of 27b71ef)", `marjam.validation.legacy_values`):
-their rows are not today's defaults, and no row pools them with runs that are."""
+since, all at what they meant before ("SAC-CVAE (update of 27b71ef)", `marjam.validation.legacy_values`),
+or the defaults of a later commit (`earlier_defaults`: "SAC-CVAE (update of eeaa927)"): their rows
+are not today's defaults, and no row pools them with runs that are."""
 
 
 def _name_variants(results):

@@ -85,16 +85,22 @@ class SACCVAEConfig(SACConfig):
     fields below, added since runs were first saved: each has the ``legacy`` value that a config
     saved before it meant, so SAC's config, and every run made before, are what they were.
 
-    The defaults are the update with the CVAE frozen early (docs/MODEL.md, "Algorithms"): the
-    temperature at its own rate with a floor, the regulariser's mean, zeta against a behaviour
-    value, lambda fixed at 1 and the CVAE frozen after 475 updates, chosen over the update of
-    27b71ef (the fields' legacy values with `moved_defaults`) by the evaluation protocol's rule
-    (docs/MODEL.md, "Algorithms").  The ``paper`` preset runs the update of 27b71ef."""
+    The defaults are the update with the CVAE frozen early and a residual actor (docs/MODEL.md,
+    "Algorithms"): the temperature at its own rate with a floor, the regulariser's mean, zeta
+    against a behaviour value, lambda fixed at 1, the CVAE frozen after 475 updates and a residual
+    of 0.7 inside the decoder's tanh, chosen over the update of 27b71ef (the fields' legacy values
+    with `moved_defaults`) and then over the same update without the residual (`earlier_defaults`)
+    by the evaluation protocol's rule (docs/MODEL.md, "Algorithms").  The ``paper`` preset runs
+    the update of 27b71ef."""
 
     moved_defaults: ClassVar[dict] = {"q_scale": 2.5, "cvae_updates": 50_000}
     """Fields `SACConfig` had before these were added whose default moved with them, at what the
     update of 27b71ef ran: with the fields' legacy values, that update (`marjam.runs.settings`'s
     ``paper`` preset, the report's "SAC-CVAE (update of 27b71ef)")."""
+    earlier_defaults: ClassVar[dict] = {"eeaa927": {"residual": 0.0, "residual_space": "action"}}
+    """{commit: the fields whose defaults have moved since, at what they were there}: the defaults of
+    that commit are today's with these values, named in the report "SAC-CVAE (update of eeaa927)",
+    so that a run of them alone at a grid point never reads as today's defaults."""
     use_cvae: bool = True
     cvae_updates: int = setting(475, ge=0)
     """K of Algorithm 2: the CVAE trains for the first K updates, then is frozen.  Trained on the
@@ -134,12 +140,14 @@ class SACCVAEConfig(SACConfig):
     the entropy bonus, so zeta sits near -0.9 while alpha is large), or "behaviour", a second V
     head regressed on the buffer's TD targets (A2PO's), so that zeta is the buffer action's
     advantage over the buffer's own and spans [-1, 1] (beyond the paper)."""
-    residual: float = setting(0.0, ge=0, le=2, legacy=0.0)
+    residual: float = setting(0.7, ge=0, le=2, legacy=0.0)
     """A bounded residual actor (BCQ's perturbation model, beyond the paper): the actor also
-    picks r in [-phi, phi]^a per UAV, added to the decoded action (clipped to [-1, 1]), so the Q
+    picks r in [-phi, phi]^a per UAV, added to the decoded action (`residual_space`), so the Q
     gradient and the entropy act on the executed action while the CVAE proposes it.  phi grows
-    from 0 to `residual` (action units) over the CVAE's K updates.  0: no residual (the paper)."""
-    residual_space: Literal["action", "pre-tanh"] = setting("action", legacy="action")
+    from 0 to `residual` over the CVAE's K updates.  0: no residual (the paper).  0.7 inside the
+    tanh reaches the jammers' best power from where the decoder leaves them (docs/MODEL.md,
+    "Algorithms"; benchmarks/README.md, "A residual that reaches the jammers' best power")."""
+    residual_space: Literal["action", "pre-tanh"] = setting("pre-tanh", legacy="action")
     """Where the residual is added: "action", to the decoded action, clipped to [-1, 1] (BCQ's);
     "pre-tanh", inside the decoder's tanh, a = tanh(u + phi r) with u the decoder's pre-tanh
     output, so that near a bound it moves the action by a factor, not a step, and never onto the

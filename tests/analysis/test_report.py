@@ -512,7 +512,7 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
     today = dataclasses.asdict(SACCVAEConfig())
     moved = {k: v for k, v in legacy.items() if v != today[k]}  # the update's fields that moved
     assert set(moved) == {"alpha_lr", "alpha_min", "regulariser", "lambda_without_bonus", "q_normalised",
-                          "zeta_value"}
+                          "zeta_value", "residual", "residual_space"}
     # the update of 27b71ef ran q_scale 2.5: a run of it at another is named by both, even at today's 1
     assert changed_settings(run, {"algo_config": {**old, "q_scale": 1.0}}, approach) == \
         {"update": "of 27b71ef", "q_scale": 1.0}
@@ -520,6 +520,15 @@ def test_sac_cvae_runs_from_before_its_update_changed_are_named_by_it_alone_or_b
         {"update": "of 27b71ef", "q_scale": 2.0}
     assert changed_settings(run, {"algo_config": today}, approach) == {}
     assert changed_settings(run, {"algo_config": {**today, "regulariser": "sum"}}, approach) == {"regulariser": "sum"}
+    # the defaults of eeaa927, before the residual: today's without it, named by that update alone
+    before_residual = {**today, "residual": 0.0, "residual_space": "action"}
+    assert changed_settings(run, {"algo_config": before_residual}, approach) == {"update": "of eeaa927"}
+    assert changed_settings(run, {"algo_config": {**before_residual, "lr": 0.001}}, approach) == \
+        {"update": "of eeaa927", "lr": 0.001}
+    assert changed_settings(run, {"algo_config": {**today, "residual": 0.0}}, approach) == {"residual": 0.0}
+    _write_run(tmp_path / "eeaa927", run, {"total_reward": 10.0}, train={"eval_episodes": 10},
+               algo_config=before_residual)
+    assert [row["method"] for row in summary_rows(load_results(tmp_path / "eeaa927"))] == ["SAC-CVAE (update of eeaa927)"]
     for seed in range(2):
         _write_run(tmp_path, Run("approach", "sac-cvae", True, None, 100, seed), {"total_reward": 10.0},
                    train={"eval_episodes": 10}, algo_config=old)

@@ -187,11 +187,13 @@ def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
             for plan in done:
                 assert read_run_record(out / plan.folder, plan)["identity"] == plan.identity
         assert (len(done), len(experiment.plans)) == (finished, total)
-        # the other records are SAC-CVAE's runs at its update of 27b71ef (its defaults when they
-        # trained), which the report reads under that name: today's defaults train anew
+        # the other records are SAC-CVAE's runs at an earlier update (its defaults when they
+        # trained: 27b71ef's, or eeaa927's without the residual), which the report reads under
+        # that name: today's defaults train anew
         older = {r.folder.name: r for r in load_results(out)}
         for folder in {p.name for p in out.iterdir()} - {plan.folder for plan in done}:
-            assert older[folder].run.algo == "sac-cvae" and older[folder].settings.get("update") == LEGACY_UPDATE
+            assert older[folder].run.algo == "sac-cvae"
+            assert older[folder].settings.get("update") in {LEGACY_UPDATE, "of eeaa927"}
 
 
 # --- killing and interrupting a running experiment -----------------------------------

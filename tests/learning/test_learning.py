@@ -180,9 +180,10 @@ def test_the_sac_configs_keep_the_dict_run_identities_hash_and_use_cvae_fixed_by
     legacy = algorithm("sac-cvae").config(**ADDED_SINCE, **SACCVAEConfig.moved_defaults)
     assert identity_dict(legacy) == {**sac, "use_cvae": True}
     assert {**ADDED_SINCE, **SACCVAEConfig.moved_defaults}.items() <= PRESETS["paper"].algorithm["sac-cvae"].items()
-    # today's defaults: the update with the CVAE frozen early, every field it moved in its identity
+    # today's defaults: the update with the CVAE frozen early and a residual, every field it moved in its identity
     today = identity_dict(algorithm("sac-cvae").config())
-    assert set(today) == set(sac) | set(ADDED_SINCE) - {"residual", "cvae_fraction", "residual_space"}
+    assert set(today) == set(sac) | set(ADDED_SINCE) - {"cvae_fraction"}
+    assert (today["residual"], today["residual_space"]) == (0.7, "pre-tanh")
     assert (today["q_scale"], today["cvae_updates"]) == (1.0, 475)
     # a config saved before the fields existed reads back as the update it ran, whatever the defaults
     saved = {**sac, "use_cvae": True}

@@ -87,7 +87,7 @@ def test_the_cvae_trains_for_its_fraction_of_the_planned_updates_then_is_frozen(
 
 
 def test_the_residual_moves_the_decoded_action_by_at_most_its_range_which_grows_over_k():
-    sac_cvae = agent(residual=0.3, cvae_fraction=0.5)
+    sac_cvae = agent(residual=0.3, residual_space="action", cvae_fraction=0.5)
     assert sac_cvae.target_entropy == -2 * (2 * 4 + 4)  # two actors, each 8 latents and 4 residuals
     sac_cvae.planned_updates = 8  # K = 4
     x = sac_cvae.stack_inputs(random_batch(seed=5))
@@ -135,7 +135,7 @@ def test_a_pre_tanh_residual_moves_the_action_inside_the_decoders_tanh_and_never
 
 
 def test_without_a_residual_the_actor_picks_latents_only_on_their_scale():
-    sac_cvae = agent()
+    sac_cvae = agent(residual=0.0)
     assert sac_cvae.target_entropy == -2 * 8 and sac_cvae.actor.scale == 2.0
     assert math.isclose(sac_cvae.residual_range, 0.0)
 
