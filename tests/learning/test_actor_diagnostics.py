@@ -26,7 +26,8 @@ def _train(tmp_path, algo, **algo_config):
 
 def test_each_evaluation_of_sac_cvae_records_the_entropy_target_the_three_gradients_and_zetas_quantiles(tmp_path):
     last = _train(tmp_path, "sac-cvae")[-1]
-    assert last["target_entropy"] == -2 * 2 * 4  # -dim(latent): two actors, twice their 4 actions
+    # -dim of what the actor samples: two actors, each a latent twice its 4 actions and a residual of 4
+    assert last["target_entropy"] == -2 * (2 * 4 + 4)
     assert all(last[key] > 0 for key in GRADS)
     assert -1 <= last["zeta_p10"] <= last["zeta_p50"] <= last["zeta_p90"] <= 1
     assert "entropy" in last and "alpha" in last
@@ -36,6 +37,10 @@ def test_sac_records_its_two_terms_and_no_zeta(tmp_path):
     last = _train(tmp_path, "sac")[-1]
     assert last["target_entropy"] == -2 * 4 and last["actor_grad_q"] > 0 and last["actor_grad_entropy"] > 0
     assert "actor_grad_regulariser" not in last and not any(key in last for key in ZETAS)
+
+
+def test_without_the_residual_the_entropy_target_counts_the_latent_alone(tmp_path):
+    assert _train(tmp_path, "sac-cvae", residual=0.0)[-1]["target_entropy"] == -2 * 2 * 4
 
 
 def test_without_the_q_term_its_gradient_is_zero(tmp_path):
