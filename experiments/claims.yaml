@@ -23,8 +23,11 @@
 # steps); the heuristic, a deterministic floor, once per scenario; and SAC-CVAE and SAC at the
 # paper's 400,000 env steps on approach and retreat, 5 seeds, so that the claims, which now read
 # the learners they compare at one budget, compare them where TD3 was run longest too.
-# 175 trained runs, 64 planner runs and 12 TorchRL runs before the 400,000-step grid's 20 (271 in
-# all): `marjam experiment` prints its estimate before it starts.  Its finished runs are kept in
+# SAC-CVAE on random_walk ran again at 120,000 env steps, 5 seeds, after its runs at 40,000 were
+# level with the heuristic (within two standard errors) while its curve still rose (+6.7% in the
+# last quarter): to measure whether the budget is what bounds it there (docs/RESULTS.md, the notes).
+# 175 trained runs, 64 planner runs and 12 TorchRL runs before the 400,000-step grid's 20 and
+# random_walk's 5 at 120,000 (276 in all): `marjam experiment` prints its estimate before it starts.  Its finished runs are kept in
 # experiments/records/claims/ (`python experiments/records.py restore claims` to resume).
 #   marjam experiment experiments/claims.yaml && marjam report results/claims
 name: claims
@@ -48,3 +51,5 @@ grids:
   - {scenarios: [approach, retreat, extended, random_walk], algorithms: [heuristic], seeds: [0]}
   # the paper's budget for SAC-CVAE and SAC, the claims' equal-budget comparisons (issue 31)
   - {scenarios: [approach, retreat], algorithms: [sac-cvae, sac], budgets: [400000]}
+  # is the budget what holds SAC-CVAE level with the heuristic on random_walk? (issue 31)
+  - {scenarios: [random_walk], algorithms: [sac-cvae], budgets: [120000]}
