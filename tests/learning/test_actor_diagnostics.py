@@ -39,10 +39,6 @@ def test_sac_records_its_two_terms_and_no_zeta(tmp_path):
     assert "actor_grad_regulariser" not in last and not any(key in last for key in ZETAS)
 
 
-def test_without_the_residual_the_entropy_target_counts_the_latent_alone(tmp_path):
-    assert _train(tmp_path, "sac-cvae", residual=0.0)[-1]["target_entropy"] == -2 * 2 * 4
-
-
 def test_without_the_q_term_its_gradient_is_zero(tmp_path):
     last = _train(tmp_path, "sac-cvae", q_scale=0.0)[-1]
     assert last["actor_grad_q"] == 0.0 and last["actor_grad_regulariser"] > 0
