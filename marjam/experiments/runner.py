@@ -11,6 +11,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..errors import InvalidInput
 from ..files import check_output_dir
 from ..runs.folder import EVAL_NAME, RUN_RECORD_NAME, write_eval
 from ..runs.lock import clear_folder, folder_lock
@@ -76,16 +77,55 @@ def run_scenario(run):
 
 
 def train_run(plan, folder, train):
-    """Train (a learner) or take (a planner) one planned run's policy into `folder` (cleared first
-    if a killed run left it half-written), evaluate it with its episodes kept; returns its
-    final evaluation.  The folder is locked meanwhile (`marjam.runs.lock`)."""
+    """Train (a learner) or take (a planner) one planned run's policy into `folder`, evaluate it
+    with its episodes kept; returns its final evaluation.  A run of marjam's own learners that a
+    stop left with a checkpoint continues from it where that resume is exact (`resumed_trainer`);
+    any other half-written folder is cleared first.  The folder is locked meanwhile
+    (`marjam.runs.lock`)."""
     folder = Path(folder)
     with folder_lock(folder, "the run folder"):  # made, and cleared under the lock: nobody else writes it now
-        clear_folder(folder)
-        return _train_run(plan, folder, train)
+        resumed = resumed_trainer(plan, folder, train)
+        if resumed is None:
+            clear_folder(folder)
+        return _train_run(plan, folder, train, resumed)
 
 
-def _train_run(plan, folder, train):
+def _train_fields(plan, train):
+    """The `TrainConfig` fields a planned run trains with: the experiment's, then the grid point's."""
+    run = plan.run
+    return {**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed, "predictor": run.predictor,
+            "actor": run.actor, "budget_share": run.budget_share}
+
+
+def resumed_trainer(plan, folder, train):
+    """The `Trainer` that continues the planned run from the checkpoint a stop left in `folder`, or
+    None where the run starts again: no checkpoint (a planner's run, TorchRL's, or one stopped
+    before its first evaluation), one that is not this plan's (another configuration), one that
+    cannot be read, or one whose resume would not be exact (its replay buffer not saved, or lost).
+    An exact resume writes what an uninterrupted run does (`marjam.learning.trainer`), so a
+    finished experiment does not depend on where it was stopped."""
+    from ..learning.algorithms import algo_config_for
+    from ..learning.checkpoint import CHECKPOINT_NAME
+    from ..learning.trainer import Trainer
+    from ..runs.settings import TrainConfig, resolve_train_config
+
+    run = plan.run
+    if not run.trained or run.algo in EXTERNAL or not (Path(folder) / CHECKPOINT_NAME).is_file():
+        return None
+    fields = _train_fields(plan, train)
+    planned = asdict(resolve_train_config(TrainConfig(**fields), plan.scenario))  # its defaults by algorithm filled
+    try:
+        trainer = Trainer.resume(folder, steps=fields["steps"], progress=False,
+                                 expect={**{k: planned[k] for k in fields}, "scenario": plan.scenario})
+    except InvalidInput:  # another run's checkpoint, or a damaged one
+        return None
+    planned_algo = plan.algo_config or algo_config_for(run.algo, scenario=plan.scenario)
+    if trainer.resume_note is not None or asdict(trainer.algo_config) != asdict(planned_algo):
+        return None
+    return trainer
+
+
+def _train_run(plan, folder, train, resumed=None):
     import torch
 
     from ..episodes import EpisodeRecorder, save_episode
@@ -97,8 +137,7 @@ def _train_run(plan, folder, train):
 
     run, scenario = plan.run, plan.scenario
     buffer_size = None  # the replay capacity an off-policy learner of marjam's ran with
-    config = TrainConfig(**{**train, "algo": run.algo, "steps": max(run.steps, 1), "seed": run.seed,
-                            "predictor": run.predictor, "actor": run.actor, "budget_share": run.budget_share})
+    config = TrainConfig(**_train_fields(plan, train))
     torch.set_num_threads(config.threads)
     started = time.perf_counter()
     if run.algo in EXTERNAL:
@@ -106,7 +145,8 @@ def _train_run(plan, folder, train):
 
         policy, policy_env_steps = train_external(run.algo, scenario, config, plan.algo_config, out=folder)
     elif run.trained:
-        trainer = Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
+        trainer = resumed or Trainer(scenario, config, algo_config=plan.algo_config, out=folder, progress=False)
+        started -= trainer.resumed_s  # the training time before the stop counts, the time it lost does not
         trainer.train()
         policy, policy_env_steps = trainer.policy(), trainer.ends_with
         buffer_size = trainer.config.buffer_size
@@ -119,19 +159,27 @@ def _train_run(plan, folder, train):
     for episode in recorder.episodes:
         save_episode(episode, folder / "episodes")
     result = write_eval(folder, result, policy_env_steps)  # the one eval.json shape, whoever trained
-    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result, buffer_size))  # last: done
+    resumed_at = None if resumed is None else resumed.resumed_at
+    write_json(folder / RUN_MARKER, run_record(plan, train, round(train_s, 2), result, buffer_size,
+                                               resumed_at))  # last: done
     return result
 
 
-def run_record(plan, train, train_s, result, buffer_size=None):
+def run_record(plan, train, train_s, result, buffer_size=None, resumed_at=None):
     """What ``run.json`` holds: the grid point, the folder's name, the identity and the
-    configuration it hashes, the training time (s), the final evaluation and, for an off-policy
-    learner, the replay capacity it ran with (transitions: the default is sized to the memory)."""
+    configuration it hashes, the training time (s), the final evaluation, for an off-policy
+    learner the replay capacity it ran with (transitions: the default is sized to the memory),
+    and for a run continued from a checkpoint the env step it continued from (``resumed_at``: its
+    ``train_s`` adds the two parts' clocks, on what may have been different machines)."""
     record = {"run": asdict(plan.run), "name": plan.folder, "identity": plan.identity,
               "scenario": plan.scenario.to_dict(), "train": dict(train),
               "algo_config": None if plan.algo_config is None else asdict(plan.algo_config),
               "train_s": train_s, "eval": result}
-    return record if buffer_size is None else record | {"replay_buffer_transitions": buffer_size}
+    if buffer_size is not None:
+        record["replay_buffer_transitions"] = buffer_size
+    if resumed_at is not None:
+        record["resumed_at"] = resumed_at
+    return record
 
 
 def run_experiment(experiment, out, workers=None, progress=True, ray_address=None, use_ray=False):
@@ -142,7 +190,8 @@ def run_experiment(experiment, out, workers=None, progress=True, ray_address=Non
     `out` is checked (a folder, creatable, writable) and every finished run's ``run.json`` read
     before the first run starts.  A failed run cancels the queued runs, lets the running ones
     end, and raises; Ctrl-C (KeyboardInterrupt) cancels the queued runs and stops the running
-    ones at once, then is raised again (their folders, without ``run.json``, are redone next time).
+    ones at once, then is raised again (their folders, without ``run.json``, continue from their
+    last checkpoint next time where that is exact, else are redone: `resumed_trainer`).
 
     `out` is locked while the experiment runs (`marjam.runs.lock.folder_lock`): a second experiment
     on it is refused (`InvalidInput`) before it touches any run folder.

@@ -131,6 +131,10 @@ class Trainer:
         self.metrics = resumed.get("metrics", [])
         self._saved_progress = resumed.get("progress")
         self._saved_run_id = resumed.get("run_id")
+        self.resumed_at = resumed.get("env_steps")
+        """The env step a resumed run continues from; None for a fresh run."""
+        self.resumed_s = float(self._saved_progress["wall_s"]) if self._saved_progress else 0.0
+        """The run's training clock at the checkpoint it continues from (s); 0 for a fresh run."""
         self.run_id = self._saved_run_id or uuid.uuid4().hex
         """The run's identity, drawn at its start (not from any seeded generator) and saved in its
         checkpoints and its replay buffer: a buffer is taken only for its own run's checkpoint."""
