@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from ..errors import InvalidInput
 from ..files import check_output_dir
-from ..runs.folder import EVAL_NAME, RUN_RECORD_NAME, write_eval
+from ..runs.folder import EVAL_NAME, RUN_RECORD_NAME, TRAINER_STATE, write_eval
 from ..runs.lock import clear_folder, folder_lock
 from ..runs.methods import EXTERNAL
 from ..validation import shown
@@ -79,14 +79,13 @@ def run_scenario(run):
 def train_run(plan, folder, train):
     """Train (a learner) or take (a planner) one planned run's policy into `folder`, evaluate it
     with its episodes kept; returns its final evaluation.  A run of marjam's own learners that a
-    stop left with a checkpoint continues from it where that resume is exact (`resumed_trainer`);
-    any other half-written folder is cleared first.  The folder is locked meanwhile
-    (`marjam.runs.lock`)."""
+    stop left with a checkpoint continues from it where that resume is exact (`resumed_trainer`),
+    the rest of its folder cleared; any other half-written folder is cleared whole first.  The
+    folder is locked meanwhile (`marjam.runs.lock`)."""
     folder = Path(folder)
     with folder_lock(folder, "the run folder"):  # made, and cleared under the lock: nobody else writes it now
         resumed = resumed_trainer(plan, folder, train)
-        if resumed is None:
-            clear_folder(folder)
+        clear_folder(folder, keep=TRAINER_STATE if resumed is not None else ())
         return _train_run(plan, folder, train, resumed)
 
 

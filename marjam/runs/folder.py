@@ -30,6 +30,9 @@ TORCHRL_POLICY_NAME = "torchrl_policy.pt"
 """A TorchRL learner's actors' weights, in place of a checkpoint (`marjam.torchrl.algorithms`)."""
 TENSORBOARD_FOLDER = "tensorboard"
 """The run's TensorBoard log (`marjam.learning.callbacks.TensorBoardLog`)."""
+TRAINER_STATE = (CONFIG_NAME, METRICS_NAME, CHECKPOINT_NAME, BEST_NAME, REPLAY_NAME, TENSORBOARD_FOLDER)
+"""What a stopped run continues from: the rest of its folder (its evaluation's files, anything a
+kill left half-written) is cleared before it does (`marjam.experiments.train_run`)."""
 
 EPISODE_MEANS = ("episode_reward", "episode_secrecy_rate")
 """The first entries of a metrics line's ``train``: the means of the latest training episodes'

@@ -132,13 +132,14 @@ def folder_lock(folder, what="the folder"):
         release(folder)
 
 
-def clear_folder(folder):
-    """Remove everything in `folder` but its lock file (a folder this process has locked, cleared
-    for a new run); the folder itself stays."""
+def clear_folder(folder, keep=()):
+    """Remove everything in `folder` but its lock file and the entries named in `keep` (a folder
+    this process has locked, cleared for a new run, or for a stopped one to continue); the folder
+    itself stays."""
     import shutil
 
     for entry in Path(folder).iterdir():
-        if entry.name == LOCK_NAME:
+        if entry.name == LOCK_NAME or entry.name in keep:
             continue
         if entry.is_dir() and not entry.is_symlink():
             shutil.rmtree(entry)

@@ -35,7 +35,7 @@ def test_a_bad_experiment_file_is_refused_with_the_key(data, message):
 
 
 @pytest.mark.slow
-def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
+def test_a_finished_run_is_skipped_and_a_killed_one_continued(tmp_path):
     experiment = experiment_from_dict({"name": "tiny", "algorithms": ["sac", "ppo"], "budgets": [64], "predictor": [False],
                                        "train": TINY_TRAIN, "algo_config": {"ppo": {"rollout_steps": 32,
                                                                                    "batch_size": 16}}})
@@ -52,7 +52,9 @@ def test_a_finished_run_is_skipped_and_a_killed_one_redone(tmp_path):
     status = run_experiment(experiment, tmp_path, workers=1, progress=False)
     assert status == {sac.name: "skipped", ppo.name: "done"}
     assert (sac / "run.json").stat().st_mtime_ns == finished
-    assert (ppo / "run.json").is_file() and not (ppo / "half-written").exists()
+    # continued from its checkpoint (its last, at its end), the rest of its folder cleared
+    assert json.loads((ppo / "run.json").read_text())["resumed_at"] == 64
+    assert not (ppo / "half-written").exists()
 
 
 @pytest.mark.slow
