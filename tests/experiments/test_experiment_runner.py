@@ -171,13 +171,13 @@ def test_the_committed_records_restore_and_their_runs_are_finished(tmp_path):
     SAC-CVAE runs trained at today's defaults; all of tuned.yaml's 5, which pin the update they ran
     at; all of weights.yaml's, budget.yaml's, budget-defaults.yaml's and its γ 0.9 forerunner's,
     the coordination files' and large.yaml's; of the runs of layer-normalised critics, under way,
-    16 of claims-layer-norm.yaml's 60, budget-defaults-layer-norm.yaml's one and all 6 of
+    19 of claims-layer-norm.yaml's 60, budget-defaults-layer-norm.yaml's one and all 6 of
     weights-layer-norm.yaml's) and would train only the rest (not run here)."""
     for name, finished, total in (("results", 87, 99), ("budget", 13, 13), ("budget-defaults", 1, 1),
                                   ("budget-defaults-gamma-0.9", 1, 1),
                                   ("claims", 276, 276), ("tuned", 5, 5), ("weights", 18, 18),
                                   ("coordination", 5, 5), ("coordination-normalised", 5, 5), ("large", 50, 50),
-                                  ("claims-layer-norm", 16, 60), ("budget-defaults-layer-norm", 1, 1),
+                                  ("claims-layer-norm", 19, 60), ("budget-defaults-layer-norm", 1, 1),
                                   ("weights-layer-norm", 6, 6)):
         subprocess.run([sys.executable, str(ROOT / "experiments" / "records.py"), "restore", name], cwd=tmp_path,
                        check=True, capture_output=True)
